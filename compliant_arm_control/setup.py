@@ -1,0 +1,31 @@
+"""Install compliant_arm_control as an ament_python package (console scripts land in lib/compliant_arm_control for ros2 run)."""
+from glob import glob
+
+from setuptools import find_packages, setup
+
+PACKAGE = "compliant_arm_control"
+
+setup(
+    name=PACKAGE,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
+        (f"share/{PACKAGE}", ["package.xml"]),
+        (f"share/{PACKAGE}/config", glob("config/*.yaml")),
+        (f"share/{PACKAGE}/launch", glob("launch/*.py")),
+    ],
+    install_requires=["setuptools"],
+    zip_safe=True,
+    maintainer="compliant_arm maintainers",
+    maintainer_email="maintainers@compliant-arm.org",
+    description="Kinematics, force transmission and stiffness mapping of a compliant planar parallel arm (Sugar and Kumar 2002), the wrench estimator and the Cartesian stiffness controller.",
+    license="Apache-2.0",
+    entry_points={
+        "console_scripts": [
+            "wrench_estimator = compliant_arm_control.wrench_estimator_node:main",
+            "stiffness_controller = compliant_arm_control.stiffness_controller_node:main",
+            "stiffness_estimator = compliant_arm_control.stiffness_estimator_node:main",
+        ],
+    },
+)

@@ -1,0 +1,38 @@
+# Status of the Cartesian stiffness controller (000_ce02b1a2665016a5.txt section 3.2), published
+# at a lower rate than the control loop.
+
+std_msgs/Header header
+
+# One of: cartesian_stiffness, force, single_limb, passive, hold.
+string mode
+
+# Last accepted Cartesian stiffness K, row-major (x, y, theta) [N/m, N/rad, N*m/rad] (eq 33).
+float64[9] target_stiffness
+# Stiffness applied in this cycle (differs from target_stiffness while an update is ramped in).
+float64[9] applied_stiffness
+# Joint stiffness k = B^-1 K B^-T, row-major, limbs 1..3 [N/m] (eq 34).
+float64[9] joint_stiffness
+
+# Actuator setpoints r_des sent to the servos [m] (eq 47).
+float64[3] actuator_setpoints
+# Measured limb lengths l_i [m].
+float64[3] limb_lengths
+# Measured limb forces F_i [N], positive when the spring is compressed (eq 23).
+float64[3] limb_forces
+
+# Condition number of the force transmission matrix B at the current pose (2-norm, unitless).
+float64 condition_number
+
+# True where the setpoint was clamped to the actuator stroke / speed limit in this cycle.
+bool[3] stroke_saturated
+bool[3] speed_saturated
+
+# True while limb_states are older than the input timeout (actuators held).
+bool input_stale
+
+# Control cycles run and malformed limb_states dropped since start.
+uint64 cycles
+uint64 dropped_inputs
+
+# Empty when healthy; otherwise a sentence saying what is wrong.
+string fault

@@ -1,0 +1,92 @@
+"""Fixtures shared by every package's tests: isolated ROS domains, real processes, a test-side node.
+
+Integration tests start the suite's installed executables as separate processes (as `ros2 run`
+would) and talk to them over ROS from a node that lives in the test process.
+"""
+from __future__ import annotations
+
+import itertools
+import os
+import random
+import sys
+import threading
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent
+sys.path.insert(0, str(ROOT / "tools"))
+
+import suite_processes  # noqa: E402
+
+# One domain per test, starting from a per-run random base so parallel runs cannot cross-talk
+# even outside a network namespace (Fast DDS domains 0..232 fit the port range).
+_DOMAIN_BASE = int(os.environ.get("CA_TEST_DOMAIN_BASE", random.randrange(1, 200)))
+_domains = itertools.count()
+
+
+@pytest.fixture
+def ros_domain() -> int:
+    """A ROS_DOMAIN_ID of this test's own."""
+    return 1 + (_DOMAIN_BASE + next(_domains)) % 230
+
+
+@pytest.fixture
+def launch(ros_domain, tmp_path, request):
+    """launch(executable, *args, name=, params=, param_files=) -> SuiteProcess; all stopped at teardown."""
+    group = suite_processes.ProcessGroup(ros_domain, tmp_path / "logs")
+    yield group.start
+    failed = getattr(request.node, "rep_call", None)
+    group.stop_all()
+    if failed is not None and failed.failed:
+        print(group.report())
+
+
+@pytest.hookimpl(hookwrapper=True)
+def pytest_runtest_makereport(item, call):
+    outcome = yield
+    rep = outcome.get_result()
+    if rep.when == "call":
+        item.rep_call = rep
+
+
+class TestNode:
+    """An rclpy node in a private context on the test's domain, spun in a background thread."""
+
+    def __init__(self, domain_id: int, name: str):
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain_id)
+        self.node = rclpy.create_node(name, context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self._thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:  # shutdown races end the spin
+            pass
+
+    def wait_for(self, predicate, timeout: float) -> bool:
+        return suite_processes.wait_until(predicate, timeout)
+
+    def close(self):
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        self._rclpy.shutdown(context=self.context)
+        self._thread.join(timeout=2.0)
+
+
+@pytest.fixture
+def ros_node(ros_domain, request):
+    """TestNode whose `.node` is an rclpy Node on the test's domain."""
+    os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+    os.environ["ROS_STATIC_PEERS"] = ""
+    test_node = TestNode(ros_domain, "test_" + request.node.name.split("[")[0][:40])
+    yield test_node
+    test_node.close()

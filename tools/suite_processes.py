@@ -1,0 +1,162 @@
+"""Start and stop the suite's executables as separate processes (the stand-in for `ros2 launch`).
+
+Used by the demo and by the integration tests. Each process gets the workspace environment,
+loopback-only discovery, the caller's ROS_DOMAIN_ID, and a parameter file per node; it is stopped
+with SIGINT first (as Ctrl-C in `ros2 launch` does), then SIGTERM, then SIGKILL.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import yaml
+
+ROOT = Path(__file__).resolve().parent.parent
+INSTALL = ROOT / "install"
+SHARED_ARM_PARAMS = ROOT / "compliant_arm_control" / "config" / "arm.yaml"
+
+# executable -> package (interfaces.md).
+PACKAGE_OF = {
+    "limb_driver": "compliant_arm_sim",
+    "wrench_estimator": "compliant_arm_control",
+    "stiffness_controller": "compliant_arm_control",
+    "stiffness_estimator": "compliant_arm_control",
+    "recorder": "compliant_arm_analysis",
+    "identify": "compliant_arm_analysis",
+    "stack_stiffness": "compliant_arm_analysis",
+}
+
+
+def executable_path(name: str) -> Path:
+    """Installed console script of executable `name` (where `ros2 run` looks)."""
+    try:
+        package = PACKAGE_OF[name]
+    except KeyError:
+        raise ValueError(f"unknown executable {name!r}; known: {', '.join(sorted(PACKAGE_OF))}") from None
+    path = INSTALL / package / "lib" / package / name
+    if not path.exists():
+        raise FileNotFoundError(f"{path} is missing: build the workspace first (make setup)")
+    return path
+
+
+def ros_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
+    """Environment for a suite process: loopback-only DDS in its own domain."""
+    env = dict(os.environ if base is None else base)
+    env.update(
+        ROS_DOMAIN_ID=str(domain_id),
+        ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
+        ROS_STATIC_PEERS="",
+        PYTHONUNBUFFERED="1",
+    )
+    env.pop("ROS_LOCALHOST_ONLY", None)
+    return env
+
+
+def write_params_file(node_name: str, params: dict, directory: Path) -> Path:
+    """A ROS parameter file giving `params` to node `node_name`."""
+    path = directory / f"{node_name}_overrides.yaml"
+    path.write_text(yaml.safe_dump({node_name: {"ros__parameters": params}}, sort_keys=False))
+    return path
+
+
+@dataclass
+class SuiteProcess:
+    """One running executable with its captured output."""
+
+    name: str
+    popen: subprocess.Popen
+    log_path: Path
+    command: list[str] = field(default_factory=list)
+
+    def output(self) -> str:
+        return self.log_path.read_text(errors="replace") if self.log_path.exists() else ""
+
+    def alive(self) -> bool:
+        return self.popen.poll() is None
+
+
+class ProcessGroup:
+    """Processes started together and stopped together."""
+
+    def __init__(self, domain_id: int, log_dir: Path | None = None):
+        self.domain_id = domain_id
+        self.log_dir = Path(log_dir or tempfile.mkdtemp(prefix="compliant_arm_logs_"))
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.processes: list[SuiteProcess] = []
+
+    def start(
+        self,
+        executable: str,
+        *args: str,
+        name: str | None = None,
+        params: dict | None = None,
+        param_files: list[Path] | None = None,
+        shared_arm_params: bool = True,
+        ros_args: bool = True,
+    ) -> SuiteProcess:
+        """Start `executable` with the shared arm parameter file, extra files and overrides."""
+        node_name = name or executable
+        command = [str(executable_path(executable)), *args]
+        if ros_args:
+            files = ([SHARED_ARM_PARAMS] if shared_arm_params else []) + list(param_files or [])
+            if params:
+                files.append(write_params_file(node_name, params, self.log_dir))
+            command += ["--ros-args", "-r", f"__node:={node_name}"]
+            for f in files:
+                command += ["--params-file", str(f)]
+        log_path = self.log_dir / f"{node_name}-{len(self.processes)}.log"
+        with open(log_path, "wb") as log:
+            popen = subprocess.Popen(
+                command,
+                stdout=log,
+                stderr=subprocess.STDOUT,
+                stdin=subprocess.DEVNULL,
+                env=ros_environment(self.domain_id),
+                start_new_session=True,
+            )
+        proc = SuiteProcess(node_name, popen, log_path, command)
+        self.processes.append(proc)
+        return proc
+
+    def stop(self, proc: SuiteProcess, timeout: float = 5.0) -> int:
+        """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""
+        for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
+            if proc.popen.poll() is not None:
+                break
+            try:
+                proc.popen.send_signal(sig)
+            except ProcessLookupError:
+                break
+            try:
+                proc.popen.wait(wait)
+            except subprocess.TimeoutExpired:
+                continue
+        return proc.popen.wait()
+
+    def stop_all(self) -> None:
+        for proc in reversed(self.processes):
+            self.stop(proc)
+
+    def report(self) -> str:
+        """Every process's command, exit state and the tail of its output (for failure messages)."""
+        parts = []
+        for p in self.processes:
+            state = "running" if p.alive() else f"exit {p.popen.returncode}"
+            tail = "\n".join(p.output().splitlines()[-30:])
+            parts.append(f"--- {p.name} ({state}): {' '.join(p.command)}\n{tail}")
+        return "\n".join(parts)
+
+
+def wait_until(predicate, timeout: float, interval: float = 0.02) -> bool:
+    """Poll `predicate` until it is true or `timeout` seconds have passed."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if predicate():
+            return True
+        time.sleep(interval)
+    return bool(predicate())
