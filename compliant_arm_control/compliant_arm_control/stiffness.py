@@ -1,0 +1,354 @@
+"""Stiffness mapping and the stiffness control law of the arm (000_ce02b1a2665016a5.txt sec 3.1-3.2).
+
+Conventions: Delta W_ext = K Delta X, Delta l = B^T Delta X, limb forces F = -K_act (l - r - d) (eq 23,
+positive when the spring is compressed), at rest W_ext = -B F; so with the motors still
+K = B diag(K_act) B^T, and a joint stiffness k (Delta F = -k Delta l) gives K = B k B^T (eq 34).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .arm_config import ArmConfig
+from .kinematics import ForwardKinematics, KinematicsError, inverse_kinematics
+from .transmission import (
+    DEFAULT_MAX_CONDITION,
+    SingularityError,
+    check_singularity,
+    force_transmission_matrix,
+)
+
+# Displacement envelope over which a requested K must be holdable within the stroke [m, m, rad].
+DEFAULT_ENVELOPE = (0.01, 0.01, 0.05)
+# Relative asymmetry |K_ij - K_ji| / sqrt(K_ii K_jj) tolerated in a stiffness request.
+DEFAULT_SYMMETRY_TOLERANCE = 1e-6
+AXES = ("x", "y", "theta")
+
+
+def _matrix(value: Any, name: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.size == 9:
+        array = array.reshape(3, 3)
+    if array.shape != (3, 3):
+        raise ValueError(f"{name} must be 3x3 (or 9 values row-major), got shape {np.shape(value)}")
+    return array
+
+
+def _vector(value: Any, name: str) -> np.ndarray:
+    array = np.asarray(value, dtype=float)
+    if array.shape != (3,):
+        raise ValueError(f"{name} must have 3 values (one per limb), got shape {array.shape}")
+    return array
+
+
+def joint_stiffness(B: np.ndarray, K: np.ndarray) -> np.ndarray:
+    """Joint stiffness k = B^-1 K B^-T [N/m] realising Cartesian stiffness K."""
+    # 000_ce02b1a2665016a5.txt eq 34
+    B, K = _matrix(B, "B"), _matrix(K, "K")
+    left = np.linalg.solve(B, K)  # B^-1 K
+    return np.linalg.solve(B, left.T).T  # (B^-1 (B^-1 K)^T)^T = B^-1 K B^-T
+
+
+def cartesian_stiffness(B: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """Cartesian stiffness K = B k B^T of joint stiffness k."""
+    # 000_ce02b1a2665016a5.txt eqs 34 and 43-44 (K = J^-T k J^-1 with J = B^-T)
+    B, k = _matrix(B, "B"), _matrix(k, "k")
+    return B @ k @ B.T
+
+
+def passive_stiffness(B: np.ndarray, spring_stiffness: Sequence[float] | np.ndarray) -> np.ndarray:
+    """Stiffness with the motors still: K = B diag(K_act) B^T.
+
+    For the square arm at home this gives Kxx 875.5 N/m, Kyy 4377.5 N/m, Kxy -875.5 N/m and
+    Ktt 282.42 N m/rad, four of the paper's six nominal entries to 4 digits.  It gives
+    Kxt = +222.4 N/rad and Kyt = -222.4 N/rad where the paper prints -222.4 and 1112 N/rad; the
+    paper's matrix has a negative eigenvalue, so no mechanism produces it (a typo in the paper).
+    """
+    # 000_ce02b1a2665016a5.txt eq 34 with k = diag(K_act); sec 3.3 nominal stiffness table
+    B = _matrix(B, "B")
+    return (B * _vector(spring_stiffness, "spring_stiffness")) @ B.T
+
+
+def limb_forces(
+    lengths: Sequence[float] | np.ndarray,
+    actuator_positions: Sequence[float] | np.ndarray,
+    spring_stiffness: Sequence[float] | np.ndarray,
+    free_length: Sequence[float] | np.ndarray,
+) -> np.ndarray:
+    """Limb forces F = -K_act (l - r - d) [N], positive when the spring is compressed."""
+    # 000_ce02b1a2665016a5.txt eqs 23 and 45
+    return -np.asarray(spring_stiffness, dtype=float) * (
+        np.asarray(lengths, dtype=float) - np.asarray(actuator_positions, dtype=float) - np.asarray(free_length, dtype=float)
+    )
+
+
+def single_limb_setpoint(
+    l: float,  # noqa: E741 - the paper's symbol for the limb length
+    k_des: float,
+    k_act: float,
+    d: float,
+    f_des: float = 0.0,
+    l_o: float = 0.0,
+) -> float:
+    """Actuator position r_des giving one limb the law F = -k_des (l - l_o) + f_des."""
+    # 000_ce02b1a2665016a5.txt eq 25
+    return (f_des + k_des * l_o + l * (k_act - k_des) - k_act * d) / k_act
+
+
+def actuator_setpoints(
+    k: np.ndarray,
+    lengths: Sequence[float] | np.ndarray,
+    spring_stiffness: Sequence[float] | np.ndarray,
+    free_length: Sequence[float] | np.ndarray,
+    f_des: Sequence[float] | np.ndarray,
+    l_home: Sequence[float] | np.ndarray,
+) -> np.ndarray:
+    """r_des = K_act^-1 (f_des + (K_act - k) l + k l_o - K_act d), so that F - f_des = -k (l - l_o)."""
+    # 000_ce02b1a2665016a5.txt eq 47 (from eqs 45-46)
+    k = _matrix(k, "k")
+    length, kact = np.asarray(lengths, dtype=float), _vector(spring_stiffness, "spring_stiffness")
+    d, f, lo = np.asarray(free_length, dtype=float), np.asarray(f_des, dtype=float), np.asarray(l_home, dtype=float)
+    return (f + kact * length - k @ length + k @ lo - kact * d) / kact
+
+
+def external_wrench(B: np.ndarray, F: Sequence[float] | np.ndarray) -> np.ndarray:
+    """External wrench on the end effector at rest, W_ext = -B F (what a F/T sensor would read)."""
+    # 000_ce02b1a2665016a5.txt eq 41 (the environment balances the limbs' wrench B F)
+    return -_matrix(B, "B") @ np.asarray(F, dtype=float)
+
+
+def limb_forces_for_wrench(B: np.ndarray, wrench_on_effector: Sequence[float] | np.ndarray) -> np.ndarray:
+    """Limb forces F whose combined wrench on the end effector is the given one: F = B^-1 W."""
+    # 000_ce02b1a2665016a5.txt eq 41 inverted
+    return np.linalg.solve(_matrix(B, "B"), np.asarray(wrench_on_effector, dtype=float))
+
+
+@dataclass(frozen=True)
+class StiffnessCheck:
+    """Verdict on a requested Cartesian stiffness: ok, a sentence saying why not, and k when computed."""
+
+    ok: bool
+    reason: str
+    joint_stiffness: np.ndarray | None = None
+    notes: tuple[str, ...] = field(default=())
+
+    def __bool__(self) -> bool:
+        return self.ok
+
+
+def _fmt(values: Sequence[float]) -> str:
+    return "(" + ", ".join(f"{v:.4g}" for v in values) + ")"
+
+
+def check_stiffness_request(
+    K: Any,
+    config: ArmConfig,
+    pose: Sequence[float] | np.ndarray | None = None,
+    *,
+    envelope: Sequence[float] = DEFAULT_ENVELOPE,
+    preload: Sequence[float] | np.ndarray | None = None,
+    symmetry_tolerance: float = DEFAULT_SYMMETRY_TOLERANCE,
+    max_condition: float = DEFAULT_MAX_CONDITION,
+    require_passive: bool = False,
+) -> StiffnessCheck:
+    """Can the arm hold Cartesian stiffness K (SI) about pose (default home)? Reasons are actionable.
+
+    Checks: 9 finite values; symmetric within symmetry_tolerance (relative to sqrt(K_ii K_jj));
+    positive definite; pose not singular; each limb's joint stiffness k_ii <= K_act_i (a limb can only
+    obtain force-deflection slopes below its spring's, 000_ce02b1a2665016a5.txt sec 3.1); and the
+    actuator motion Delta r = (I - K_act^-1 k) B^T Delta X for every Delta X in the box +-envelope
+    [m, m, rad] (plus the preload offset, limb forces `preload` [N]) stays within the stroke.
+    Eigenvalues of K_act^-1/2 k K_act^-1/2 above 1 mean the arm is not passive in every direction;
+    the paper's Table 1 experiments 2 and 3 are like that, so it is only a note unless require_passive.
+    """
+    # 000_ce02b1a2665016a5.txt eqs 34 and 47
+    values = np.asarray(K, dtype=float) if _is_numeric(K) else None
+    if values is None or values.size != 9 or values.shape not in ((9,), (3, 3)):
+        shape = "not numeric" if values is None else f"shape {values.shape}"
+        return StiffnessCheck(False, f"K must be 9 numbers (row-major 3x3, SI) or a 3x3 matrix; got {shape}")
+    K = values.reshape(3, 3)
+    for i in range(3):
+        for j in range(3):
+            if not math.isfinite(K[i, j]):
+                return StiffnessCheck(False, f"K[{i}][{j}] = {K[i, j]} is not finite; give a finite stiffness")
+    for i in range(3):
+        for j in range(i + 1, 3):
+            scale = max(math.sqrt(abs(K[i, i] * K[j, j])), abs(K[i, j]), abs(K[j, i]), 1e-12)
+            if abs(K[i, j] - K[j, i]) > symmetry_tolerance * scale:
+                return StiffnessCheck(
+                    False,
+                    f"K[{i}][{j}]={K[i, j]:.6g} differs from K[{j}][{i}]={K[j, i]:.6g} by more than "
+                    f"{symmetry_tolerance:.3g} x {scale:.4g}; a stiffness matrix must be symmetric, give equal "
+                    f"{AXES[i]}-{AXES[j]} coupling terms",
+                )
+    K = 0.5 * (K + K.T)
+    for i in range(3):
+        if K[i, i] <= 0.0:
+            return StiffnessCheck(
+                False, f"K[{i}][{i}] = {K[i, i]:.6g} must be > 0: the arm must resist motion along {AXES[i]}"
+            )
+    eigenvalues, eigenvectors = np.linalg.eigh(K)
+    if eigenvalues[0] <= 0.0:
+        return StiffnessCheck(
+            False,
+            f"K is not positive definite: it has eigenvalue {eigenvalues[0]:.4g} along direction "
+            f"{_fmt(eigenvectors[:, 0])} (x, y, theta); reduce the coupling terms so that every "
+            "displacement is resisted",
+        )
+    geometry, limbs = config.geometry, config.limbs
+    x = geometry.home_pose if pose is None else np.asarray(pose, dtype=float)
+    try:
+        B = force_transmission_matrix(geometry, x)
+        check_singularity(B, max_condition)
+    except KinematicsError as exc:
+        return StiffnessCheck(False, f"cannot control stiffness at pose {_fmt(x)}: {exc}")
+    k = joint_stiffness(B, K)
+    kact = limbs.spring_stiffness
+    diag = np.diag(k)
+    over = diag > kact * (1.0 + 1e-9)
+    passive_k = np.diag(kact)
+    if np.any(over):
+        i = int(np.argmax(diag / kact))
+        factor = float(np.min(kact / diag))
+        return StiffnessCheck(
+            False,
+            f"limb {i + 1} would need joint stiffness k{i + 1}{i + 1} = {diag[i]:.4g} N/m, more than its spring "
+            f"K_act = {kact[i]:.4g} N/m; a series-elastic limb can only soften its spring. Scale K by at most "
+            f"{factor:.3g} or move it toward the motors-still stiffness diag "
+            f"{_fmt(np.diag(B @ passive_k @ B.T))} (SI)",
+            k,
+        )
+    notes: list[str] = []
+    scaled = k / np.sqrt(np.outer(kact, kact))
+    top = float(np.linalg.eigvalsh(scaled)[-1])
+    if top > 1.0 + 1e-9:
+        message = (
+            f"k exceeds K_act in some combination of limb motions (largest eigenvalue of "
+            f"K_act^-1/2 k K_act^-1/2 is {top:.3g} > 1): the actuators push back there and the arm is not "
+            "passive in every direction"
+        )
+        if require_passive:
+            return StiffnessCheck(False, message + "; lower the stiffness or its coupling terms", k)
+        notes.append(message)
+    env = np.asarray(envelope, dtype=float)
+    if env.shape != (3,) or np.any(env < 0.0) or not np.all(np.isfinite(env)):
+        raise ValueError(f"envelope must be 3 non-negative numbers (m, m, rad), got {envelope!r}")
+    f = np.zeros(3) if preload is None else _vector(preload, "preload")
+    l0 = inverse_kinematics(geometry, x)
+    r0 = l0 - limbs.free_length + f / kact  # eq 47 at l = l_o
+    motion = (np.eye(3) - k / kact[:, None]) @ B.T  # Delta r = (I - K_act^-1 k) B^T Delta X
+    reach = np.abs(motion) @ env
+    low, high = r0 - reach, r0 + reach
+    bad = (low < limbs.stroke_min - 1e-12) | (high > limbs.stroke_max + 1e-12)
+    if np.any(bad):
+        room = np.minimum(limbs.stroke_max - r0, r0 - limbs.stroke_min)
+        with np.errstate(divide="ignore"):
+            shrink = np.where(reach > 0.0, room / reach, np.inf)
+        i = int(np.argmin(shrink))
+        fraction = max(float(shrink[i]), 0.0)
+        return StiffnessCheck(
+            False,
+            f"limb {i + 1}'s actuator would have to move over [{low[i]:.4g}, {high[i]:.4g}] m to hold K across "
+            f"+-{_fmt(env)} (m, m, rad), beyond its stroke [{limbs.stroke_min:.4g}, {limbs.stroke_max:.4g}] m; "
+            f"request a stiffness closer to the motors-still one or limit motion to {fraction:.0%} of that "
+            "envelope",
+            k,
+            tuple(notes),
+        )
+    return StiffnessCheck(True, "", k, tuple(notes))
+
+
+def _is_numeric(value: Any) -> bool:
+    try:
+        np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        return False
+    return True
+
+
+def _as_rows(K: Any) -> tuple[tuple[float, float, float], ...]:
+    """K (3x3 or 9 row-major, sequence or ndarray) as three rows of plain floats."""
+    if hasattr(K, "tolist"):
+        K = K.tolist()
+    flat = list(map(float, K)) if len(K) == 9 else [float(v) for row in K for v in row]
+    if len(flat) != 9:
+        raise ValueError(f"K must be 3x3 or 9 values row-major, got {len(flat)} values")
+    return (tuple(flat[0:3]), tuple(flat[3:6]), tuple(flat[6:9]))
+
+
+class StiffnessLaw:
+    """The per-cycle control math in plain floats: FK, B, k = B^-1 K B^-T, r_des (eqs 1-5, 6, 34, 47).
+
+    `setpoints(lengths, K, f_des, l_home) -> (r_des, k, B, pose)` with r_des and pose 3-tuples and
+    k, B tuples of 3 rows.  K is 3x3 or 9 row-major values (any sequence or ndarray).  Raises
+    KinematicsError when the lengths have no assembly and SingularityError when |det B| falls below
+    min_determinant (default 1e-3 of its home value).
+    """
+
+    def __init__(self, config: ArmConfig, min_determinant: float | None = None) -> None:
+        self.config = config
+        self.fk = ForwardKinematics(config.geometry)
+        self._kact = tuple(float(v) for v in config.limbs.spring_stiffness)
+        self._d = tuple(float(v) for v in config.limbs.free_length)
+        if min_determinant is None:
+            home_b = np.array(self.fk.transmission_rows(*config.geometry.home_pose))
+            min_determinant = 1e-3 * abs(float(np.linalg.det(home_b)))
+        self.min_determinant = float(min_determinant)
+
+    def setpoints(
+        self, lengths: Sequence[float], K: Any, f_des: Sequence[float], l_home: Sequence[float]
+    ) -> tuple[tuple[float, ...], tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...], tuple[float, ...]]:
+        """Actuator setpoints r_des for limb lengths under Cartesian stiffness K about l_home."""
+        # 000_ce02b1a2665016a5.txt eqs 34 and 47
+        l1, l2, l3 = float(lengths[0]), float(lengths[1]), float(lengths[2])
+        pose = self.fk.solve(l1, l2, l3)
+        B = self.fk.transmission_rows(*pose)
+        (a, b, c), (d, e, f), (g, h, i) = B
+        c00, c01, c02 = e * i - f * h, f * g - d * i, d * h - e * g
+        det = a * c00 + b * c01 + c * c02
+        if not abs(det) >= self.min_determinant:
+            raise SingularityError(
+                f"|det B| = {abs(det):.3g} m below {self.min_determinant:.3g} m at pose {_fmt(pose)}: "
+                "too close to a singularity to map stiffness"
+            )
+        r = 1.0 / det
+        # B^-1 = adjugate / det, written out: the loop runs this at 1 kHz in plain Python
+        p00, p01, p02 = c00 * r, (c * h - b * i) * r, (b * f - c * e) * r
+        p10, p11, p12 = c01 * r, (a * i - c * g) * r, (c * d - a * f) * r
+        p20, p21, p22 = c02 * r, (b * g - a * h) * r, (a * e - b * d) * r
+        (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = _as_rows(K)
+        # m = B^-1 K
+        m00 = p00 * k00 + p01 * k10 + p02 * k20
+        m01 = p00 * k01 + p01 * k11 + p02 * k21
+        m02 = p00 * k02 + p01 * k12 + p02 * k22
+        m10 = p10 * k00 + p11 * k10 + p12 * k20
+        m11 = p10 * k01 + p11 * k11 + p12 * k21
+        m12 = p10 * k02 + p11 * k12 + p12 * k22
+        m20 = p20 * k00 + p21 * k10 + p22 * k20
+        m21 = p20 * k01 + p21 * k11 + p22 * k21
+        m22 = p20 * k02 + p21 * k12 + p22 * k22
+        # k = m B^-T (all nine entries: K need not be exactly symmetric here)
+        j00 = m00 * p00 + m01 * p01 + m02 * p02
+        j01 = m00 * p10 + m01 * p11 + m02 * p12
+        j02 = m00 * p20 + m01 * p21 + m02 * p22
+        j10 = m10 * p00 + m11 * p01 + m12 * p02
+        j11 = m10 * p10 + m11 * p11 + m12 * p12
+        j12 = m10 * p20 + m11 * p21 + m12 * p22
+        j20 = m20 * p00 + m21 * p01 + m22 * p02
+        j21 = m20 * p10 + m21 * p11 + m22 * p12
+        j22 = m20 * p20 + m21 * p21 + m22 * p22
+        k = ((j00, j01, j02), (j10, j11, j12), (j20, j21, j22))
+        # eq 47: r = l - d + (f_des - k (l - l_o)) / K_act
+        e0, e1, e2 = l1 - float(l_home[0]), l2 - float(l_home[1]), l3 - float(l_home[2])
+        (ka0, ka1, ka2), (d0, d1, d2) = self._kact, self._d
+        r_des = (
+            l1 - d0 + (float(f_des[0]) - (j00 * e0 + j01 * e1 + j02 * e2)) / ka0,
+            l2 - d1 + (float(f_des[1]) - (j10 * e0 + j11 * e1 + j12 * e2)) / ka1,
+            l3 - d2 + (float(f_des[2]) - (j20 * e0 + j21 * e1 + j22 * e2)) / ka2,
+        )
+        return r_des, k, B, pose
