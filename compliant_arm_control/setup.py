@@ -26,6 +26,7 @@ setup(
             "wrench_estimator = compliant_arm_control.wrench_estimator_node:main",
             "stiffness_controller = compliant_arm_control.stiffness_controller_node:main",
             "stiffness_estimator = compliant_arm_control.stiffness_estimator_node:main",
+            "param = compliant_arm_control.param_cli:main",
         ],
     },
 )
