@@ -1,0 +1,225 @@
+"""`recorder`: record ROS 2 topics into a rosbag2-compatible MCAP bag (the stand-in for `ros2 bag record`).
+
+    recorder [-o OUT] [TOPIC ...] [--topics TOPIC ...] [-a] [-b BYTES] [-d SECONDS]
+             [--compression zstd|lz4|none] [--chunk-size BYTES] [--flush-interval SECONDS]
+
+OUT ending in `.mcap` is one MCAP file; otherwise a rosbag2 bag directory (OUT/OUT_0.mcap, … and
+metadata.yaml), default `rosbag2_<date>-<time>`. Without topics it records the suite's topics
+(DEFAULT_TOPICS; relative names resolve in the node's namespace); `-a` records every topic it sees.
+Subscriptions are raw (no Python decode): types and publisher QoS come from the graph, which is
+polled so topics that appear later are picked up. log_time = receive time; publish_time = the
+header stamp for stamped messages, else the receive time. Chunks are flushed by size and at least
+every --flush-interval seconds, so a killed recorder loses at most the last chunk; SIGINT/SIGTERM
+close the bag properly. Prints the messages per topic at exit.
+"""
+from __future__ import annotations
+
+import argparse
+import importlib
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from datetime import datetime
+from typing import Any
+
+import rclpy
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
+
+from . import ros2_schemas
+from .bag_writer import Ros2BagWriter
+from .cdr import CdrError, header_stamp_ns, parse_schema, starts_with_header
+
+DEFAULT_TOPICS = (
+    "limb_states", "actuator_setpoints", "ee_pose", "ee_wrench", "sim/ee_pose", "sim/external_wrench",
+    "controller_status", "stiffness_estimate", "/diagnostics", "/parameter_events",
+)
+DISCOVERY_PERIOD_S = 0.1  # as rosbag2's topic polling
+SUBSCRIPTION_DEPTH = 1000  # queue headroom while a chunk is compressed
+
+
+def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    parser = argparse.ArgumentParser(prog="recorder", description=__doc__.split("\n\n")[0])
+    parser.add_argument("topics_positional", nargs="*", metavar="TOPIC", help="topics to record")
+    parser.add_argument("--topics", nargs="+", default=[], metavar="TOPIC", help="topics to record")
+    parser.add_argument("-a", "--all", action="store_true", help="record every topic discovered")
+    parser.add_argument("-o", "--output", help="bag directory, or a file name ending in .mcap")
+    parser.add_argument("-b", "--max-bag-size", type=int, default=0, metavar="BYTES",
+                        help="split the bag when a file reaches this size (0: no splitting)")
+    parser.add_argument("-d", "--max-bag-duration", type=float, default=0.0, metavar="SECONDS",
+                        help="split the bag when a file spans this long (0: no splitting)")
+    parser.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
+                        help="chunk compression (default zstd)")
+    parser.add_argument("--chunk-size", type=int, default=256 * 1024, metavar="BYTES",
+                        help="uncompressed chunk size (default 262144)")
+    parser.add_argument("--flush-interval", type=float, default=1.0, metavar="SECONDS",
+                        help="write the open chunk at least this often (default 1.0)")
+    parser.add_argument("--executor", choices=("events", "single"), default="events",
+                        help="rclpy executor (events keeps up with 1 kHz topics; single also records the "
+                             "sender's source timestamp as publish_time)")
+    args = parser.parse_args(list(argv))
+    args.topics = list(args.topics_positional) + list(args.topics)
+    if args.all and args.topics:
+        parser.error("give topics or -a/--all, not both")
+    if not args.topics and not args.all:
+        args.topics = list(DEFAULT_TOPICS)
+    if args.max_bag_size < 0 or args.max_bag_duration < 0:
+        parser.error("--max-bag-size and --max-bag-duration must not be negative")
+    if args.flush_interval <= 0:
+        parser.error("--flush-interval must be positive")
+    if args.output is None:
+        args.output = datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+    return args
+
+
+def message_class(type_name: str) -> Any:
+    """The generated Python class of 'pkg/msg/Name'."""
+    pkg, kind, name = type_name.split("/")
+    return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+
+
+class Recorder:
+    """Subscribes (raw) to the wanted topics as they appear and writes every message to the bag."""
+
+    def __init__(self, node: Node, writer: Ros2BagWriter, topics: Sequence[str] | None, flush_interval: float,
+                 with_message_info: bool):
+        self.node = node
+        self.writer = writer
+        self.wanted = None if topics is None else {node.resolve_topic_name(t) for t in topics}
+        self.flush_interval = flush_interval
+        self.with_info = with_message_info
+        self.subscriptions: dict[str, Any] = {}
+        self.failed: set[str] = set()
+        node.create_timer(DISCOVERY_PERIOD_S, self.discover)
+        node.create_timer(min(flush_interval / 2, 0.25), self.flush_old_chunk)
+        self.discover()
+
+    def discover(self) -> None:
+        for name, types in self.node.get_topic_names_and_types():
+            if name in self.subscriptions or name in self.failed:
+                continue
+            if self.wanted is not None and name not in self.wanted:
+                continue
+            publishers = self.node.get_publishers_info_by_topic(name)
+            if not publishers:
+                continue  # only subscribers so far: wait for an offer
+            self.subscribe(name, types[0], publishers)
+            if len(types) > 1:
+                self.node.get_logger().warning(f"{name} has several types {types}; recording {types[0]}")
+
+    def subscribe(self, name: str, type_name: str, publishers: Sequence[Any]) -> None:
+        try:
+            msg_type = message_class(type_name)
+            schema = ros2_schemas.message_definition(type_name)
+            stamped = starts_with_header(parse_schema(type_name, schema), type_name)
+        except (ImportError, AttributeError, ValueError, CdrError) as exc:
+            self.failed.add(name)
+            self.node.get_logger().error(f"cannot record {name} ({type_name}): {exc}")
+            return
+        hashes = {str(p.topic_type_hash) for p in publishers} - {"INVALID"}
+        type_hash = hashes.pop() if len(hashes) == 1 else ros2_schemas.type_hash(type_name)
+        qos_yaml = ros2_schemas.offered_qos_yaml(p.qos_profile for p in publishers)
+        self.writer.add_topic(name, type_name, schema, qos_yaml, type_hash)
+        self.subscriptions[name] = self.node.create_subscription(
+            msg_type, name, self._callback(name, stamped), self._request_qos(publishers), raw=True)
+        self.node.get_logger().info(f"recording {name} ({type_name})")
+
+    @staticmethod
+    def _request_qos(publishers: Sequence[Any]) -> QoSProfile:
+        """Reliable / transient-local only when every publisher offers it (rosbag2's adaptation)."""
+        reliable = all(p.qos_profile.reliability == ReliabilityPolicy.RELIABLE for p in publishers)
+        latched = all(p.qos_profile.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publishers)
+        return QoSProfile(
+            history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+            reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+            durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
+
+    def _callback(self, topic: str, stamped: bool) -> Any:
+        write = self.writer.write
+        now = time.time_ns
+        if self.with_info:
+            def on_message_info(data: bytes, info: dict) -> None:
+                received = now()
+                write(topic, data, received, info.get("source_timestamp") or received)
+            return on_message_info
+        if stamped:
+            def on_stamped(data: bytes) -> None:
+                received = now()
+                write(topic, data, received, header_stamp_ns(data) or received)
+            return on_stamped
+
+        def on_message(data: bytes) -> None:
+            received = now()
+            write(topic, data, received, received)
+        return on_message
+
+    def flush_old_chunk(self) -> None:
+        if self.writer.pending_age() >= self.flush_interval:
+            self.writer.flush()
+
+
+def _make_executor(kind: str) -> tuple[Any, bool]:
+    """(executor, callbacks receive message info)."""
+    if kind == "events":
+        try:
+            from rclpy.experimental import EventsExecutor
+            return EventsExecutor(), False
+        except ImportError:
+            pass
+    from rclpy.executors import SingleThreadedExecutor
+    return SingleThreadedExecutor(), True
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the `recorder` executable."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parse_args(remove_ros_args(["recorder", *argv])[1:])
+    rclpy.init(args=["recorder", *argv], signal_handler_options=SignalHandlerOptions.NO)
+    stop = {"signal": None}
+
+    def on_signal(signum: int, _frame: Any) -> None:
+        stop["signal"] = signum
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    node = writer = None
+    try:
+        writer = Ros2BagWriter(args.output, compression=args.compression, chunk_size=args.chunk_size,
+                               split_size_bytes=args.max_bag_size or None,
+                               split_duration_s=args.max_bag_duration or None)
+        node = rclpy.create_node("recorder")
+        executor, with_info = _make_executor(args.executor)
+        executor.add_node(node)
+        Recorder(node, writer, None if args.all else args.topics, args.flush_interval, with_info)
+        print(f"recorder: recording to {writer.path}; topics: "
+              f"{'all' if args.all else ' '.join(args.topics)}", flush=True)
+        while stop["signal"] is None and rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (ValueError, FileExistsError) as exc:
+        print(f"recorder: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if writer is not None:
+            writer.close()
+            _print_summary(writer)
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    return 0
+
+
+def _print_summary(writer: Ros2BagWriter) -> None:
+    counts = writer.message_counts
+    files = ", ".join(str(p) for p in writer.file_paths)
+    print(f"recorder: wrote {sum(counts.values())} messages to {files}", flush=True)
+    for name in sorted(counts):
+        print(f"  {name}: {counts[name]} ({writer.topics[name].type_name})", flush=True)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
