@@ -1,0 +1,255 @@
+"""limb_driver: the simulated arm as a ROS 2 node, publishing what the encoders of the real limbs report.
+
+Publishes `limb_states` (JointState, limb_1..3: l [m], l' [m/s], F [N]) every simulation step (1 kHz),
+`sim/ee_pose` (ground truth, PoseStamped in arm_base) at pose_rate and `/diagnostics` (rate, timing,
+rejected inputs, mode). Subscribes `actuator_setpoints` (JointState, r_des [m]) and
+`sim/external_wrench` (WrenchStamped, arm_base, reference point, held until the next message).
+
+Timing: a 1 ms timer on the EventsExecutor wakes the loop; each wake runs as many simulator steps as the
+monotonic clock says are due (Pacer), so the simulation keeps real time on average even when a wake
+is late. Stamps are simulated time mapped onto the ROS clock at start-up (plus any skipped time), so
+consecutive limb_states stamps are exactly one step apart.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+
+import rclpy
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+
+from compliant_arm_control.arm_config import ArmConfigError
+from compliant_arm_control.controller_parameters import declare_parameters
+from compliant_arm_control.ros_arm_config import declare_arm_config
+
+from .driver_core import LIMB_NAMES, Pacer, TimingMonitor, parse_setpoints, parse_wrench
+from .driver_parameters import ENVIRONMENT_PARAMETERS, limb_driver_parameter_specs
+from .environment import EnvironmentConfigError, EnvironmentSettings
+from .sensors import SensorSettings
+from .simulator import SimulationError, Simulator
+
+# DiagnosticStatus levels as integers (the message constants are bytes)
+OK, WARN, ERROR = 0, 1, 2
+
+
+def _stamp(nanoseconds: int) -> Time:
+    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
+
+
+class LimbDriver(Node):
+    """Thin ROS wrapper around compliant_arm_sim.simulator.Simulator."""
+
+    def __init__(self) -> None:
+        super().__init__("limb_driver")
+        self.config = declare_arm_config(self)
+        values = declare_parameters(self, limb_driver_parameter_specs(self.config))
+        self.env_settings = EnvironmentSettings.from_parameters({k: values[k] for k in ENVIRONMENT_PARAMETERS})
+        self.sensor_settings = SensorSettings(values["sensor.noise_length"], values["sensor.noise_deflection"],
+                                              values["sensor.seed"], values["sensor.velocity_cutoff"])
+        self.period = 1.0 / values["rate"]
+        self.substeps = values["substeps"]
+        self.frame_id = values["frame_id"]
+        self.pose_every = max(1, round(values["rate"] / values["pose_rate"]))
+        self.sim = self._new_simulator()
+
+        self.counters = {"setpoints_received": 0, "setpoints_rejected": 0, "setpoints_clamped": 0,
+                         "wrenches_received": 0, "wrenches_rejected": 0, "simulation_faults": 0,
+                         "environment_changes": 0, "environment_refusals": 0}
+        self.last_rejection = ""
+        self.last_fault = ""
+        self._refused_at_last_report = 0
+        self.stroke_saturated = (False, False, False)
+
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.states_pub = self.create_publisher(JointState, "limb_states", qos)
+        self.pose_pub = self.create_publisher(PoseStamped, "sim/ee_pose", qos)
+        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointState, "actuator_setpoints", self._on_setpoints, qos)
+        self.create_subscription(WrenchStamped, "sim/external_wrench", self._on_wrench, qos)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+        self._state_msg = JointState()
+        self._state_msg.name = list(LIMB_NAMES)
+        self._pose_msg = PoseStamped()
+        self._pose_msg.header.frame_id = self.frame_id
+        self._start_ros_ns = self.get_clock().now().nanoseconds
+        self.pacer = Pacer(self.period, time.monotonic(), values["max_catch_up_steps"])
+        self.timing = TimingMonitor(self.period, window=max(100, int(2.0 / self.period)))
+        self.create_timer(self.period, self._tick)
+        self.create_timer(values["diagnostics_period"], self._publish_diagnostics)
+        self.get_logger().info(
+            f"limb_driver: {1.0 / self.period:.0f} Hz, mode {self.env_settings.mode}, "
+            f"{self.substeps} RK4 substep(s), arm home {self.config.geometry.home_pose.tolist()}")
+
+    def _new_simulator(self) -> Simulator:
+        return Simulator(self.config, step=self.period, substeps=self.substeps, sensors=self.sensor_settings,
+                         environment=self.env_settings)
+
+    # --- loop ---------------------------------------------------------------------------------------
+    def _tick(self) -> None:
+        count = self.pacer.due(time.monotonic())
+        for _ in range(count):
+            try:
+                reading = self.sim.step()
+            except SimulationError as exc:
+                self.counters["simulation_faults"] += 1
+                self.last_fault = str(exc)
+                self.get_logger().error(f"{exc}; restarting the simulation at home")
+                self._restart_simulation()
+                reading = self.sim.reading
+            self.pacer.done()
+            stamp_ns = self._start_ros_ns + round((reading.t + self.pacer.slip) * 1e9)
+            msg = self._state_msg
+            msg.header.stamp = _stamp(stamp_ns)
+            msg.position = list(reading.lengths)
+            msg.velocity = list(reading.velocities)
+            msg.effort = list(reading.forces)
+            self.states_pub.publish(msg)
+            self.timing.record(time.monotonic(), self.pacer.ideal_time(self.pacer.steps))
+            if self.sim.steps % self.pose_every == 0:
+                self._publish_pose(stamp_ns)
+
+    def _restart_simulation(self) -> None:
+        sim = self._new_simulator()
+        sim.set_actuator_setpoints(self.sim.actuator_setpoints)
+        sim.set_external_wrench(self.sim.external_wrench)
+        self.sim = sim
+
+    def _publish_pose(self, stamp_ns: int) -> None:
+        x, y, th = self.sim.pose
+        msg = self._pose_msg
+        msg.header.stamp = _stamp(stamp_ns)
+        msg.pose.position.x = x
+        msg.pose.position.y = y
+        msg.pose.orientation.z = math.sin(0.5 * th)
+        msg.pose.orientation.w = math.cos(0.5 * th)
+        self.pose_pub.publish(msg)
+
+    # --- inputs -------------------------------------------------------------------------------------
+    def _on_setpoints(self, msg: JointState) -> None:
+        self.counters["setpoints_received"] += 1
+        lp = self.config.limbs
+        decision = parse_setpoints(msg.name, msg.position, lp.stroke_min, lp.stroke_max)
+        if not decision.accepted:
+            self._reject("setpoints_rejected", f"actuator_setpoints refused: {decision.reason}")
+            return
+        if any(decision.clamped):
+            self.counters["setpoints_clamped"] += 1
+            self.last_rejection = f"actuator_setpoints: {decision.reason}"
+        self.stroke_saturated = decision.clamped
+        self.sim.set_actuator_setpoints(decision.setpoints)
+
+    def _on_wrench(self, msg: WrenchStamped) -> None:
+        self.counters["wrenches_received"] += 1
+        wrench, reason = parse_wrench(msg.header.frame_id, msg.wrench.force.x, msg.wrench.force.y,
+                                      msg.wrench.torque.z)
+        if wrench is None:
+            self._reject("wrenches_rejected", f"sim/external_wrench refused: {reason}")
+            return
+        self.sim.set_external_wrench(wrench)
+
+    def _reject(self, counter: str, text: str) -> None:
+        self.counters[counter] += 1
+        self.last_rejection = text
+        self.get_logger().warning(text, throttle_duration_sec=1.0)
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        changes = {}
+        for p in params:
+            if p.name in ENVIRONMENT_PARAMETERS:
+                value = p.value
+                changes[p.name] = value if isinstance(value, (str, bool, int, float)) else [float(v) for v in value]
+        if not changes:
+            return SetParametersResult(successful=True)
+        try:
+            settings = EnvironmentSettings.from_parameters(changes, base=self.env_settings)
+        except EnvironmentConfigError as exc:
+            self.counters["environment_refusals"] += 1
+            return SetParametersResult(successful=False, reason=str(exc))
+        if settings != self.env_settings:
+            self.env_settings = settings
+            self.sim.set_environment(settings)
+            self.counters["environment_changes"] += 1
+            self.get_logger().info(f"environment: {settings.mode} (changed {', '.join(sorted(changes))})")
+        return SetParametersResult(successful=True)
+
+    # --- diagnostics --------------------------------------------------------------------------------
+    def _publish_diagnostics(self) -> None:
+        timing = self.timing.summary()
+        target = 1.0 / self.period
+        status = DiagnosticStatus(name=f"{self.get_name()}: simulation", hardware_id="compliant_arm_sim")
+        level, problems = OK, []
+        if self.last_fault:
+            level = ERROR
+            problems.append(f"simulation fault: {self.last_fault}")
+        if timing["rate"] and timing["rate"] < 0.95 * target:
+            level = max(level, WARN)
+            problems.append(f"rate {timing['rate']:.0f} Hz below {target:.0f} Hz")
+        refused = self.counters["setpoints_rejected"] + self.counters["wrenches_rejected"]
+        if refused > self._refused_at_last_report:
+            level = max(level, WARN)
+            problems.append(f"{refused - self._refused_at_last_report} input(s) refused: {self.last_rejection}")
+        self._refused_at_last_report = refused
+        status.level = bytes([level])
+        status.message = "; ".join(problems) or f"running, mode {self.env_settings.mode}"
+        values = {
+            "mode": self.env_settings.mode,
+            "sim_time": f"{self.sim.t:.3f}",
+            "rate_hz": f"{timing['rate']:.1f}",
+            "target_rate_hz": f"{target:.1f}",
+            "interval_dev_p99_us": f"{timing['interval_p99_dev'] * 1e6:.0f}",
+            "lateness_p50_us": f"{timing['lateness_p50'] * 1e6:.0f}",
+            "lateness_p99_us": f"{timing['lateness_p99'] * 1e6:.0f}",
+            "lateness_max_us": f"{timing['lateness_max'] * 1e6:.0f}",
+            "overruns": str(self.pacer.overruns),
+            "skipped_time_s": f"{self.pacer.slip:.3f}",
+            **{k: str(v) for k, v in self.counters.items()},
+            "last_rejection": self.last_rejection,
+            "last_fault": self.last_fault,
+            "actuator_setpoints": ", ".join(f"{v:.6f}" for v in self.sim.actuator_setpoints),
+            "stroke_saturated": ", ".join(str(b).lower() for b in self.stroke_saturated),
+            "external_wrench": ", ".join(f"{v:.4g}" for v in self.sim.external_wrench),
+        }
+        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self.diag_pub.publish(array)
+
+
+def main(args=None) -> int:
+    """Run limb_driver until Ctrl-C; exit code 2 on a configuration error."""
+    from rclpy.experimental import EventsExecutor
+
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = LimbDriver()
+        executor = EventsExecutor()
+        executor.add_node(node)
+        # spin_once in a Python loop: EventsExecutor.spin() does not return on SIGINT (rclpy 7.1)
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ArmConfigError, EnvironmentConfigError, ValueError) as exc:
+        print(f"limb_driver: configuration error: {exc}", file=sys.stderr)
+        code = 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == "__main__":
+    sys.exit(main())
