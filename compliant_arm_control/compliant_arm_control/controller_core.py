@@ -1,0 +1,426 @@
+"""Pure Cartesian stiffness controller: control law per mode, runtime updates, ramps, bumpless start, safety.
+
+No ROS here: the node feeds `step()` with each limb state and `check_input()` from a timer, and passes
+parameter changes to `request_update()`, which validates them as a whole and refuses with a reason.
+The hot path (`step`) uses plain floats: stiffness.StiffnessLaw (forward kinematics, B, k = B^-1 K B^-T
+of eq 34 and r_des of eq 47), then the bumpless blend and the stroke and speed clamps.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from . import safety, stiffness
+from .arm_config import ArmConfig
+from .controller_parameters import (
+    FROM_ARM,
+    STIFFNESS_CONTROLLER_PARAMETERS,
+    check_value,
+    spec_table,
+)
+from .kinematics import KinematicsError, inverse_kinematics
+from .transmission import SingularityError, condition_number, force_transmission_matrix
+
+_SPECS = spec_table(STIFFNESS_CONTROLLER_PARAMETERS)
+
+Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+
+
+def _rows(matrix: np.ndarray) -> Rows:
+    """3x3 array -> rows of plain floats (for the scalar hot path)."""
+    return tuple(tuple(float(v) for v in row) for row in np.asarray(matrix, dtype=float))  # type: ignore[return-value]
+
+
+def default_parameters(config: ArmConfig) -> dict[str, Any]:
+    """Every controller parameter's default, with the arm-derived ones computed from `config`."""
+    home = config.geometry.home_pose
+    B = force_transmission_matrix(config.geometry, home)
+    derived = {
+        "cartesian_stiffness": stiffness.passive_stiffness(B, config.limbs.spring_stiffness).ravel().tolist(),
+        "home_pose": [float(v) for v in home],
+        "joint_stiffness": [float(v) for v in config.limbs.spring_stiffness],
+    }
+    return {s.name: (derived[s.name] if s.default == FROM_ARM else s.default) for s in STIFFNESS_CONTROLLER_PARAMETERS}
+
+
+def joint_preload(config: ArmConfig, home_pose: Sequence[float], wrench: Sequence[float]) -> tuple[float, ...]:
+    """Limb preload f_des = B^-1 w with B at the home pose (constant, as eq 47 takes it)."""
+    # 000_ce02b1a2665016a5.txt eqs 41 and 47
+    B = force_transmission_matrix(config.geometry, home_pose)
+    return tuple(float(v) for v in stiffness.limb_forces_for_wrench(B, wrench))
+
+
+class PoseWrenchEstimator:
+    """Pose X (forward kinematics) and external wrench W = -B F from one limb state, plain floats."""
+
+    def __init__(self, config: ArmConfig) -> None:
+        self._fk = stiffness.StiffnessLaw(config).fk
+
+    def estimate(
+        self, lengths: Sequence[float], forces: Sequence[float]
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """(pose, wrench); raises KinematicsError when no assembly has these lengths."""
+        # 000_ce02b1a2665016a5.txt eqs 1-5 (pose) and eq 41 (W_ext = -B F at rest)
+        pose = self._fk.solve(lengths[0], lengths[1], lengths[2])
+        B = self._fk.transmission_rows(*pose)
+        f0, f1, f2 = forces
+        wrench = tuple(-(row[0] * f0 + row[1] * f1 + row[2] * f2) for row in B)
+        return pose, wrench  # type: ignore[return-value]
+
+
+class StiffnessRamp:
+    """K interpolated linearly from the value applied when a target arrives to that target over a ramp time."""
+
+    def __init__(self, K: np.ndarray) -> None:
+        self._start = np.array(K, dtype=float)
+        self._target = np.array(K, dtype=float)
+        self._target_rows = _rows(self._target)
+        self._t0 = 0.0
+        self._duration = 0.0
+        self._t_end = -math.inf
+
+    @property
+    def target(self) -> np.ndarray:
+        return self._target.copy()
+
+    def retarget(self, K: np.ndarray, now: float, duration: float) -> None:
+        """Start ramping from the K applied at `now` to `K` over `duration` seconds."""
+        self._start = self.value(now)
+        self._target = np.array(K, dtype=float)
+        self._target_rows = _rows(self._target)
+        self._t0 = now
+        self._duration = duration
+        self._t_end = now + duration if duration > 0.0 else -math.inf
+
+    def fraction(self, now: float) -> float:
+        """Progress of the ramp in [0, 1]."""
+        if now >= self._t_end:
+            return 1.0
+        return max((now - self._t0) / self._duration, 0.0)
+
+    def value(self, now: float) -> np.ndarray:
+        """K applied at `now`."""
+        s = self.fraction(now)
+        return self._target.copy() if s >= 1.0 else self._start + s * (self._target - self._start)
+
+    def rows(self, now: float) -> Rows:
+        """K applied at `now` as rows of plain floats (no allocation once the ramp is over)."""
+        return self._target_rows if self.fraction(now) >= 1.0 else _rows(self.value(now))
+
+
+@dataclass
+class ControlOutput:
+    """One control cycle's result."""
+
+    setpoints: list[float]
+    stroke_saturated: list[bool]
+    speed_saturated: list[bool]
+
+
+@dataclass
+class UpdateResult:
+    """Outcome of a parameter update: refused updates carry a reason a user can act on."""
+
+    successful: bool
+    reason: str = ""
+
+
+@dataclass
+class ControllerSnapshot:
+    """Everything ControllerStatus reports."""
+
+    mode: str
+    target_stiffness: list[float]
+    applied_stiffness: list[float]
+    joint_stiffness: list[float]
+    actuator_setpoints: list[float]
+    limb_lengths: list[float]
+    limb_forces: list[float]
+    condition_number: float
+    stroke_saturated: list[bool]
+    speed_saturated: list[bool]
+    input_stale: bool
+    cycles: int
+    dropped_inputs: int
+    fault: str
+    level: int  # 0 OK, 1 WARN, 2 ERROR (diagnostic_msgs levels)
+    drops: dict[str, int] = field(default_factory=dict)
+
+
+class StiffnessControllerCore:
+    """The controller of 000_ce02b1a2665016a5.txt sec 3.2 with the safety layer around it."""
+
+    def __init__(self, config: ArmConfig, parameters: Mapping[str, Any] | None = None) -> None:
+        self.config = config
+        limbs = config.limbs
+        self._k_act = tuple(float(v) for v in limbs.spring_stiffness)
+        self._d = tuple(float(v) for v in limbs.free_length)
+        self._stroke = (limbs.stroke_min, limbs.stroke_max)
+        self._max_speed = limbs.max_speed
+        self._stiffness_law = stiffness.StiffnessLaw(config)
+        self._fk = self._stiffness_law.fk
+        self._home_tuple = tuple(float(v) for v in config.geometry.home_pose)
+
+        params = default_parameters(config)
+        params.update(parameters or {})
+        for name, value in params.items():
+            if name not in _SPECS:
+                raise ValueError(f"unknown controller parameter {name!r}")
+            reason = check_value(_SPECS[name], value)
+            if reason:
+                raise ValueError(reason)
+        self.params: dict[str, Any] = {}
+        self._pose: tuple[float, float, float] = self._home_tuple
+        result = self._validate(params, params)
+        if not result.successful:
+            raise ValueError(result.reason)
+        self.params = dict(params)
+        self._apply_derived(self.params)
+        self._ramp = StiffnessRamp(np.reshape(self.params["cartesian_stiffness"], (3, 3)))
+
+        self._drops = dict.fromkeys(safety.DROP_REASONS, 0)
+        self.cycles = 0
+        self._restart = True  # next valid sample starts bumplessly from the measured state
+        self._holding = False
+        self._last_input_time: float | None = None
+        self._last_stamp: int | None = None
+        self._prev: list[float] | None = None
+        self._prev_time = 0.0
+        self._blend_from: list[float] | None = None
+        self._blend_t0 = 0.0
+        self._lengths: tuple[float, float, float] = (math.nan,) * 3
+        self._forces: tuple[float, float, float] = (math.nan,) * 3
+        self._k: Rows = ((math.nan,) * 3,) * 3  # type: ignore[assignment]
+        self._stroke_hit = [False, False, False]
+        self._speed_hit = [False, False, False]
+
+    # ---- parameters -------------------------------------------------------------------------
+    def _apply_derived(self, params: Mapping[str, Any]) -> None:
+        self._mode = params["mode"]
+        self._home_lengths = tuple(float(v) for v in inverse_kinematics(self.config.geometry, params["home_pose"]))
+        self._joint_preload = joint_preload(self.config, params["home_pose"], params["preload_wrench"])
+        self._zero_preload = (0.0, 0.0, 0.0)
+        self._limb_k = tuple(float(v) for v in params["joint_stiffness"])
+        self._ramp_time = float(params["stiffness_ramp_time"])
+        self._timeout = float(params["input_timeout"])
+        self._max_force = float(params["max_limb_force"])
+
+    def current_condition_number(self) -> float:
+        """cond(B) at the last measured pose (home before any input)."""
+        try:
+            return condition_number(force_transmission_matrix(self.config.geometry, self._pose))
+        except KinematicsError:
+            return math.inf
+
+    def _validate(self, candidate: Mapping[str, Any], changes: Mapping[str, Any]) -> UpdateResult:
+        """Check a candidate parameter set; `changes` names what differs from the current one."""
+        for name, value in changes.items():
+            if name not in _SPECS:
+                return UpdateResult(False, f"{name} is not a parameter of the stiffness controller.")
+            reason = check_value(_SPECS[name], value)
+            if reason:
+                return UpdateResult(False, reason)
+        if "home_pose" in changes:
+            try:
+                inverse_kinematics(self.config.geometry, candidate["home_pose"])
+                force_transmission_matrix(self.config.geometry, candidate["home_pose"])
+            except KinematicsError as exc:
+                return UpdateResult(False, f"home_pose {list(candidate['home_pose'])} is not a pose of this arm: {exc}")
+        if "joint_stiffness" in changes:
+            for i, (k, k_act) in enumerate(zip(candidate["joint_stiffness"], self._k_act, strict=True)):
+                if not 0.0 < k <= k_act:
+                    return UpdateResult(
+                        False,
+                        f"joint_stiffness[{i}] = {k} N/m must be in (0, {k_act}] N/m: a series-elastic limb "
+                        "cannot be stiffer than its spring (eq 25).",
+                    )
+        if candidate["mode"] in ("cartesian_stiffness", "force") and any(
+            name in changes for name in ("cartesian_stiffness", "mode", "home_pose", "preload_wrench", "stiffness_envelope")
+        ):
+            return self._validate_stiffness(np.reshape(candidate["cartesian_stiffness"], (3, 3)), candidate)
+        return UpdateResult(True)
+
+    def _validate_stiffness(self, K: np.ndarray, candidate: Mapping[str, Any]) -> UpdateResult:
+        """K must pass the arm's achievability check at the current pose and not stiffen a near-singular arm."""
+        # Singularity is this controller's own rule (refuse only stiffening), so H1's limit is lifted.
+        check = stiffness.check_stiffness_request(
+            K,
+            self.config,
+            np.array(self._pose),
+            envelope=candidate["stiffness_envelope"],
+            preload=(
+                joint_preload(self.config, candidate["home_pose"], candidate["preload_wrench"])
+                if candidate["mode"] == "force" else None
+            ),
+            symmetry_tolerance=float(candidate["symmetry_tolerance"]),
+            max_condition=math.inf,
+        )
+        if not check.ok:
+            return UpdateResult(False, check.reason)
+        if self.params:  # not at construction: compare with the stiffness in force
+            cond = self.current_condition_number()
+            limit = float(candidate["max_condition_number"])
+            if safety.is_near_singular(cond, limit) and safety.raises_stiffness(K, self._ramp.target):
+                return UpdateResult(
+                    False,
+                    f"the arm is near a singular pose (cond(B) = {cond:.4g} > max_condition_number {limit:.4g}); "
+                    "only updates that do not stiffen it are accepted until it moves away.",
+                )
+        return UpdateResult(True)
+
+    def request_update(self, changes: Mapping[str, Any], now: float) -> UpdateResult:
+        """Validate `changes` (name -> value) as a whole; apply them all or nothing."""
+        changes = {name: _plain(value) for name, value in changes.items()}
+        candidate = dict(self.params)
+        candidate.update(changes)
+        result = self._validate(candidate, changes)
+        if not result.successful:
+            return result
+        law_changed = any(
+            name in changes and changes[name] != self.params[name]
+            for name in ("mode", "home_pose", "preload_wrench", "joint_stiffness")
+        )
+        self.params = candidate
+        self._apply_derived(candidate)
+        if "cartesian_stiffness" in changes:
+            self._ramp.retarget(np.reshape(candidate["cartesian_stiffness"], (3, 3)), now, self._ramp_time)
+        if law_changed and self._prev is not None:
+            self._start_blend(list(self._prev), now)
+        return UpdateResult(True)
+
+    # ---- control cycle ----------------------------------------------------------------------
+    def drop(self, kind: str) -> None:
+        """Count an input that was not used."""
+        self._drops[kind] = self._drops.get(kind, 0) + 1
+
+    def _start_blend(self, start: list[float], now: float) -> None:
+        self._blend_from = start
+        self._blend_t0 = now
+
+    def step(
+        self, lengths: Sequence[float], forces: Sequence[float], stamp_ns: int, now: float
+    ) -> ControlOutput | None:
+        """One cycle: setpoints for a validated limb state (None when it was dropped and counted)."""
+        if safety.is_out_of_order(stamp_ns, self._last_stamp):
+            self.drop("out_of_order")
+            return None
+        try:
+            law, pose = self._law(lengths, now)
+        except SingularityError:
+            self.drop("singular")
+            return None
+        except KinematicsError:
+            self.drop("no_assembly")
+            return None
+        self._pose = pose
+        self._last_stamp = stamp_ns
+        self._last_input_time = now
+        self._lengths = (lengths[0], lengths[1], lengths[2])
+        self._forces = (forces[0], forces[1], forces[2])
+        if self._restart:
+            present = list(safety.measured_actuator_positions(lengths, forces, self._k_act, self._d))
+            self._start_blend(present, now)
+            self._prev, self._prev_time = present, now
+            self._restart = self._holding = False
+        if self._blend_from is not None:
+            s = (now - self._blend_t0) / self._ramp_time if self._ramp_time > 0.0 else 1.0
+            if s >= 1.0:
+                self._blend_from = None
+            else:
+                law = safety.blend_setpoints(self._blend_from, law, s)
+        r, self._stroke_hit = safety.clamp_to_stroke(law, self._stroke[0], self._stroke[1])
+        r, self._speed_hit = safety.limit_speed(r, self._prev, self._max_speed * (now - self._prev_time))
+        self._prev, self._prev_time = r, now
+        self.cycles += 1
+        return ControlOutput(r, self._stroke_hit, self._speed_hit)
+
+    def _law(self, lengths: Sequence[float], now: float) -> tuple[list[float], tuple[float, float, float]]:
+        """Unclamped r_des of the current mode and the pose (forward kinematics of `lengths`)."""
+        mode = self._mode
+        if mode == "cartesian_stiffness" or mode == "force":
+            preload = self._joint_preload if mode == "force" else self._zero_preload
+            r, self._k, _, pose = self._stiffness_law.setpoints(
+                lengths, self._ramp.rows(now), preload, self._home_lengths
+            )
+            return list(r), pose
+        pose = self._fk.solve(lengths[0], lengths[1], lengths[2])
+        if mode == "passive":
+            return [0.0, 0.0, 0.0], pose
+        k, home, k_act, d = self._limb_k, self._home_lengths, self._k_act, self._d
+        return [stiffness.single_limb_setpoint(lengths[i], k[i], k_act[i], d[i], 0.0, home[i]) for i in range(3)], pose
+
+    def check_input(self, now: float) -> bool:
+        """Stale-input watchdog: True while limb_states are stale; entering it holds the actuators."""
+        if not safety.is_stale(self._last_input_time, now, self._timeout):
+            return False
+        if not self._holding and self._prev is not None:
+            self._holding = True
+        self._restart = True
+        self._last_stamp = None  # a restarted source may start its stamps again
+        self._blend_from = None
+        return True
+
+    @property
+    def holding(self) -> bool:
+        return self._holding
+
+    def hold_setpoints(self) -> list[float] | None:
+        """Where the actuators are held while the input is stale (the last setpoint sent)."""
+        return list(self._prev) if self._holding and self._prev is not None else None
+
+    # ---- status -----------------------------------------------------------------------------
+    @property
+    def dropped_inputs(self) -> int:
+        return sum(self._drops.values())
+
+    def snapshot(self, now: float) -> ControllerSnapshot:
+        """Status of the controller at `now`."""
+        stale = safety.is_stale(self._last_input_time, now, self._timeout)
+        cond = self.current_condition_number()
+        applied = self._ramp.value(now)
+        fault, level = "", 0
+        if self._last_input_time is None:
+            fault, level = "waiting for limb_states: no valid sample received yet", 1
+        elif stale:
+            age = now - self._last_input_time
+            fault, level = (
+                f"limb_states stale: last valid sample {age:.3f} s ago > input_timeout {self._timeout} s; "
+                "actuators held where they are",
+                2,
+            )
+        elif safety.is_near_singular(cond, float(self.params["max_condition_number"])):
+            fault, level = (
+                f"near-singular pose: cond(B) = {cond:.4g} > max_condition_number "
+                f"{self.params['max_condition_number']}; stiffer updates are refused",
+                1,
+            )
+        return ControllerSnapshot(
+            mode="hold" if self._holding else self._mode,
+            target_stiffness=self._ramp.target.ravel().tolist(),
+            applied_stiffness=applied.ravel().tolist(),
+            joint_stiffness=[float(v) for row in self._k for v in row],
+            actuator_setpoints=list(self._prev) if self._prev is not None else [math.nan] * 3,
+            limb_lengths=list(self._lengths),
+            limb_forces=list(self._forces),
+            condition_number=cond,
+            stroke_saturated=list(self._stroke_hit),
+            speed_saturated=list(self._speed_hit),
+            input_stale=stale,
+            cycles=self.cycles,
+            dropped_inputs=self.dropped_inputs,
+            fault=fault,
+            level=level,
+            drops=dict(self._drops),
+        )
+
+
+def _plain(value: Any) -> Any:
+    """Parameter values as plain Python (numpy / array.array -> list of float)."""
+    if isinstance(value, (str, bool, int, float)) or value is None:
+        return value
+    return [float(v) for v in value]

@@ -1,0 +1,186 @@
+"""Online identification of the achieved Cartesian stiffness from measured pose and wrench (pure numpy).
+
+Over a sliding window, regress the wrench change on the displacement about the window mean,
+dW = K dX (+ D dXdot), by least squares per wrench component, as the paper's experiments estimate the
+actual stiffness (000_ce02b1a2665016a5.txt sec 3.3, Table 1). Standard errors come from the residual
+variance. A window whose motion does not excite all three directions gives no number but a message
+naming the direction that is missing.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+AXES = ("x", "y", "θ")
+AXIS_UNITS = ("m", "m", "rad")
+
+
+@dataclass
+class StiffnessFit:
+    """Result of one window fit; stiffness and stderr are NaN when valid is False."""
+
+    stiffness: np.ndarray  # (3, 3) row-major K [N/m, N/rad; N, N m/rad]
+    stderr: np.ndarray  # (3, 3) same units
+    residual_rms: float  # RMS of the wrench residual, the three components stacked [N, N m]
+    samples: int
+    t_start: float
+    t_end: float
+    excitation: np.ndarray  # (3,) singular values of the centred displacement regressor / sqrt(n), SI
+    valid: bool
+    message: str
+    damping: np.ndarray | None = None  # (3, 3) D when fitted [N s/m, ...]
+
+
+def _invalid(samples: int, t0: float, t1: float, excitation: np.ndarray, message: str) -> StiffnessFit:
+    nan = np.full((3, 3), np.nan)
+    return StiffnessFit(nan, nan.copy(), math.nan, samples, t0, t1, excitation, False, message)
+
+
+def excitation_singular_values(dX: np.ndarray) -> np.ndarray:
+    """RMS motion along the principal directions of the centred displacements (SI, largest first)."""
+    n = max(dX.shape[0], 1)
+    s = np.linalg.svd(dX, compute_uv=False) / math.sqrt(n)
+    return np.pad(s, (0, 3 - s.size))
+
+
+def excitation_problem(dX: np.ndarray, min_motion: Sequence[float]) -> str | None:
+    """Sentence naming the direction the window does not excite (None when all three are excited)."""
+    rms = np.sqrt(np.mean(dX * dX, axis=0))
+    for axis, unit, value, limit in zip(AXES, AXIS_UNITS, rms, min_motion, strict=True):
+        if value < limit:
+            return f"too little motion in {axis}: {value:.2g} {unit} rms < {limit:g}"
+    # Each axis moves, but maybe only together: look for a combination (scaled by min_motion) that is still.
+    scale = np.asarray(min_motion, dtype=float)
+    scale = np.where(scale > 0.0, scale, 1.0)
+    _, s, vt = np.linalg.svd(dX / scale, full_matrices=False)
+    weakest = s[-1] / math.sqrt(dX.shape[0])
+    if weakest < 1.0:
+        v = vt[-1] / np.max(np.abs(vt[-1]))
+        combo = " ".join(f"{c:+.2f}{axis}" for c, axis in zip(v, AXES, strict=True) if abs(c) >= 0.05)
+        return (
+            f"too little independent motion along {combo} (x, y in units of min_motion): "
+            f"{weakest:.2g} x min_motion rms < 1; the directions move together"
+        )
+    return None
+
+
+def fit_stiffness(
+    t: np.ndarray,
+    X: np.ndarray,
+    W: np.ndarray,
+    min_motion: Sequence[float] = (1e-3, 1e-3, 1e-3),
+    min_samples: int = 50,
+    fit_damping: bool = False,
+) -> StiffnessFit:
+    """Least-squares K (and D) from samples t (n,), X (n, 3) poses, W (n, 3) external wrenches."""
+    # 000_ce02b1a2665016a5.txt eq 33 (dW = K dX), fitted as in sec 3.3
+    t = np.asarray(t, dtype=float)
+    X = np.asarray(X, dtype=float)
+    W = np.asarray(W, dtype=float)
+    n = t.size
+    t0, t1 = (float(t.min()), float(t.max())) if n else (math.nan, math.nan)
+    params = 6 if fit_damping else 3
+    if n < max(min_samples, params + 2):
+        return _invalid(n, t0, t1, np.zeros(3), f"too few samples: {n} < {max(min_samples, params + 2)}")
+    dX = X - X.mean(axis=0)
+    dW = W - W.mean(axis=0)
+    excitation = excitation_singular_values(dX)
+    problem = excitation_problem(dX, min_motion)
+    if problem:
+        return _invalid(n, t0, t1, excitation, problem)
+    A = dX
+    if fit_damping:
+        order = np.argsort(t, kind="stable")
+        ts, Xs = t[order], X[order]
+        keep = np.concatenate(([True], np.diff(ts) > 0.0))
+        ts, Xs = ts[keep], Xs[keep]
+        if ts.size < 3:
+            return _invalid(n, t0, t1, excitation, "cannot differentiate the pose: fewer than 3 distinct stamps")
+        # Velocity by central differences on the distinct stamps, read back at every sample's time.
+        V = np.column_stack([np.interp(t, ts, np.gradient(Xs[:, j], ts)) for j in range(3)])
+        A = np.hstack([dX, V - V.mean(axis=0)])
+    coef, _, rank, _ = np.linalg.lstsq(A, dW, rcond=None)
+    if rank < A.shape[1]:
+        return _invalid(n, t0, t1, excitation, f"regressor rank {rank} < {A.shape[1]}: motion too degenerate")
+    residual = dW - A @ coef
+    dof = n - A.shape[1] - 1  # the window mean costs one degree of freedom per component
+    sigma2 = np.sum(residual * residual, axis=0) / dof  # (3,) one per wrench component
+    cov_diag = np.diag(np.linalg.inv(A.T @ A))  # (p,)
+    K = coef[:3].T
+    stderr = np.sqrt(np.outer(sigma2, cov_diag[:3]))
+    damping = coef[3:].T if fit_damping else None
+    return StiffnessFit(
+        stiffness=K,
+        stderr=stderr,
+        residual_rms=float(np.sqrt(np.mean(residual * residual))),
+        samples=n,
+        t_start=t0,
+        t_end=t1,
+        excitation=excitation,
+        valid=True,
+        message="",
+        damping=damping,
+    )
+
+
+class SampleWindow:
+    """Ring buffer of (t, X, W) samples; `window(t_end, length)` returns those within the last `length` s."""
+
+    def __init__(self, capacity: int = 20000) -> None:
+        if capacity < 2:
+            raise ValueError(f"capacity must be at least 2 samples, got {capacity}")
+        self._t = np.full(capacity, np.nan)
+        self._x = np.zeros((capacity, 3))
+        self._w = np.zeros((capacity, 3))
+        self._next = 0
+        self._count = 0
+
+    def __len__(self) -> int:
+        return self._count
+
+    def add(self, t: float, pose: Sequence[float], wrench: Sequence[float]) -> None:
+        i = self._next
+        self._t[i] = t
+        self._x[i] = pose
+        self._w[i] = wrench
+        self._next = (i + 1) % self._t.size
+        self._count = min(self._count + 1, self._t.size)
+
+    def latest_time(self) -> float:
+        return float(np.nanmax(self._t)) if self._count else math.nan
+
+    def window(self, t_end: float, length: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Samples with t_end - length <= t <= t_end (any arrival order)."""
+        mask = (self._t >= t_end - length) & (self._t <= t_end)
+        return self._t[mask], self._x[mask], self._w[mask]
+
+
+class StampPairer:
+    """Pairs ee_pose and ee_wrench samples that carry the same stamp (the wrench estimator stamps both alike)."""
+
+    def __init__(self, max_pending: int = 64) -> None:
+        self._poses: dict[int, tuple[float, float, float]] = {}
+        self._wrenches: dict[int, tuple[float, float, float]] = {}
+        self._max = max_pending
+
+    def _push(self, mine: dict, other: dict, stamp: int, value) -> tuple | None:
+        if stamp in other:
+            return other.pop(stamp)
+        mine[stamp] = value
+        if len(mine) > self._max:
+            del mine[min(mine)]
+        return None
+
+    def add_pose(self, stamp_ns: int, pose: tuple[float, float, float]):
+        """Returns (pose, wrench) when the wrench of this stamp already arrived, else None."""
+        wrench = self._push(self._poses, self._wrenches, stamp_ns, pose)
+        return None if wrench is None else (pose, wrench)
+
+    def add_wrench(self, stamp_ns: int, wrench: tuple[float, float, float]):
+        """Returns (pose, wrench) when the pose of this stamp already arrived, else None."""
+        pose = self._push(self._wrenches, self._poses, stamp_ns, wrench)
+        return None if pose is None else (pose, wrench)

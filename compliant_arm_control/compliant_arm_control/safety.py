@@ -1,0 +1,138 @@
+"""Safety pieces of the stiffness controller, each a small function on plain floats (1 kHz loop).
+
+Input checks (names, lengths, finiteness, plausibility, stamp order), stale-input detection, stroke and
+speed clamps, the measured actuator position for bumpless start (eq 23 inverted), the bumpless blend,
+and the guards on stiffness updates near a singularity.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+LIMB_NAMES = ("limb_1", "limb_2", "limb_3")
+
+# Reasons an input is dropped (keys of the drop counters reported in status and /diagnostics).
+DROP_REASONS = ("names", "size", "not_finite", "implausible", "out_of_order", "no_assembly", "singular")
+
+
+class InvalidLimbState(ValueError):
+    """A limb_states message the controller cannot use; `kind` is one of DROP_REASONS."""
+
+    def __init__(self, kind: str, message: str) -> None:
+        super().__init__(message)
+        self.kind = kind
+
+
+def ordered_limb_state(
+    names: Sequence[str],
+    position: Sequence[float],
+    effort: Sequence[float],
+    max_force: float = math.inf,
+) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+    """(l, F) in limb order 1..3 from a JointState's fields; raise InvalidLimbState saying what is wrong."""
+    if len(names) != 3:
+        raise InvalidLimbState("names", f"need the 3 names {', '.join(LIMB_NAMES)}, got {list(names)}")
+    if len(position) != 3 or len(effort) != 3:
+        raise InvalidLimbState(
+            "size", f"need 3 positions and 3 efforts, got {len(position)} and {len(effort)}"
+        )
+    if tuple(names) == LIMB_NAMES:
+        l1, l2, l3 = position
+        f1, f2, f3 = effort
+    else:
+        try:
+            order = [list(names).index(n) for n in LIMB_NAMES]
+        except ValueError:
+            raise InvalidLimbState(
+                "names", f"names must be {', '.join(LIMB_NAMES)} in any order, got {list(names)}"
+            ) from None
+        l1, l2, l3 = (position[i] for i in order)
+        f1, f2, f3 = (effort[i] for i in order)
+    lengths = (float(l1), float(l2), float(l3))
+    forces = (float(f1), float(f2), float(f3))
+    # NaN fails every comparison, so `not (a < inf)` catches NaN and +-inf in one test.
+    for v in lengths + forces:
+        if not (-math.inf < v < math.inf):
+            raise InvalidLimbState("not_finite", f"limb lengths and forces must be finite, got {lengths}, {forces}")
+    if not (lengths[0] > 0.0 and lengths[1] > 0.0 and lengths[2] > 0.0):
+        raise InvalidLimbState("implausible", f"limb lengths must be positive, got {lengths} m")
+    if max(abs(forces[0]), abs(forces[1]), abs(forces[2])) > max_force:
+        raise InvalidLimbState("implausible", f"limb forces {forces} N exceed max_limb_force {max_force} N")
+    return lengths, forces
+
+
+def is_out_of_order(stamp_ns: int, last_stamp_ns: int | None) -> bool:
+    """True when a sample's stamp is older than the last accepted one (a late or replayed sample)."""
+    return last_stamp_ns is not None and stamp_ns < last_stamp_ns
+
+
+def is_stale(last_input_time: float | None, now: float, timeout: float) -> bool:
+    """True when no valid input arrived within `timeout` seconds (or none ever)."""
+    return last_input_time is None or now - last_input_time > timeout
+
+
+def measured_actuator_positions(
+    lengths: Sequence[float], forces: Sequence[float], spring_stiffness: Sequence[float], free_length: Sequence[float]
+) -> tuple[float, float, float]:
+    """Actuator positions r = l - d + F / K_act implied by a measured state."""
+    # 000_ce02b1a2665016a5.txt eq 23 solved for r
+    return tuple(
+        lengths[i] - free_length[i] + forces[i] / spring_stiffness[i] for i in range(3)
+    )  # type: ignore[return-value]
+
+
+def clamp_to_stroke(
+    setpoints: Sequence[float], stroke_min: float, stroke_max: float
+) -> tuple[list[float], list[bool]]:
+    """Setpoints limited to the actuator stroke, and which ones were limited."""
+    out, hit = [], []
+    for r in setpoints:
+        if r > stroke_max:
+            out.append(stroke_max)
+            hit.append(True)
+        elif r < stroke_min:
+            out.append(stroke_min)
+            hit.append(True)
+        else:
+            out.append(r)
+            hit.append(False)
+    return out, hit
+
+
+def limit_speed(
+    setpoints: Sequence[float], previous: Sequence[float], max_step: float
+) -> tuple[list[float], list[bool]]:
+    """Setpoints moved at most `max_step` (= max_speed * dt) from the previous ones, and which were limited."""
+    out, hit = [], []
+    for r, p in zip(setpoints, previous, strict=True):
+        if r - p > max_step:
+            out.append(p + max_step)
+            hit.append(True)
+        elif p - r > max_step:
+            out.append(p - max_step)
+            hit.append(True)
+        else:
+            out.append(r)
+            hit.append(False)
+    return out, hit
+
+
+def blend_setpoints(start: Sequence[float], law: Sequence[float], fraction: float) -> list[float]:
+    """Bumpless transfer: (1 - s) start + s law with s = fraction clipped to [0, 1]."""
+    s = 0.0 if fraction < 0.0 else 1.0 if fraction > 1.0 else fraction
+    return [a + s * (b - a) for a, b in zip(start, law, strict=True)]
+
+
+def raises_stiffness(new: np.ndarray, current: np.ndarray, tolerance: float = 1e-9) -> bool:
+    """True when `new` is stiffer than `current` in some direction (new - current not negative semidefinite)."""
+    diff = 0.5 * ((new - current) + (new - current).T)
+    scale = max(float(np.max(np.abs(current))), float(np.max(np.abs(new))), 1e-12)
+    return bool(np.max(np.linalg.eigvalsh(diff)) > tolerance * scale)
+
+
+def is_near_singular(condition: float, max_condition: float) -> bool:
+    """True when the condition number of B exceeds the limit (NaN counts as singular)."""
+    return not condition <= max_condition

@@ -1,0 +1,134 @@
+"""stiffness_controller: limb_states + Cartesian stiffness K -> actuator_setpoints (eq 47), every input.
+
+Subscribes  limb_states (sensor_msgs/JointState: l [m], F [N]).
+Publishes   actuator_setpoints (JointState, position = r_des [m], stamped with the input's stamp),
+            controller_status (compliant_arm_msgs/ControllerStatus, status_rate), /diagnostics.
+Parameters  controller_parameters.STIFFNESS_CONTROLLER_PARAMETERS and arm.* (config/arm.yaml);
+            cartesian_stiffness etc. change at runtime through the parameter services, validated whole.
+The control law runs in the subscription callback (no timer); a timer checks for stale input.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import SetParametersResult
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
+
+from compliant_arm_msgs.msg import ControllerStatus
+
+from .controller_core import StiffnessControllerCore, default_parameters
+from .controller_parameters import STIFFNESS_CONTROLLER_PARAMETERS, declare_parameters
+from .ros_arm_config import declare_arm_config, limb_qos, spin_node
+from .safety import LIMB_NAMES, InvalidLimbState, ordered_limb_state
+
+DIAGNOSTICS_PERIOD = 1.0  # [s] between /diagnostics reports unless the level changes
+
+
+class StiffnessControllerNode(Node):
+    """Thin ROS wrapper around StiffnessControllerCore."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("stiffness_controller", **kwargs)
+        config = declare_arm_config(self)
+        values = declare_parameters(self, STIFFNESS_CONTROLLER_PARAMETERS, default_parameters(config))
+        self.core = StiffnessControllerCore(config, values)
+        self._names = {spec.name for spec in STIFFNESS_CONTROLLER_PARAMETERS}
+        self._max_force = float(values["max_limb_force"])
+        self._last_drop = ""
+
+        self._setpoint = JointState()
+        self._setpoint.name = list(LIMB_NAMES)
+        self._setpoint_pub = self.create_publisher(JointState, "actuator_setpoints", limb_qos())
+        self._status_pub = self.create_publisher(ControllerStatus, "controller_status", 10)
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointState, "limb_states", self._on_limb_states, limb_qos())
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.create_timer(1.0 / float(values["status_rate"]), self._on_timer)
+        self._last_level = -1
+        self._last_diag = 0.0
+        self.get_logger().info(
+            f"stiffness_controller ready: mode {values['mode']}, K = {values['cartesian_stiffness']} (SI)"
+        )
+
+    def _on_limb_states(self, msg: JointState) -> None:
+        now = time.monotonic()
+        try:
+            lengths, forces = ordered_limb_state(msg.name, msg.position, msg.effort, self._max_force)
+        except InvalidLimbState as exc:
+            self.core.drop(exc.kind)
+            self._last_drop = str(exc)
+            return
+        stamp = msg.header.stamp
+        out = self.core.step(lengths, forces, stamp.sec * 1_000_000_000 + stamp.nanosec, now)
+        if out is None:
+            return
+        self._setpoint.header.stamp = stamp
+        self._setpoint.position = out.setpoints
+        self._setpoint_pub.publish(self._setpoint)
+
+    def _on_set_parameters(self, parameters) -> SetParametersResult:
+        changes = {p.name: p.value for p in parameters if p.name in self._names}
+        if not changes:
+            return SetParametersResult(successful=True)
+        result = self.core.request_update(changes, time.monotonic())
+        if result.successful:
+            self.get_logger().info(f"accepted parameter update: {sorted(changes)}")
+        else:
+            self.get_logger().warning(f"refused parameter update {sorted(changes)}: {result.reason}")
+        return SetParametersResult(successful=result.successful, reason=result.reason)
+
+    def _on_timer(self) -> None:
+        now = time.monotonic()
+        stale = self.core.check_input(now)
+        hold = self.core.hold_setpoints() if stale else None
+        stamp = self.get_clock().now().to_msg()
+        if hold is not None:
+            self._setpoint.header.stamp = stamp
+            self._setpoint.position = hold
+            self._setpoint_pub.publish(self._setpoint)
+        snap = self.core.snapshot(now)
+        msg = ControllerStatus()
+        msg.header.stamp = stamp
+        msg.header.frame_id = "arm_base"
+        for name in (
+            "mode", "target_stiffness", "applied_stiffness", "joint_stiffness", "actuator_setpoints",
+            "limb_lengths", "limb_forces", "condition_number", "stroke_saturated", "speed_saturated",
+            "input_stale", "cycles", "dropped_inputs", "fault",
+        ):
+            setattr(msg, name, getattr(snap, name))
+        self._status_pub.publish(msg)
+        if snap.level != self._last_level or now - self._last_diag >= DIAGNOSTICS_PERIOD:
+            self._publish_diagnostics(snap, stamp)
+            self._last_level, self._last_diag = snap.level, now
+
+    def _publish_diagnostics(self, snap, stamp) -> None:
+        values = [
+            KeyValue(key="mode", value=snap.mode),
+            KeyValue(key="cycles", value=str(snap.cycles)),
+            KeyValue(key="dropped_inputs", value=str(snap.dropped_inputs)),
+            KeyValue(key="condition_number", value=f"{snap.condition_number:.4g}"),
+            KeyValue(key="stroke_saturated", value=str(snap.stroke_saturated)),
+            KeyValue(key="speed_saturated", value=str(snap.speed_saturated)),
+            KeyValue(key="last_drop", value=self._last_drop),
+        ] + [KeyValue(key=f"dropped.{kind}", value=str(n)) for kind, n in snap.drops.items()]
+        status = DiagnosticStatus(
+            level=bytes([snap.level]),
+            name=f"{self.get_name()}: stiffness control",
+            message=snap.fault or f"running ({snap.mode})",
+            hardware_id="compliant_arm",
+            values=values,
+        )
+        self._diag_pub.publish(DiagnosticArray(header=Header(stamp=stamp), status=[status]))
+
+
+def main(args=None) -> None:
+    sys.exit(spin_node(StiffnessControllerNode, args))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,96 @@
+"""wrench_estimator: limb_states -> ee_pose (forward kinematics) and ee_wrench (-B F), at the input rate.
+
+Subscribes  limb_states (sensor_msgs/JointState: l [m], F [N]).
+Publishes   ee_pose (geometry_msgs/PoseStamped, frame arm_base, yaw = theta),
+            ee_wrench (geometry_msgs/WrenchStamped: external wrench on the end effector at rest),
+            both stamped with the input's stamp; /diagnostics every diagnostics_period.
+Limb lengths that no assembly satisfies, and malformed samples, give no output and are counted.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
+
+from .controller_core import PoseWrenchEstimator
+from .controller_parameters import WRENCH_ESTIMATOR_PARAMETERS, declare_parameters
+from .kinematics import KinematicsError
+from .ros_arm_config import declare_arm_config, limb_qos, spin_node
+from .safety import DROP_REASONS, InvalidLimbState, ordered_limb_state
+
+
+class WrenchEstimatorNode(Node):
+    """Thin ROS wrapper around PoseWrenchEstimator."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("wrench_estimator", **kwargs)
+        config = declare_arm_config(self)
+        values = declare_parameters(self, WRENCH_ESTIMATOR_PARAMETERS)
+        self._estimator = PoseWrenchEstimator(config)
+        self._pose = PoseStamped()
+        self._pose.header.frame_id = values["frame_id"]
+        self._wrench = WrenchStamped()
+        self._wrench.header.frame_id = values["frame_id"]
+        self._pose_pub = self.create_publisher(PoseStamped, "ee_pose", limb_qos())
+        self._wrench_pub = self.create_publisher(WrenchStamped, "ee_wrench", limb_qos())
+        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointState, "limb_states", self._on_limb_states, limb_qos())
+        self.create_timer(values["diagnostics_period"], self._publish_diagnostics)
+        self._published = 0
+        self._drops = dict.fromkeys(DROP_REASONS, 0)
+        self._drops_reported = 0
+        self._last_drop = ""
+
+    def _on_limb_states(self, msg: JointState) -> None:
+        try:
+            lengths, forces = ordered_limb_state(msg.name, msg.position, msg.effort)
+            (x, y, theta), (fx, fy, mz) = self._estimator.estimate(lengths, forces)
+        except InvalidLimbState as exc:
+            self._drops[exc.kind] += 1
+            self._last_drop = str(exc)
+            return
+        except KinematicsError as exc:
+            self._drops["no_assembly"] += 1
+            self._last_drop = str(exc)
+            return
+        pose = self._pose
+        pose.header.stamp = msg.header.stamp
+        p, q = pose.pose.position, pose.pose.orientation
+        p.x, p.y = x, y
+        q.z, q.w = math.sin(0.5 * theta), math.cos(0.5 * theta)
+        wrench = self._wrench
+        wrench.header.stamp = msg.header.stamp
+        wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.torque.z = fx, fy, mz
+        self._pose_pub.publish(pose)
+        self._wrench_pub.publish(wrench)
+        self._published += 1
+
+    def _publish_diagnostics(self) -> None:
+        dropped = sum(self._drops.values())
+        new = dropped - self._drops_reported
+        self._drops_reported = dropped
+        if new:
+            level, message = DiagnosticStatus.WARN, f"{new} limb states dropped since the last report: {self._last_drop}"
+        else:
+            level, message = DiagnosticStatus.OK, "running"
+        values = [KeyValue(key="published", value=str(self._published)),
+                  KeyValue(key="dropped_inputs", value=str(dropped))]
+        values += [KeyValue(key=f"dropped.{kind}", value=str(n)) for kind, n in self._drops.items()]
+        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: pose and wrench", message=message,
+                                  hardware_id="compliant_arm", values=values)
+        header = Header(stamp=self.get_clock().now().to_msg())
+        self._diag_pub.publish(DiagnosticArray(header=header, status=[status]))
+
+
+def main(args=None) -> None:
+    sys.exit(spin_node(WrenchEstimatorNode, args))
+
+
+if __name__ == "__main__":
+    main()

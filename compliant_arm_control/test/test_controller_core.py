@@ -1,0 +1,270 @@
+"""Controller core: the control law against the kinematics, ramps, bumpless start, validation, safety."""
+
+import math
+
+import numpy as np
+import pytest
+
+from compliant_arm_control.arm_config import ArmConfig
+from compliant_arm_control.controller_core import StiffnessControllerCore, StiffnessRamp, default_parameters
+from compliant_arm_control.kinematics import inverse_kinematics
+from compliant_arm_control.stiffness import limb_forces
+from compliant_arm_control.transmission import force_transmission_matrix
+
+CONFIG = ArmConfig.default()
+HOME = CONFIG.geometry.home_pose
+K_ACT = CONFIG.limbs.spring_stiffness
+D = CONFIG.limbs.free_length
+
+# Table 1 desired matrices (000_ce02b1a2665016a5.txt) in SI: N/cm x100, N (= N/rad) as is, N cm/rad / 100.
+TABLE1 = [
+    np.diag([175.0, 350.0, 22.6]),
+    np.array([[525.0, 175.0, 22.2], [175.0, 1751.0, 111.0], [22.2, 111.0, 113.0]]),
+    np.array([[525.0, -175.0, -22.2], [-175.0, 1751.0, 111.0], [-22.2, 111.0, 113.0]]),
+]
+
+
+def lengths_at(pose):
+    return [float(v) for v in inverse_kinematics(CONFIG.geometry, pose)]
+
+
+def settled_core(K=None, **params):
+    """A core past its start-up blend, fed at home with zero force (actuators at r = 0)."""
+    if K is not None:
+        params["cartesian_stiffness"] = np.ravel(K).tolist()
+    params.setdefault("stiffness_ramp_time", 0.0)
+    core = StiffnessControllerCore(CONFIG, params)
+    core.step(lengths_at(HOME), [0.0, 0.0, 0.0], 0, 0.0)
+    return core
+
+
+def steady_wrench(core, pose, t, stamp):
+    """External wrench at rest when the actuators sit at the controller's setpoints at `pose` (eq 23, 41)."""
+    l = lengths_at(pose)
+    out = core.step(l, [0.0, 0.0, 0.0], stamp, t)
+    F = limb_forces(l, out.setpoints, K_ACT, D)
+    return -force_transmission_matrix(CONFIG.geometry, pose) @ F
+
+
+def test_default_stiffness_is_the_motors_still_stiffness_of_the_paper():
+    K = np.reshape(default_parameters(CONFIG)["cartesian_stiffness"], (3, 3))
+    # 000_ce02b1a2665016a5.txt sec 3.3 nominal table: Kxx 8.756 N/cm, Kyy 43.78 N/cm, Kxy -8.756, Ktt 28240 N cm/rad
+    assert K[0, 0] == pytest.approx(875.6, rel=1e-3)
+    assert K[1, 1] == pytest.approx(4378.0, rel=1e-3)
+    assert K[0, 1] == pytest.approx(-875.6, rel=1e-3)
+    assert K[2, 2] == pytest.approx(282.4, rel=1e-3)
+
+
+def test_motors_still_stiffness_gives_zero_setpoints_at_home():
+    core = settled_core()
+    out = core.step(lengths_at(HOME), [0.0, 0.0, 0.0], 1, 1.0)
+    assert out.setpoints == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
+
+
+@pytest.mark.parametrize("K", TABLE1, ids=["table1_exp1", "table1_exp2", "table1_exp3"])
+def test_closed_loop_static_stiffness_matches_the_request(K):
+    """Central differences of the steady external wrench over small displacements reproduce K (eqs 34, 47)."""
+    core = settled_core(K)
+    h = np.array([1e-4, 1e-4, 1e-4])
+    measured = np.zeros((3, 3))
+    t = 1.0
+    for j in range(3):
+        step = np.zeros(3)
+        step[j] = h[j]
+        # advance time generously so the speed limit never binds
+        w_plus = steady_wrench(core, HOME + step, t, int(t * 1e9))
+        w_minus = steady_wrench(core, HOME - step, t + 1.0, int((t + 1.0) * 1e9))
+        t += 2.0
+        measured[:, j] = (w_plus - w_minus) / (2 * h[j])
+    np.testing.assert_allclose(measured, K, rtol=2e-3, atol=2e-3 * np.max(np.abs(K)))
+
+
+def test_force_mode_holds_the_preload_wrench_at_home():
+    w = np.array([2.0, -5.0, 0.3])
+    core = settled_core(mode="force", preload_wrench=w.tolist())
+    out = core.step(lengths_at(HOME), [0.0, 0.0, 0.0], 1, 1.0)
+    F = limb_forces(lengths_at(HOME), out.setpoints, K_ACT, D)
+    np.testing.assert_allclose(force_transmission_matrix(CONFIG.geometry, HOME) @ F, w, atol=1e-9)
+
+
+def test_single_limb_mode_gives_each_limb_its_own_spring_law():
+    k = [400.0, 900.0, 1751.0]
+    core = settled_core(mode="single_limb", joint_stiffness=k)
+    l0 = np.array(lengths_at(HOME))
+    l = l0 + np.array([0.003, -0.002, 0.001])
+    out = core.step(l.tolist(), [0.0, 0.0, 0.0], 1, 1.0)
+    F = limb_forces(l, out.setpoints, K_ACT, D)
+    # 000_ce02b1a2665016a5.txt eq 24 with f_des = 0: F = -K_des (l - l_o)
+    np.testing.assert_allclose(F, -np.array(k) * (l - l0), rtol=1e-9, atol=1e-9)
+
+
+def test_passive_mode_keeps_the_motors_at_zero():
+    core = settled_core(mode="passive")
+    out = core.step(lengths_at(HOME + [0.004, 0.0, 0.01]), [0.0, 0.0, 0.0], 1, 1.0)
+    assert out.setpoints == [0.0, 0.0, 0.0]
+
+
+def test_first_setpoint_is_the_present_actuator_position_then_ramps_into_the_law():
+    core = StiffnessControllerCore(CONFIG, {"cartesian_stiffness": TABLE1[0].ravel().tolist(),
+                                            "stiffness_ramp_time": 0.5})
+    r_present = np.array([0.010, -0.004, 0.002])
+    l = np.array(lengths_at(HOME + [0.003, 0.002, 0.01]))
+    F = limb_forces(l, r_present, K_ACT, D)
+    first = core.step(l.tolist(), F.tolist(), 0, 10.0)
+    np.testing.assert_allclose(first.setpoints, r_present, atol=1e-12)
+    law = settled_core(TABLE1[0]).step(l.tolist(), F.tolist(), 1, 1.0).setpoints
+    previous, t = np.array(first.setpoints), 10.0
+    for n in range(1, 700):
+        t = 10.0 + n * 1e-3
+        out = core.step(l.tolist(), F.tolist(), n, t)
+        step = np.abs(np.array(out.setpoints) - previous)
+        assert np.all(step <= CONFIG.limbs.max_speed * 1e-3 + 1e-12)
+        previous = np.array(out.setpoints)
+    np.testing.assert_allclose(previous, law, atol=1e-12)
+
+
+def test_ramp_interpolates_linearly_from_applied_to_target():
+    A, B = np.eye(3), 3.0 * np.eye(3)
+    ramp = StiffnessRamp(A)
+    ramp.retarget(B, now=1.0, duration=2.0)
+    np.testing.assert_allclose(ramp.value(1.0), A)
+    np.testing.assert_allclose(ramp.value(2.0), 2.0 * np.eye(3))
+    np.testing.assert_allclose(ramp.value(3.5), B)
+    # retargeting mid-ramp starts from what is applied then, so K never jumps
+    ramp.retarget(A, now=1.5, duration=1.0)
+    ramp2 = StiffnessRamp(A)
+    ramp2.retarget(B, now=1.0, duration=2.0)
+    np.testing.assert_allclose(ramp.value(1.5), ramp2.value(1.5))
+
+
+def test_stiffness_update_is_ramped_in_without_a_setpoint_jump():
+    core = settled_core(stiffness_ramp_time=1.0)
+    pose = HOME + [0.004, -0.003, 0.02]
+    l = lengths_at(pose)
+    before = core.step(l, [0.0] * 3, 1, 1.0).setpoints
+    assert core.request_update({"cartesian_stiffness": TABLE1[0].ravel().tolist()}, now=1.0).successful
+    at_update = core.step(l, [0.0] * 3, 2, 1.0).setpoints
+    np.testing.assert_allclose(at_update, before, atol=1e-12)
+    half = core.snapshot(1.5)
+    np.testing.assert_allclose(
+        half.applied_stiffness,
+        0.5 * (np.array(default_parameters(CONFIG)["cartesian_stiffness"]) + TABLE1[0].ravel()),
+    )
+    assert half.target_stiffness == pytest.approx(TABLE1[0].ravel().tolist())
+
+
+VALID = TABLE1[1].ravel().tolist()
+
+
+@pytest.mark.parametrize(
+    "value, words",
+    [
+        (VALID[:8], "exactly 9"),
+        ([math.nan] + VALID[1:], "finite"),
+        ([525.0, 175.0, 22.2, 0.0, 1751.0, 111.0, 22.2, 111.0, 113.0], "symmetric"),
+        ([525.0, 0.0, 0.0, 0.0, -1751.0, 0.0, 0.0, 0.0, 113.0], "must be > 0"),
+        ([525.0, 600.0, 0.0, 600.0, 525.0, 0.0, 0.0, 0.0, 113.0], "positive definite"),
+        (np.diag([1e5, 1e5, 1e3]).ravel().tolist(), "K_act"),
+        ("stiff", "list"),
+    ],
+    ids=["8_values", "nan", "asymmetric", "negative_diagonal", "indefinite", "too_stiff", "not_numbers"],
+)
+def test_invalid_stiffness_is_refused_with_a_reason_and_changes_nothing(value, words):
+    core = settled_core(TABLE1[0])
+    l = lengths_at(HOME + [0.002, 0.001, 0.005])
+    before = core.step(l, [0.0] * 3, 1, 1.0).setpoints
+    result = core.request_update({"cartesian_stiffness": value}, now=1.0)
+    assert not result.successful
+    assert words in result.reason
+    assert core.snapshot(2.0).target_stiffness == pytest.approx(TABLE1[0].ravel().tolist())
+    assert core.step(l, [0.0] * 3, 2, 2.0).setpoints == pytest.approx(before, abs=1e-15)
+
+
+def test_stiffness_needing_more_than_the_stroke_is_refused():
+    core = settled_core(stiffness_envelope=[0.03, 0.03, 0.1])
+    result = core.request_update({"cartesian_stiffness": np.diag([20.0, 40.0, 2.0]).ravel().tolist()}, 1.0)
+    assert not result.successful and "stroke" in result.reason
+    assert core.request_update({"stiffness_envelope": [0.01, 0.01, 0.05],
+                                "cartesian_stiffness": np.diag([20.0, 40.0, 2.0]).ravel().tolist()}, 1.0).successful
+
+
+def test_an_update_is_applied_all_or_nothing():
+    core = settled_core(TABLE1[0])
+    result = core.request_update({"cartesian_stiffness": VALID, "mode": "stiffest"}, now=1.0)
+    assert not result.successful and "mode" in result.reason
+    assert core.snapshot(1.0).target_stiffness == pytest.approx(TABLE1[0].ravel().tolist())
+    assert core.snapshot(1.0).mode == "cartesian_stiffness"
+
+
+def test_missing_parameters_take_their_defaults_and_unknown_ones_are_refused():
+    core = StiffnessControllerCore(CONFIG, {})
+    assert core.params == default_parameters(CONFIG)
+    assert "not a parameter" in core.request_update({"stifness": VALID}, 0.0).reason
+    with pytest.raises(ValueError, match="symmetric"):
+        StiffnessControllerCore(CONFIG, {"cartesian_stiffness": [1.0, 2.0, 0, 0, 1.0, 0, 0, 0, 1.0]})
+
+
+def test_joint_stiffness_above_the_spring_is_refused():
+    core = settled_core()
+    result = core.request_update({"joint_stiffness": [100.0, 2000.0, 100.0]}, 0.0)
+    assert not result.successful and "joint_stiffness[1]" in result.reason
+
+
+def test_near_singular_pose_refuses_only_stiffer_updates():
+    # cond(B) at home is about 4.7; a limit of 2 makes home count as near-singular
+    core = settled_core(TABLE1[1], max_condition_number=2.0)
+    stiffer = (TABLE1[1] * 1.2).ravel().tolist()
+    softer = (TABLE1[1] * 0.8).ravel().tolist()
+    refused = core.request_update({"cartesian_stiffness": stiffer}, 1.0)
+    assert not refused.successful and "singular" in refused.reason
+    assert core.request_update({"cartesian_stiffness": softer}, 1.0).successful
+    core.step(lengths_at(HOME), [0.0] * 3, 1, 1.0)
+    assert "near-singular" in core.snapshot(1.0).fault
+
+
+def test_out_of_order_and_unassemblable_inputs_are_dropped_and_counted():
+    core = settled_core()
+    assert core.step(lengths_at(HOME), [0.0] * 3, 100, 1.0) is not None
+    assert core.step(lengths_at(HOME), [0.0] * 3, 50, 1.001) is None
+    assert core.step([0.1, 2.0, 0.1], [0.0] * 3, 200, 1.002) is None
+    snap = core.snapshot(1.01)
+    assert snap.drops["out_of_order"] == 1 and snap.drops["no_assembly"] == 1
+    assert snap.dropped_inputs == 2 and snap.cycles == 2
+
+
+def test_stale_input_holds_the_last_setpoint_and_restarts_bumplessly():
+    core = settled_core(TABLE1[0], input_timeout=0.1, stiffness_ramp_time=0.2)
+    l = lengths_at(HOME + [0.003, 0.0, 0.0])
+    last = core.step(l, [0.0] * 3, 1, 1.0).setpoints
+    assert not core.check_input(1.05)
+    assert core.check_input(1.2)
+    assert core.holding and core.hold_setpoints() == last
+    snap = core.snapshot(1.2)
+    assert snap.mode == "hold" and snap.input_stale and snap.level == 2 and "stale" in snap.fault
+    # input resumes: first setpoint is the measured actuator position, even with an older stamp
+    r_now = np.array([0.002, 0.001, -0.001])
+    F = limb_forces(l, r_now, K_ACT, D)
+    out = core.step(l, F.tolist(), 0, 1.3)
+    np.testing.assert_allclose(out.setpoints, r_now, atol=1e-12)
+    assert not core.holding and core.snapshot(1.3).mode == "cartesian_stiffness"
+
+
+def test_mode_change_blends_from_the_last_setpoint():
+    core = settled_core(TABLE1[0], stiffness_ramp_time=0.5)
+    l = lengths_at(HOME + [0.004, 0.002, 0.01])
+    last = core.step(l, [0.0] * 3, 1, 1.0).setpoints
+    assert core.request_update({"mode": "passive"}, 1.0).successful
+    np.testing.assert_allclose(core.step(l, [0.0] * 3, 2, 1.0).setpoints, last, atol=1e-15)
+    np.testing.assert_allclose(core.step(l, [0.0] * 3, 3, 2.0).setpoints, [0.0] * 3, atol=1e-15)
+
+
+def test_setpoints_are_clamped_to_the_stroke_and_flagged():
+    core = settled_core(mode="passive", stiffness_ramp_time=0.0)
+    core.request_update({"mode": "single_limb", "joint_stiffness": [1.0, 1.0, 1.0]}, 1.0)
+    # a limb with almost no stiffness follows the length: 8 cm out needs r beyond the 5 cm stroke
+    l = np.array(lengths_at(HOME))
+    l[0] += 0.08
+    out = core.step(l.tolist(), [0.0] * 3, 5, 5.0)
+    assert out.setpoints[0] == CONFIG.limbs.stroke_max
+    assert out.stroke_saturated == [True, False, False]
+    assert core.snapshot(5.0).stroke_saturated == [True, False, False]
