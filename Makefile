@@ -3,6 +3,8 @@
 # what is already done. ROS traffic stays on loopback in a private network namespace where permitted.
 SHELL := /bin/bash
 IN_WORKSPACE := tools/isolated.sh bash -c
+# A ROS domain of this run's own (unless the caller chose one), so parallel runs cannot cross-talk.
+OWN_DOMAIN := export ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$((RANDOM % 200 + 1))}
 PYTEST_ARGS ?=
 
 .PHONY: all setup build test unit lint demo bench soak bags clean
@@ -26,16 +28,16 @@ unit: setup
 	@. tools/env.sh && python -m pytest -m "not soak" -k "not integration" $(PYTEST_ARGS)
 
 demo: setup
-	@$(IN_WORKSPACE) '. tools/env.sh && python tools/demo.py $(DEMO_ARGS)'
+	@$(IN_WORKSPACE) '. tools/env.sh && $(OWN_DOMAIN) && python tools/demo.py $(DEMO_ARGS)'
 
 bench: setup
-	@$(IN_WORKSPACE) '. tools/env.sh && python benchmarks/run_all.py $(BENCH_ARGS)'
+	@$(IN_WORKSPACE) '. tools/env.sh && $(OWN_DOMAIN) && python benchmarks/run_all.py $(BENCH_ARGS)'
 
 soak: setup
-	@$(IN_WORKSPACE) '. tools/env.sh && python benchmarks/soak.py $(SOAK_ARGS)'
+	@$(IN_WORKSPACE) '. tools/env.sh && $(OWN_DOMAIN) && python benchmarks/soak.py $(SOAK_ARGS)'
 
 bags: setup
-	@$(IN_WORKSPACE) '. tools/env.sh && python bags/make_bags.py'
+	@$(IN_WORKSPACE) '. tools/env.sh && $(OWN_DOMAIN) && python bags/make_bags.py'
 
 clean:
 	rm -rf build install log

@@ -79,6 +79,10 @@ fix_cmake_paths() {
 
 build_workspace() {
   local stamp="$ROOT/install/.built" want
+  # One build at a time: parallel `make test`/`./run` calls in one checkout wait here.
+  mkdir -p "$ROOT/log"
+  exec 9>"$ROOT/log/.build.lock"
+  flock 9
   want=$(cd "$ROOT" && find "${PACKAGES[@]}" -type f \( -name '*.py' -o -name '*.msg' -o -name '*.xml' \
     -o -name '*.txt' -o -name '*.yaml' -o -name '*.cfg' -o -name '*.json' \) -not -path '*/__pycache__/*' \
     -not -path '*/test/*' -print0 | sort -z | xargs -0 sha256sum | sha256sum | cut -c1-16)
