@@ -5,6 +5,17 @@ Publishes `limb_states` (JointState, limb_1..3: l [m], l' [m/s], F [N]) every si
 rejected inputs, mode). Subscribes `actuator_setpoints` (JointState, r_des [m]) and
 `sim/external_wrench` (WrenchStamped, arm_base, reference point, held until the next message).
 
+Model and integration (compliant_arm_sim.simulator): each step of 1/rate seconds (1 ms by default)
+holds the actuator setpoints (zero-order hold) and advances, per substep h = step / substeps
+(1 by default), the three 24 Hz servos with the exact discretisation of their linear loop (matrix
+exponential at h/2 and h; no step-size limit from the stiff servo) and the mechanism (end effector
++ end masses on the exact nonlinear kinematics) with classical 4th-order Runge-Kutta fed by those
+servo states; clamped and rigid-operator modes prescribe the pose exactly. With the default
+constants the fastest mechanism modes are the operator/grasp couplings at about 30 Hz (limbs
+8.4 Hz, wall 20 Hz), so omega h <= 0.3 at 1 ms, where RK4 is accurate to ~(omega h)^6/144 per step
+and slightly dissipative; stiffer walls or grips want more `substeps` (omega_max h < 0.5). The same
+model runs without ROS in compliant_arm_sim.batch.
+
 Timing: a 1 ms timer on the EventsExecutor wakes the loop; each wake runs as many simulator steps as the
 monotonic clock says are due (Pacer), so the simulation keeps real time on average even when a wake
 is late. Stamps are simulated time mapped onto the ROS clock at start-up (plus any skipped time), so
@@ -39,6 +50,8 @@ from .simulator import SimulationError, Simulator
 
 # DiagnosticStatus levels as integers (the message constants are bytes)
 OK, WARN, ERROR = 0, 1, 2
+# limb_states publisher history [messages]; other topics keep depth 10
+STATES_HISTORY = 100
 
 
 def _stamp(nanoseconds: int) -> Time:
@@ -70,7 +83,9 @@ class LimbDriver(Node):
         self.stroke_saturated = (False, False, False)
 
         qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
-        self.states_pub = self.create_publisher(JointState, "limb_states", qos)
+        # 100 ms of history at 1 kHz: a subscriber stalled on a busy machine catches up instead of losing samples
+        self.states_pub = self.create_publisher(
+            JointState, "limb_states", QoSProfile(depth=STATES_HISTORY, reliability=ReliabilityPolicy.RELIABLE))
         self.pose_pub = self.create_publisher(PoseStamped, "sim/ee_pose", qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "actuator_setpoints", self._on_setpoints, qos)
@@ -85,7 +100,7 @@ class LimbDriver(Node):
         self.pacer = Pacer(self.period, time.monotonic(), values["max_catch_up_steps"])
         self.timing = TimingMonitor(self.period, window=max(100, int(2.0 / self.period)))
         self.create_timer(self.period, self._tick)
-        self.create_timer(values["diagnostics_period"], self._publish_diagnostics)
+        self.create_timer(values["diagnostics_period"], self._diagnostics_tick)
         self.get_logger().info(
             f"limb_driver: {1.0 / self.period:.0f} Hz, mode {self.env_settings.mode}, "
             f"{self.substeps} RK4 substep(s), arm home {self.config.geometry.home_pose.tolist()}")
@@ -96,6 +111,20 @@ class LimbDriver(Node):
 
     # --- loop ---------------------------------------------------------------------------------------
     def _tick(self) -> None:
+        self._unless_shutting_down(self._run_due_steps)
+
+    def _diagnostics_tick(self) -> None:
+        self._unless_shutting_down(self._publish_diagnostics)
+
+    def _unless_shutting_down(self, work) -> None:
+        try:
+            work()
+        except Exception:
+            # Ctrl-C invalidates the context (and its publishers) while a timer callback may be running
+            if self.context.ok():
+                raise
+
+    def _run_due_steps(self) -> None:
         count = self.pacer.due(time.monotonic())
         for _ in range(count):
             try:

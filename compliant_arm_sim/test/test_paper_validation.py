@@ -1,7 +1,8 @@
 """The simulator reproduces the paper's one-limb results (000_ce02b1a2665016a5.txt sec 3.1.1 and sec 4).
 
 - Servo / force-control bandwidth with the end effector clamped: 24 Hz, found from simulated data as the
-  frequency where the phase of the measured force over the commanded force crosses -90 deg.
+  frequency where the phase of the measured force over the commanded force crosses -90 deg, both from
+  stepped sines and from a continuous sine sweep.
 - Fig 11 / eq 30: spring force over limb deflection of a limb running q_des = l (1 - K_des/K_act)
   (eq 29; eq 25 with l_o = home length) while the end effector is moved sinusoidally.
 All numbers come from the simulated encoders (quantised lengths and deflections).
@@ -11,6 +12,7 @@ import math
 
 import numpy as np
 import pytest
+from scipy import signal
 
 from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.stiffness import single_limb_setpoint
@@ -58,6 +60,34 @@ def test_force_control_bandwidth_with_the_end_effector_fixed_is_24_hz():
     # and the magnitude there is 1/(2 zeta) of the paper's constants, as a real servo loop would show
     assert abs(response[frequencies == 24.0][0]) == pytest.approx(
         abs(servo_transfer_function(24.0, *SERVO)), rel=0.02)
+
+
+def test_swept_sine_in_the_clamp_gives_the_24_hz_servo_bandwidth():
+    """A logarithmic sine sweep 2-60 Hz on limb 1's setpoint, end effector clamped, as a servo is measured.
+
+    The frequency response is Welch's H1 = P_uy / P_uu of the measured force over K_act r_des; the
+    setpoints are held for a step, so the estimate is divided by that hold, e^{-sT/2} sinc(fT).
+    """
+    step, duration, amplitude = 1e-3, 20.0, 0.0005  # 2 pi 60 Hz 0.5 mm = 0.19 m/s, inside the speed limit
+    sim = Simulator(CONFIG, step=step, environment=EnvironmentSettings(mode="clamped"))
+    result = run(sim, duration, lambda l, v, f, t: (
+        amplitude * signal.chirp(t, 2.0, duration, 60.0, method="logarithmic"), 0.0, 0.0))
+    u = K_ACT * result.setpoints[:, 0]
+    y = result.forces[:, 0] - result.forces[0, 0]
+    f, p_uy = signal.csd(u, y, fs=1.0 / step, nperseg=2048)
+    _, p_uu = signal.welch(u, fs=1.0 / step, nperseg=2048)
+    _, coherence = signal.coherence(u, y, fs=1.0 / step, nperseg=2048)
+    band = (f > 5.0) & (f < 45.0)
+    f, coherence = f[band], coherence[band]
+    response = (p_uy / p_uu)[band] * np.exp(1j * np.pi * f * step) / np.sinc(f * step)
+    assert coherence.min() > 0.99  # the estimate is meaningful over the whole band
+    phase = np.unwrap(np.angle(response))
+    i = int(np.argmax(phase < -math.pi / 2))
+    assert i > 0, f"phase never crossed -90 deg: {np.degrees(phase)}"
+    f90 = np.interp(-math.pi / 2, [phase[i], phase[i - 1]], [f[i], f[i - 1]])
+    assert f90 == pytest.approx(24.0, abs=1.0)
+    expected = servo_transfer_function(f, *SERVO)
+    assert np.max(np.abs(response - expected) / np.abs(expected)) < 0.03
 
 
 def limb_stiffness_response(k_des: float, frequency: float, amplitude: float, step: float) -> complex:
