@@ -81,6 +81,17 @@ class SuiteProcess:
         return self.popen.poll() is None
 
 
+def _die_with_parent() -> None:
+    """In the child: get SIGTERM when the starting process dies, so a killed test run leaves no node behind."""
+    try:
+        import ctypes
+
+        pr_set_pdeathsig = 1
+        ctypes.CDLL(None, use_errno=True).prctl(pr_set_pdeathsig, signal.SIGTERM)
+    except (OSError, AttributeError):
+        pass  # not Linux: the group's stop_all() at exit still applies
+
+
 class ProcessGroup:
     """Processes started together and stopped together."""
 
@@ -119,6 +130,7 @@ class ProcessGroup:
                 stdin=subprocess.DEVNULL,
                 env=ros_environment(self.domain_id),
                 start_new_session=True,
+                preexec_fn=_die_with_parent,
             )
         proc = SuiteProcess(node_name, popen, log_path, command)
         self.processes.append(proc)
