@@ -17,8 +17,13 @@ def default_grid(config: Any, half_width: float = 0.15, points: int = 121) -> tu
 
 
 def plot_workspace_map(path: str | Path, config: Any, theta: float = 0.0, xs: Sequence[float] | None = None,
-                       ys: Sequence[float] | None = None, max_condition: float | None = None) -> Path:
-    """det B [m] and log10 cond B over the grid at `theta` [rad]; unreachable poses hatched grey."""
+                       ys: Sequence[float] | None = None, max_condition: float | None = None,
+                       poses: np.ndarray | None = None, title: str | None = None) -> Path:
+    """det B [m] and log10 cond B over the grid at `theta` [rad]; unreachable poses greyed and hatched.
+
+    Colours span the reachable poses only (the mechanism never reaches the rest), so the variation
+    where the arm works is visible. `poses` (N, >= 2) [m] are drawn as the recorded path.
+    """
     # 000_ce02b1a2665016a5.txt eqs 6-7 and 16-22, via compliant_arm_control.design.workspace_map
     import matplotlib
 
@@ -35,22 +40,65 @@ def plot_workspace_map(path: str | Path, config: Any, theta: float = 0.0, xs: Se
     det, cond, reachable = workspace_map(config, xs, ys, theta, **kwargs)
     xs_mm, ys_mm = np.asarray(xs) * 1e3, np.asarray(ys) * 1e3
     home = np.asarray(config.geometry.home_pose, float) * [1e3, 1e3, 1.0]
-    fig, axes = plt.subplots(1, 2, figsize=(12, 5), sharey=True)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 5.6), sharey=True)
     panels = ((det, "det B [m]", "RdBu"), (np.log10(np.where(np.isfinite(cond), cond, np.nan)), "log10 cond B", "viridis"))
-    for ax, (value, label, cmap) in zip(axes, panels, strict=True):
-        mesh = ax.pcolormesh(xs_mm, ys_mm, value, shading="auto", cmap=cmap)
-        fig.colorbar(mesh, ax=ax, label=label)
-        ax.contour(xs_mm, ys_mm, np.nan_to_num(value, nan=0.0), levels=8, colors="k", linewidths=0.4, alpha=0.5)
-        ax.contourf(xs_mm, ys_mm, (~reachable).astype(float), levels=[0.5, 1.5], colors="none", hatches=["//"])
-        ax.contour(xs_mm, ys_mm, reachable.astype(float), levels=[0.5], colors="k", linewidths=1.2)
-        ax.plot(home[0], home[1], "k+", ms=12, mew=2, label="home")
-        ax.set_xlabel("x [mm]")
-        ax.set_title(f"{label} at θ = {theta:.3g} rad (hatched: unreachable)")
-        ax.set_aspect("equal")
+    with plt.rc_context({"hatch.color": "0.55", "hatch.linewidth": 0.5}):
+        for ax, (value, label, cmap) in zip(axes, panels, strict=True):
+            inside = value[reachable & np.isfinite(value)]
+            limits = (float(inside.min()), float(inside.max())) if inside.size else (None, None)
+            mesh = ax.pcolormesh(xs_mm, ys_mm, value, shading="auto", cmap=cmap, vmin=limits[0], vmax=limits[1])
+            fig.colorbar(mesh, ax=ax, label=label + " (range over the reachable poses)")
+            if inside.size and limits[1] > limits[0]:
+                ax.contour(xs_mm, ys_mm, np.where(reachable, value, np.nan), levels=np.linspace(*limits, 8)[1:-1],
+                           colors="k", linewidths=0.4, alpha=0.6)
+            ax.contourf(xs_mm, ys_mm, (~reachable).astype(float), levels=[0.5, 1.5], colors=["white"], alpha=0.6)
+            ax.contourf(xs_mm, ys_mm, (~reachable).astype(float), levels=[0.5, 1.5], colors="none", hatches=["/"])
+            ax.contour(xs_mm, ys_mm, reachable.astype(float), levels=[0.5], colors="k", linewidths=1.2)
+            if poses is not None and len(poses):
+                p = np.asarray(poses, float)
+                ax.plot(p[:, 0] * 1e3, p[:, 1] * 1e3, "-", color="tab:orange", lw=0.8, label="recorded motion")
+            ax.plot(home[0], home[1], "k+", ms=12, mew=2, label="home")
+            ax.set_xlabel("x [mm]")
+            ax.set_title(f"{label} at θ = {theta:.4f} rad (hatched: unreachable)", fontsize=10)
+            ax.set_aspect("equal")
     axes[0].set_ylabel("y [mm]")
     axes[0].legend(loc="upper right")
+    if title:
+        fig.suptitle(title)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def workspace_section(out_dir: str | Path, config: Any, results: Sequence[Any], name: str = "workspace_map.png",
+                      max_path_points: int = 20000) -> tuple[Path, str]:
+    """The report's det B / cond B map (at the recorded mean θ, with the recorded path) and its Markdown."""
+    # 000_ce02b1a2665016a5.txt eqs 6-7 (B) and 16-22 (singular configurations)
+    from compliant_arm_control.transmission import condition_number, force_transmission_matrix
+
+    poses = [r.poses for r in results if r.identification is not None and len(r.poses)]
+    path = np.concatenate(poses) if poses else np.zeros((0, 3))
+    theta = float(path[:, 2].mean()) if len(path) else float(config.geometry.home_pose[2])
+    pick = np.linspace(0, len(path) - 1, min(len(path), max_path_points)).astype(int) if len(path) else []
+    Path(out_dir).mkdir(parents=True, exist_ok=True)
+    png = plot_workspace_map(Path(out_dir) / name, config, theta, poses=path[pick] if len(path) else None,
+                             title="Transmission quality over the workspace")
+    lines = ["## Transmission quality over the workspace", "",
+             f"det B and the condition number of B over (x, y) at θ = {theta:.4f} rad "
+             + ("(the recorded mean), with the recorded end-effector path" if len(path) else "(home)")
+             + "; hatched poses are out of the actuators' stroke, on another "
+             "assembly branch or too ill-conditioned for the controller.", ""]
+    rows = []
+    for r in results:
+        if r.identification is None or not len(r.poses):
+            continue
+        mean = r.poses.mean(axis=0)
+        b = force_transmission_matrix(config.geometry, mean)
+        rows.append(f"| {r.index} | {mean[0]:.4f}, {mean[1]:.4f}, {mean[2]:.4f} | {np.linalg.det(b):.4g} | "
+                    f"{condition_number(b):.4g} |")
+    if rows:
+        lines += ["| segment | mean pose x, y, θ [m, m, rad] | det B [m] | cond B |", "|---|---|---|---|", *rows, ""]
+    lines += [f"![det B and condition number map]({name})", ""]
+    return png, "\n".join(lines)

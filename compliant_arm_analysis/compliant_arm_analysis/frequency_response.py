@@ -134,21 +134,25 @@ class FrequencyResponse:
 
 def uniform_resample(times: np.ndarray, *signals: np.ndarray, rate: float | None = None
                      ) -> tuple[np.ndarray, list[np.ndarray]]:
-    """Linear interpolation of signals sampled at `times` onto a uniform grid (median rate by default)."""
+    """Linear interpolation of signals sampled at `times` onto a uniform grid (mean rate by default)."""
     t = np.asarray(times, float)
     if len(t) < 16:
         raise ValueError(f"need at least 16 samples for a frequency response, got {len(t)}")
-    if rate is None:
-        rate = 1.0 / float(np.median(np.diff(t)))
+    if rate is None:  # the mean rate: receive times that arrive in bursts have a tiny median interval
+        rate = (len(t) - 1) / float(t[-1] - t[0]) if t[-1] > t[0] else float("nan")
     if not np.isfinite(rate) or rate <= 0:
         raise ValueError("sample times must increase")
     grid = t[0] + np.arange(int(np.floor((t[-1] - t[0]) * rate)) + 1) / rate
     return grid, [np.interp(grid, t, np.asarray(s, float)) for s in signals]
 
 
-def estimate_transfer_function(u: np.ndarray, y: np.ndarray, rate: float, resolution_hz: float = 0.25
-                               ) -> FrequencyResponse:
-    """Cross-spectral estimate H = P_uy / P_uu (Welch, Hann, 50 % overlap) of y/u sampled uniformly at `rate` [Hz]."""
+def estimate_transfer_function(u: np.ndarray, y: np.ndarray, rate: float, resolution_hz: float = 0.25,
+                               min_input_power: float = 1e-4) -> FrequencyResponse:
+    """Cross-spectral estimate H = P_uy / P_uu (Welch, Hann, 50 % overlap) of y/u sampled uniformly at `rate` [Hz].
+
+    Only frequencies the input excites are kept: P_uu at least `min_input_power` times its peak (a sweep's
+    band; outside it H is the ratio of two noise floors, with a spuriously high coherence).
+    """
     from scipy.signal import coherence, csd, welch  # scipy.signal imports slowly; only needed here
 
     u = np.asarray(u, float)
@@ -159,7 +163,7 @@ def estimate_transfer_function(u: np.ndarray, y: np.ndarray, rate: float, resolu
     f, puu = welch(u, fs=rate, nperseg=nperseg)
     _, puy = csd(u, y, fs=rate, nperseg=nperseg)
     _, coh = coherence(u, y, fs=rate, nperseg=nperseg)
-    keep = (f > 0) & (puu > 0)
+    keep = (f > 0) & (puu > 0) & (puu >= min_input_power * float(np.max(puu, initial=0.0)))
     return FrequencyResponse(f[keep], puy[keep] / puu[keep], coh[keep])
 
 
@@ -221,7 +225,7 @@ def analyse_limb_sweep(times: np.ndarray, lengths: np.ndarray, forces: np.ndarra
                        min_motion: float = 1e-5, hold_period: float | None = None) -> LimbSweep:
     """Servo q/q_des and stiffness F/l of `limb` from limb_states (N, 3) and actuator_setpoints (M, 3).
 
-    hold_period: how long each setpoint is held [s] (default: the median setpoint interval).
+    hold_period: how long each setpoint is held [s] (default: the mean setpoint interval).
     """
     t = np.asarray(times, float)
     length = np.asarray(lengths, float)[:, limb]
@@ -233,7 +237,8 @@ def analyse_limb_sweep(times: np.ndarray, lengths: np.ndarray, forces: np.ndarra
         ts = np.asarray(setpoint_times, float)
         q_des = np.interp(t, ts, np.asarray(setpoints, float)[:, limb]) + free_length
         if np.std(q_des) > min_motion:
-            delay = 0.5 * (float(np.median(np.diff(ts))) if hold_period is None else hold_period)
+            # half the mean setpoint interval (robust to setpoints received in bursts)
+            delay = 0.5 * (float(ts[-1] - ts[0]) / (len(ts) - 1) if hold_period is None else hold_period)
             grid, (u, y) = uniform_resample(t, q_des, q)
             raw = estimate_transfer_function(u, y, 1.0 / (grid[1] - grid[0]), resolution_hz)
             servo = FrequencyResponse(raw.frequency, raw.response * np.exp(2j * np.pi * raw.frequency * delay),
@@ -254,8 +259,10 @@ def analyse_limb_sweep(times: np.ndarray, lengths: np.ndarray, forces: np.ndarra
 
 
 def plot_bode(path: str | Path, measured: FrequencyResponse, model: dict[str, np.ndarray] | None, title: str,
-              magnitude_label: str, min_coherence: float = 0.5) -> Path:
-    """Bode plot (magnitude, phase) of a measured response with model curves {label: H(f_measured)}."""
+              magnitude_label: str, min_coherence: float = 0.5, frequency_marks: dict[str, float] | None = None,
+              phase_mark: float | None = None) -> Path:
+    """Bode plot (magnitude, phase) of a measured response with model curves {label: H(f_measured)};
+    `frequency_marks` {label: Hz} are drawn as vertical lines, `phase_mark` [deg] as a horizontal one."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -269,6 +276,13 @@ def plot_bode(path: str | Path, measured: FrequencyResponse, model: dict[str, np
         h = np.asarray(h)[np.isin(measured.frequency, good.frequency)]
         ax_m.loglog(good.frequency, np.abs(h), "--", label=label)
         ax_p.semilogx(good.frequency, np.degrees(np.unwrap(np.angle(h))), "--", label=label)
+    for (label, f_mark), style in zip((frequency_marks or {}).items(), (":", "-."), strict=False):
+        for ax in (ax_m, ax_p):
+            ax.axvline(f_mark, color="0.3", ls=style, lw=1.0, label=label if ax is ax_p else None)
+    if phase_mark is not None:
+        ax_p.axhline(phase_mark, color="0.6", lw=0.8)
+    if frequency_marks:
+        ax_p.legend(fontsize=8, loc="lower left")
     ax_m.set_ylabel(magnitude_label)
     ax_p.set_ylabel("phase [deg]")
     ax_p.set_xlabel("frequency [Hz]")

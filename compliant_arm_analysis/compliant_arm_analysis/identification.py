@@ -30,13 +30,15 @@ from dataclasses import dataclass
 import numpy as np
 
 from compliant_arm_control.arm_config import ArmGeometry
-from compliant_arm_control.kinematics import ForwardKinematics, KinematicsError
+
+from .batch_kinematics import BatchForwardKinematics, transmission_matrices
 
 AXES = ("x", "y", "θ")
 AXIS_UNITS = ("m", "m", "rad")
 WRENCH_UNITS = ("N", "N", "N·m")
 
 _CHUNK = 65536  # samples per regressor block: bounded memory on hour-long segments
+_FK_CHUNK = 32768  # samples per kinematics block (cache-sized temporaries; progress steps)
 _MAX_BATCHES = 200_000  # stored score batches for the long-run covariance
 
 
@@ -113,23 +115,30 @@ def _as_samples(name: str, a: np.ndarray | None, n: int | None = None) -> np.nda
 
 
 def excitation(displacements: np.ndarray) -> Excitation:
-    """Excitation measures of centred displacements (N, 3)."""
+    """Excitation measures of centred displacements (N, 3).
+
+    Singular values of the N x 3 regressor / sqrt(N) are the square roots of the eigenvalues of its 3 x 3
+    moment matrix, which is one pass over the data instead of an N x 3 SVD.
+    """
     d = np.asarray(displacements, float)
+    n = len(d)
+    if n == 0:
+        return Excitation(rms=np.zeros(3), singular_values=np.zeros(3), independence=0.0,
+                          weakest_direction=np.eye(3)[0])
     d = d - d.mean(axis=0)
-    n = max(len(d), 1)
-    rms = np.sqrt(np.mean(d**2, axis=0)) if len(d) else np.zeros(3)
-    sv = np.linalg.svd(d / np.sqrt(n), compute_uv=False) if len(d) else np.zeros(3)
-    scaled = d / np.where(rms > 0, rms, 1.0) / np.sqrt(n)
-    if len(d) >= 3 and np.all(rms > 0):
-        _, s, vt = np.linalg.svd(scaled, full_matrices=False)
-        independence, weakest = float(s[-1]), vt[-1]
+    gram = d.T @ d / n
+    rms = np.sqrt(np.maximum(np.diag(gram), 0.0))
+    sv = np.sqrt(np.maximum(np.linalg.eigvalsh(gram)[::-1], 0.0))
+    if n >= 3 and np.all(rms > 0):
+        values, vectors = np.linalg.eigh(gram / np.outer(rms, rms))  # of the unit-RMS-scaled axes
+        independence, weakest = float(np.sqrt(max(values[0], 0.0))), vectors[:, 0]
     else:
         independence, weakest = 0.0, np.eye(3)[int(np.argmin(rms))]
     return Excitation(rms=rms, singular_values=sv, independence=independence, weakest_direction=weakest)
 
 
 def _direction_text(v: np.ndarray) -> str:
-    v = v * np.sign(v[np.argmax(np.abs(v))])
+    v = v * np.sign(v[np.flatnonzero(np.abs(v) >= 0.05)[0]])  # first listed component positive
     return " ".join(f"{c:+.2f}·{a}" for c, a in zip(v, AXES, strict=True) if abs(c) >= 0.05)
 
 
@@ -239,7 +248,9 @@ def _weighted_fit(dx: np.ndarray, w: np.ndarray, v: np.ndarray | None, weights: 
     params = h_inv @ b
     row_params = np.stack([sel[r] @ params for r in range(3)], axis=1)  # (nz, 3)
 
-    # Pass 2: residuals, scores g_n = sum_r w_r^2 e_nr z_n M_r, AR(1) of the scores, batch sums.
+    # Pass 2: residuals, scores g_n = sum_r w_r^2 e_nr z_n M_r (one product with the stacked M_r), AR(1)
+    # of the scores, batch sums.
+    sel_stacked = sel.reshape(-1, p)
     batch = max(1, int(np.ceil(n / _MAX_BATCHES)))
     chunk = (_CHUNK // batch + 1) * batch
     residuals = np.empty_like(w)
@@ -251,7 +262,7 @@ def _weighted_fit(dx: np.ndarray, w: np.ndarray, v: np.ndarray | None, weights: 
         z = _base_columns(dx[sl], None if v is None else v[sl])
         e = w[sl] - z @ row_params
         residuals[sl] = e
-        g = sum((z * (w2[r] * e[:, r])[:, None]) @ sel[r] for r in range(3))
+        g = np.hstack([z * (w2[r] * e[:, r])[:, None] for r in range(3)]) @ sel_stacked
         gg0 += np.sum(g * g, axis=0)
         if last is not None:
             gg1 += last * g[0]
@@ -364,21 +375,6 @@ class CartesianSamples:
     first_error: str | None  # the kinematics error of the first invalid sample
 
 
-def transmission_matrices(geometry: ArmGeometry, poses: np.ndarray) -> np.ndarray:
-    """B(X) for many poses (N, 3, 3), column i = [u_i; (p_i - c) x u_i]; batched force_transmission_matrix."""
-    # 000_ce02b1a2665016a5.txt eq 6 (eqs 35-40 for the built arm)
-    x = np.asarray(poses, float)
-    c, s = np.cos(x[:, 2:3]), np.sin(x[:, 2:3])
-    body = geometry.moving_pivots
-    arm_x = c * body[:, 0] - s * body[:, 1]  # (N, 3) moving pivot minus reference point
-    arm_y = s * body[:, 0] + c * body[:, 1]
-    dx = x[:, 0:1] + arm_x - geometry.ground_pivots[:, 0]
-    dy = x[:, 1:2] + arm_y - geometry.ground_pivots[:, 1]
-    length = np.hypot(dx, dy)
-    ux, uy = dx / length, dy / length
-    return np.stack([ux, uy, arm_x * uy - arm_y * ux], axis=1)
-
-
 def cartesian_samples(geometry: ArmGeometry, lengths: np.ndarray, forces: np.ndarray,
                       length_rates: np.ndarray | None = None,
                       progress: Callable[[int, int], None] | None = None) -> CartesianSamples:
@@ -391,30 +387,30 @@ def cartesian_samples(geometry: ArmGeometry, lengths: np.ndarray, forces: np.nda
     f = np.asarray(forces, float)
     if lens.ndim != 2 or lens.shape[1] != 3 or f.shape != lens.shape:
         raise IdentificationError(f"lengths and forces must both be (N, 3), got {lens.shape} and {f.shape}")
-    fk = ForwardKinematics(geometry)
+    fk = BatchForwardKinematics(geometry)
     n = len(lens)
     poses = np.full((n, 3), np.nan)
+    wrenches = np.full((n, 3), np.nan)
     valid = np.isfinite(lens).all(axis=1) & np.isfinite(f).all(axis=1)
     first_error = None if valid.all() else "non-finite limb length or force"
-    step = max(1, n // 100)
-    solve = fk.solve
-    for i in range(n):
-        if valid[i]:
-            try:
-                poses[i] = solve(lens[i, 0], lens[i, 1], lens[i, 2])
-            except KinematicsError as exc:
-                valid[i] = False
-                first_error = first_error or str(exc)
-        if progress is not None and (i % step == 0 or i == n - 1):
-            progress(i + 1, n)
-    b = np.zeros((n, 3, 3))
-    if valid.any():
-        b[valid] = transmission_matrices(geometry, poses[valid])
-    wrenches = np.where(valid[:, None], -np.einsum("nij,nj->ni", b, np.nan_to_num(f)), np.nan)
-    velocities = None
-    if length_rates is not None:
-        rates = np.asarray(length_rates, float)
-        if rates.shape == lens.shape and np.isfinite(rates[valid]).all():
-            velocities = np.full((n, 3), np.nan)
-            velocities[valid] = np.linalg.solve(np.transpose(b[valid], (0, 2, 1)), rates[valid][..., None])[..., 0]
+    rates = None if length_rates is None else np.asarray(length_rates, float)
+    velocities = None if rates is None or rates.shape != lens.shape else np.full((n, 3), np.nan)
+    previous = None
+    for sl in _chunks(n, _FK_CHUNK):  # blocks that stay in cache; the last pose continues the next block
+        chunk_poses, chunk_valid, error = fk(lens[sl], previous)
+        if (valid[sl] & ~chunk_valid).any() and first_error is None:
+            first_error = error
+        ok = valid[sl] & chunk_valid
+        valid[sl] = ok
+        rows = np.flatnonzero(ok) + sl.start
+        poses[rows] = chunk_poses[ok]
+        b = transmission_matrices(geometry, poses[rows])
+        wrenches[rows] = -np.einsum("nij,nj->ni", b, f[rows])
+        if velocities is not None and len(rows):
+            velocities[rows] = np.linalg.solve(np.transpose(b, (0, 2, 1)), rates[rows][..., None])[..., 0]
+        previous = chunk_poses[-1] if len(chunk_poses) and chunk_valid[-1] else None
+        if progress is not None:
+            progress(sl.stop, n)
+    if velocities is not None and not np.isfinite(velocities[valid]).all():
+        velocities = None  # a rate is missing somewhere: the caller differentiates the poses instead
     return CartesianSamples(poses, wrenches, velocities, valid, first_error)

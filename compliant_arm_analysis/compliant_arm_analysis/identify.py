@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from .bag_reader import BagError, BagWarning, bag_files, read_bag
+from .design_plots import workspace_section
 from .identification import (
     AXES,
     IdentificationError,
@@ -69,11 +70,19 @@ fit (per segment):
   Times are seconds after the first message of the bag (receive time); time_origin is that instant
   (s since the epoch).
 
+report (--out DIR):
+  report.md / report.html: per segment the paper-style table (desired, identified ± stderr, the 2002
+  hardware's K for Table 1 experiments; SI beside N/cm, N/rad, N·cm/rad) and force-versus-displacement
+  plots per axis (Figs 13-15); sweep Bode plots; the det B / cond B map over the workspace at the
+  recorded mean θ with the recorded path (workspace_map.png); identification.json as --json.
+
 frequency response (sweep bags):
   --frequency-response LIMB analyses a sine sweep on limb LIMB (1-3, or "auto": the one limb whose
   setpoint moves): servo q/q_des with q = l + F/K_act and q_des = r_des + d (needs actuator_setpoints),
   its bandwidth as the -90 deg phase frequency (the paper's 24 Hz) and the -3 dB frequency, and F/l
-  beside eqs 30-31 when the limb length moves. Without the flag, a bag in which no segment can be
+  beside eqs 30-31 when the limb length moves. Time base: the limb_states header stamps (the sample
+  clock); each setpoint takes effect after the last limb_states sample received before it (transport
+  latency would otherwise shift the phase). Without the flag, a bag in which no segment can be
   identified but exactly one limb is driven is analysed this way automatically. JSON key
   "frequency_response"; plots in --out. The half-period delay of the setpoint staircase is removed
   ("hold_delay"); keep 2 pi f A below the actuator speed limit or the saturated servo lags more.
@@ -128,6 +137,7 @@ class Recording:
     setpoints: np.ndarray | None
     setpoints_t: np.ndarray | None
     warnings: list[str]
+    stamps: np.ndarray | None = None  # limb_states header stamps (the sample clock), same origin as t
 
 
 def _bag_topics(files: Sequence[Path]) -> list[str] | None:
@@ -239,7 +249,8 @@ def load_recording(path: str | Path, progress: Progress | None = None) -> Record
         t=rel(limb), lengths=_joint_columns(limb, limb.topic, "position"),
         rates=_joint_columns(limb, limb.topic, "velocity"), forces=_joint_columns(limb, limb.topic, "effort"),
         origin_ns=origin, status=status, status_t=None if status is None else rel(status), events=events,
-        setpoints=sp, setpoints_t=sp_t, warnings=messages)
+        setpoints=sp, setpoints_t=sp_t, warnings=messages,
+        stamps=(np.asarray(limb.publish_time, np.int64) - origin) * 1e-9)
 
 
 def find_segments(rec: Recording, settle_time: float) -> tuple[list[Segment], str | None]:
@@ -315,6 +326,28 @@ def _load_config(path: str | None) -> Any:
         return ArmConfig.default()
 
 
+def sample_clock_times(rec: Recording) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:
+    """Times of limb_states and actuator_setpoints on the limb_states' own sample clock, for a sweep.
+
+    Receive times carry the transport's latency and jitter, which shift the servo phase (1 ms is 8.6°
+    at 24 Hz). So limb_states are placed at their header stamps (the instants the encoders were read),
+    and a setpoint received after sample k (and before k+1) holds from t_k on: a driver applies a
+    setpoint from its next step, and the recorder sees both topics in the order the driver does. The
+    setpoints come back as that zero-order hold, one per step (the last received if several were).
+    Falls back to receive times when the stamps do not increase (unstamped or restarted clocks).
+    Returns (sample times, setpoint times, setpoints).
+    """
+    if rec.setpoints is None or rec.stamps is None or len(rec.t) < 2 or not np.all(np.diff(rec.stamps) > 0) \
+            or not np.all(np.diff(rec.t) >= 0):
+        return rec.t, rec.setpoints_t, rec.setpoints
+    after = np.searchsorted(rec.t, rec.setpoints_t, side="right") - 1  # last sample received before
+    # the setpoint in effect over each step [t_k, t_k+1): the last one received after sample k or earlier
+    current = np.searchsorted(after, np.arange(len(rec.t)), side="right") - 1
+    steps = np.flatnonzero(current >= 0)
+    period = float(np.median(np.diff(rec.stamps)))
+    return rec.stamps, rec.stamps[steps] + 1e-3 * period, rec.setpoints[current[steps]]
+
+
 def _limb_sweep(rec: Recording, config: Any, limb: int | None, k_des: float | None
                 ) -> tuple[dict[str, Any], Any, Any, float | None]:
     from .frequency_response import LimbModel, analyse_limb_sweep, sweep_limb
@@ -326,7 +359,8 @@ def _limb_sweep(rec: Recording, config: Any, limb: int | None, k_des: float | No
             raise IdentifyError("no single limb is driven in this bag (setpoints/lengths of two or more limbs "
                                 "move); give --frequency-response 1, 2 or 3")
     model = LimbModel.from_limb_parameters(config.limbs, limb)
-    sweep = analyse_limb_sweep(rec.t, rec.lengths, rec.forces, limb, model, rec.setpoints_t, rec.setpoints,
+    t, sp_t, sp = sample_clock_times(rec)
+    sweep = analyse_limb_sweep(t, rec.lengths, rec.forces, limb, model, sp_t, sp,
                                free_length=float(config.limbs.free_length[limb]))
     source = "argument" if k_des is not None else None
     if k_des is None and rec.status is not None and "joint_stiffness" in rec.status.fields:
@@ -449,6 +483,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if sweep is not None:
             paths, section = write_sweep_plots(args.out, sweep[1], sweep[2], sweep[3])
             sections.append(section)
+        png, section = workspace_section(args.out, config, results)
+        paths.append(png)
+        sections.append(section)
         preamble = [f"Bag: `{Path(args.bag).name}`; time origin {rec.origin_ns * 1e-9:.3f} s (epoch); "
                     f"settle time {args.settle_time} s; damping term {'off' if args.no_damping else 'on'}."]
         write_report(args.out, results, preamble=preamble, extra_sections=sections, json_doc=doc,
@@ -460,9 +497,12 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(_text_summary(results))
         if sweep is not None:
             fr = sweep[0]
-            print(f"limb {fr['limb']} sweep: servo -90° at "
-                  f"{fr['phase_crossover_hz'] if fr['phase_crossover_hz'] is None else round(fr['phase_crossover_hz'], 2)} Hz"
-                  f" (model {fr['model']['natural_frequency_hz']:.2f} Hz), -3 dB at {fr['minus_3db_hz']} Hz")
+            def hz(v: float | None) -> str:
+                return "— (not crossed)" if v is None else f"{v:.2f} Hz"
+
+            print(f"limb {fr['limb']} sweep: servo -90° at {hz(fr['phase_crossover_hz'])} (model "
+                  f"{fr['model']['natural_frequency_hz']:.2f} Hz), -3 dB at {hz(fr['minus_3db_hz'])} (model "
+                  f"{fr['model']['minus_3db_hz']:.2f} Hz)")
     if not any(r.identification for r in results) and sweep is None:
         reasons = "; ".join(f"segment {r.index} (t = {r.segment.t_start:.2f} … {r.segment.t_end:.2f} s): {r.error}"
                             for r in results) or "no segment left after dropping the settle time"

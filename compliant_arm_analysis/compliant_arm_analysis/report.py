@@ -212,7 +212,8 @@ def plot_force_displacement(path: str | Path, r: SegmentResult) -> Path:
         ax.set_ylabel(ylabels[a])
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize=7)
-    fig.suptitle(f"segment {r.index}: t = {r.segment.t_start:.2f} … {r.segment.t_end:.2f} s")
+    fig.suptitle(f"segment {r.index}: t = {r.segment.t_start:.2f} … {r.segment.t_end:.2f} s"
+                 + (f" — Table 1 experiment {r.table1.number} (cf. Figs 13–15)" if r.table1 else ""))
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)
@@ -381,9 +382,13 @@ def write_sweep_plots(out_dir: str | Path, sweep: Any, model: Any, k_des: float 
     lines = [f"## Frequency response of limb {sweep.limb + 1}", ""]
     if sweep.servo is not None:
         f = sweep.servo.frequency
+        marks = {f"model −90° at {servo_natural_frequency_hz(model):.2f} Hz": servo_natural_frequency_hz(model)}
+        if sweep.phase_crossover_hz is not None:
+            marks[f"measured −90° at {sweep.phase_crossover_hz:.2f} Hz"] = sweep.phase_crossover_hz
         paths.append(plot_bode(out / "frequency_response_servo.png", sweep.servo,
                                {"model K2/(m2 s²+b2 s+K2)": servo_response(model, f)},
-                               f"limb {sweep.limb + 1}: servo q/q_des", "|q / q_des|"))
+                               f"limb {sweep.limb + 1}: servo q/q_des", "|q / q_des|", frequency_marks=marks,
+                               phase_mark=-90.0))
         measured = "—" if sweep.phase_crossover_hz is None else f"{sweep.phase_crossover_hz:.2f} Hz"
         measured3 = "—" if sweep.minus_3db_hz is None else f"{sweep.minus_3db_hz:.2f} Hz"
         lines += ["| servo bandwidth | measured | model |", "|---|---|---|",

@@ -344,3 +344,31 @@ def test_bad_options_exit_2(status_bag, capsys):
     with pytest.raises(SystemExit) as exc:
         main([str(status_bag), "--frequency-response", "4"])
     assert exc.value.code == 2
+
+
+def test_sweep_times_put_each_setpoint_where_the_driver_applied_it():
+    """Setpoint i answers sample i but arrives d_i steps late (transport); the sweep's time base must
+    hold it from the sample after which it was received, whatever its own receive time says."""
+    from compliant_arm_analysis.identify import Recording, sample_clock_times
+
+    rng = np.random.default_rng(4)
+    n = 400
+    stamps = 5.0 + 1e-3 * np.arange(n)  # the sample clock
+    state_log = stamps + rng.uniform(1e-4, 3e-4, n)  # received a little later, with jitter
+    late = rng.choice([0, 0, 0, 1, 2], n)  # steps each answer misses
+    setpoints_log = stamps + 1e-3 * late + rng.uniform(3.5e-4, 9e-4, n)  # after sample i + late_i, before the next
+    values = np.column_stack([np.arange(n) * 1e-6, np.zeros(n), np.zeros(n)])
+    order = np.argsort(setpoints_log, kind="stable")
+    rec = Recording(t=state_log, lengths=np.zeros((n, 3)), rates=np.zeros((n, 3)), forces=np.zeros((n, 3)),
+                    origin_ns=0, status=None, status_t=None, events=[], setpoints=values[order],
+                    setpoints_t=setpoints_log[order], warnings=[], stamps=stamps)
+    t, sp_t, sp = sample_clock_times(rec)
+    np.testing.assert_array_equal(t, stamps)
+    # the driver's truth: over step [t_k, t_k+1) it holds the newest arrival among answers i with i + late_i <= k
+    arrived_by = (np.arange(n) + late)[order]
+    first = int(arrived_by.min())
+    in_effect = [values[order][np.flatnonzero(arrived_by <= k)[-1], 0] for k in range(first, n)]
+    np.testing.assert_allclose(sp_t - stamps[first:], 1e-6, rtol=0, atol=1e-12)  # just after t_k
+    # the last step's setpoint acts on no recorded sample (and may have arrived steps after it)
+    np.testing.assert_array_equal(sp[:-1, 0], in_effect[:-1])
+    assert np.sum(sp[:, 0] != values[first:, 0]) > 50  # the late answers really moved the staircase

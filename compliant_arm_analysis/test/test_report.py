@@ -160,3 +160,21 @@ def test_workspace_map_plot(tmp_path):
     assert reachable[20, 20] and not reachable.all()
     png = plot_workspace_map(tmp_path / "map.png", config, 0.0, xs, ys)
     assert png.read_bytes()[:4] == b"\x89PNG" and png.stat().st_size > 20_000
+
+
+def test_workspace_section_maps_the_recorded_motion_and_gives_det_b_at_its_mean_pose(identified, tmp_path):
+    from compliant_arm_analysis.design_plots import workspace_section
+    from compliant_arm_control.transmission import condition_number
+
+    r, _ = identified
+    config = ArmConfig.default()
+    png, text = workspace_section(tmp_path / "out", config, [r])
+    assert png.read_bytes()[:4] == b"\x89PNG" and png.stat().st_size > 20_000
+    mean = r.poses.mean(axis=0)
+    b = force_transmission_matrix(config.geometry, mean)
+    row = next(line for line in text.splitlines() if line.startswith("| 1 |"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[2] == f"{np.linalg.det(b):.4g}" and cells[3] == f"{condition_number(b):.4g}"
+    assert f"θ = {mean[2]:.4f} rad (the recorded mean)" in text and "![det B and condition number map]" in text
+    _, home_only = workspace_section(tmp_path / "sweep", config, [])
+    assert "(home)" in home_only and "| segment |" not in home_only
