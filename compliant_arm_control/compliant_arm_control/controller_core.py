@@ -9,7 +9,7 @@ of eq 34 and r_des of eq 47), then the bumpless blend and the stroke and speed c
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -176,6 +176,8 @@ class StiffnessControllerCore:
                 raise ValueError(reason)
         self.params: dict[str, Any] = {}
         self._pose: tuple[float, float, float] = self._home_tuple
+        self._cond_pose: tuple[float, float, float] | None = None
+        self._cond = math.inf
         result = self._validate(params, params)
         if not result.successful:
             raise ValueError(result.reason)
@@ -200,10 +202,15 @@ class StiffnessControllerCore:
         self._speed_hit = [False, False, False]
 
     # ---- parameters -------------------------------------------------------------------------
-    def _apply_derived(self, params: Mapping[str, Any]) -> None:
+    def _apply_derived(self, params: Mapping[str, Any], changed: Iterable[str] | None = None) -> None:
+        """Cache what the loop needs from `params`; the kinematics only when home or preload `changed`."""
         self._mode = params["mode"]
-        self._home_lengths = tuple(float(v) for v in inverse_kinematics(self.config.geometry, params["home_pose"]))
-        self._joint_preload = joint_preload(self.config, params["home_pose"], params["preload_wrench"])
+        if changed is None or not {"home_pose", "preload_wrench"}.isdisjoint(changed):
+            # an update runs in the control thread: skip this when only K changes (the usual update)
+            self._home_lengths = tuple(
+                float(v) for v in inverse_kinematics(self.config.geometry, params["home_pose"])
+            )
+            self._joint_preload = joint_preload(self.config, params["home_pose"], params["preload_wrench"])
         self._zero_preload = (0.0, 0.0, 0.0)
         self._limb_k = tuple(float(v) for v in params["joint_stiffness"])
         self._ramp_time = float(params["stiffness_ramp_time"])
@@ -211,11 +218,15 @@ class StiffnessControllerCore:
         self._max_force = float(params["max_limb_force"])
 
     def current_condition_number(self) -> float:
-        """cond(B) at the last measured pose (home before any input)."""
-        try:
-            return condition_number(force_transmission_matrix(self.config.geometry, self._pose))
-        except KinematicsError:
-            return math.inf
+        """cond(B) at the last measured pose (home before any input), cached per pose."""
+        if self._cond_pose != self._pose:
+            try:
+                rows = self._fk.transmission_rows(*self._pose)  # scalar B: the status asks at 50 Hz
+                self._cond = condition_number(np.array(rows))
+            except (KinematicsError, ZeroDivisionError):
+                self._cond = math.inf
+            self._cond_pose = self._pose
+        return self._cond
 
     def _validate(self, candidate: Mapping[str, Any], changes: Mapping[str, Any]) -> UpdateResult:
         """Check a candidate parameter set; `changes` names what differs from the current one."""
@@ -286,7 +297,7 @@ class StiffnessControllerCore:
             for name in ("mode", "home_pose", "preload_wrench", "joint_stiffness")
         )
         self.params = candidate
-        self._apply_derived(candidate)
+        self._apply_derived(candidate, changes)
         if "cartesian_stiffness" in changes:
             self._ramp.retarget(np.reshape(candidate["cartesian_stiffness"], (3, 3)), now, self._ramp_time)
         if law_changed and self._prev is not None:

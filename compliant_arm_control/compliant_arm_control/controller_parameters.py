@@ -132,7 +132,7 @@ WRENCH_ESTIMATOR_PARAMETERS: tuple[ParameterSpec, ...] = (
 
 STIFFNESS_ESTIMATOR_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
-        "window_s", "double", 2.0, "Length of the sliding window of ee_pose / ee_wrench samples fitted.",
+        "window_s", "double", 4.0, "Length of the sliding window of ee_pose / ee_wrench samples fitted.",
         units="s", min_value=0.05, max_value=120.0,
     ),
     ParameterSpec(
@@ -150,7 +150,7 @@ STIFFNESS_ESTIMATOR_PARAMETERS: tuple[ParameterSpec, ...] = (
         min_value=12, max_value=1_000_000,
     ),
     ParameterSpec(
-        "fit_damping", "bool", False,
+        "fit_damping", "bool", True,
         "Also fit a velocity (damping) term dW = K dX + D dXdot, so motion with damping forces "
         "does not bias K.",
     ),

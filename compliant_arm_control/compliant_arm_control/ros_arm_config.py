@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import sys
 from collections.abc import Callable
 from typing import Any
@@ -73,6 +74,11 @@ def spin_node(node_factory: Callable[[], Any], args: list[str] | None = None) ->
         print(f"error: {exc}", file=sys.stderr)
         rclpy.try_shutdown()
         return 1
+    # Everything built so far lives as long as the node: take it out of the cyclic GC, whose full pass over
+    # it (rclpy, numpy: ~36k objects) took 12-16 ms on a 2-core machine, longer than limb_states'
+    # 10-sample queue lasts at 1 kHz.
+    gc.collect()
+    gc.freeze()
     executor = EventsExecutor()
     executor.add_node(node)
     try:

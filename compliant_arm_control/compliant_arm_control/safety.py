@@ -1,6 +1,6 @@
 """Safety pieces of the stiffness controller, each a small function on plain floats (1 kHz loop).
 
-Input checks (names, lengths, finiteness, plausibility, stamp order), stale-input detection, stroke and
+Input checks (names, lengths, finiteness, plausibility of l and F together, stamp order), stale-input detection, stroke and
 speed clamps, the measured actuator position for bumpless start (eq 23 inverted), the bumpless blend,
 and the guards on stiffness updates near a singularity.
 """
@@ -82,6 +82,37 @@ def measured_actuator_positions(
     return tuple(
         lengths[i] - free_length[i] + forces[i] / spring_stiffness[i] for i in range(3)
     )  # type: ignore[return-value]
+
+
+def plausible_actuator_range(stroke_min: float, stroke_max: float, margin: float = 0.1) -> tuple[float, float]:
+    """Actuator positions a sane limb state can imply: the stroke widened by `margin` of its width.
+
+    The end stops keep r inside the stroke; the margin covers encoder steps, noise and calibration.
+    """
+    widen = margin * (stroke_max - stroke_min)
+    return stroke_min - widen, stroke_max + widen
+
+
+def check_implied_actuators(
+    lengths: Sequence[float],
+    forces: Sequence[float],
+    spring_stiffness: Sequence[float],
+    free_length: Sequence[float],
+    r_range: tuple[float, float],
+) -> None:
+    """Raise InvalidLimbState('implausible') when l and F imply an actuator outside `r_range`.
+
+    A length and a force that no actuator position within reach explains mean a faulty sensor (or an
+    absurd message, e.g. 1e30 m limbs, which forward kinematics would still "solve").
+    """
+    low, high = r_range
+    for i, r in enumerate(measured_actuator_positions(lengths, forces, spring_stiffness, free_length)):
+        if not low <= r <= high:
+            raise InvalidLimbState(
+                "implausible",
+                f"limb {i + 1}: length {lengths[i]:.6g} m and force {forces[i]:.6g} N imply actuator position "
+                f"{r:.6g} m, outside [{low:.4g}, {high:.4g}] m (stroke plus margin); check the sensors",
+            )
 
 
 def clamp_to_stroke(

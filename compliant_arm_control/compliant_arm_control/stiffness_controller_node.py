@@ -24,9 +24,53 @@ from compliant_arm_msgs.msg import ControllerStatus
 from .controller_core import StiffnessControllerCore, default_parameters
 from .controller_parameters import STIFFNESS_CONTROLLER_PARAMETERS, declare_parameters
 from .ros_arm_config import declare_arm_config, limb_qos, spin_node
-from .safety import LIMB_NAMES, InvalidLimbState, ordered_limb_state
+from .safety import (
+    LIMB_NAMES,
+    InvalidLimbState,
+    check_implied_actuators,
+    ordered_limb_state,
+    plausible_actuator_range,
+)
 
 DIAGNOSTICS_PERIOD = 1.0  # [s] between /diagnostics reports unless the level changes
+
+
+class UpdateLog:
+    """Log lines about parameter updates, at most one per `period`; the ones in between are summed up.
+
+    An rclpy log call inspects the caller's source (about 1 ms), and updates run in the control thread:
+    a flood of them (a GUI slider) must not stall the 1 kHz loop.
+    """
+
+    def __init__(self, logger, period: float = 1.0) -> None:
+        self._logger = logger
+        self._period = period
+        self._last = -float("inf")
+        self._accepted: set[str] = set()
+        self._accepted_count = 0
+        self._refused_count = 0
+        self._last_refusal = ""
+
+    def accepted(self, names, now: float) -> None:
+        self._accepted.update(names)
+        self._accepted_count += 1
+        self.flush(now)
+
+    def refused(self, names, reason: str, now: float) -> None:
+        self._refused_count += 1
+        self._last_refusal = f"{sorted(names)}: {reason}"
+        self.flush(now)
+
+    def flush(self, now: float) -> None:
+        """Write what is pending if the last line is `period` old (call from a timer too)."""
+        if now - self._last < self._period or not (self._accepted_count or self._refused_count):
+            return
+        self._last = now
+        if self._accepted_count:
+            self._logger.info(f"accepted {self._accepted_count} parameter update(s) of {sorted(self._accepted)}")
+        if self._refused_count:
+            self._logger.warning(f"refused {self._refused_count} parameter update(s); last {self._last_refusal}")
+        self._accepted, self._accepted_count, self._refused_count = set(), 0, 0
 
 
 class StiffnessControllerNode(Node):
@@ -39,6 +83,10 @@ class StiffnessControllerNode(Node):
         self.core = StiffnessControllerCore(config, values)
         self._names = {spec.name for spec in STIFFNESS_CONTROLLER_PARAMETERS}
         self._max_force = float(values["max_limb_force"])
+        limbs = config.limbs
+        self._k_act = tuple(float(v) for v in limbs.spring_stiffness)
+        self._d = tuple(float(v) for v in limbs.free_length)
+        self._r_range = plausible_actuator_range(limbs.stroke_min, limbs.stroke_max)
         self._last_drop = ""
 
         self._setpoint = JointState()
@@ -47,6 +95,7 @@ class StiffnessControllerNode(Node):
         self._status_pub = self.create_publisher(ControllerStatus, "controller_status", 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "limb_states", self._on_limb_states, limb_qos())
+        self._update_log = UpdateLog(self.get_logger())
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(1.0 / float(values["status_rate"]), self._on_timer)
         self._last_level = -1
@@ -59,6 +108,7 @@ class StiffnessControllerNode(Node):
         now = time.monotonic()
         try:
             lengths, forces = ordered_limb_state(msg.name, msg.position, msg.effort, self._max_force)
+            check_implied_actuators(lengths, forces, self._k_act, self._d, self._r_range)
         except InvalidLimbState as exc:
             self.core.drop(exc.kind)
             self._last_drop = str(exc)
@@ -75,15 +125,17 @@ class StiffnessControllerNode(Node):
         changes = {p.name: p.value for p in parameters if p.name in self._names}
         if not changes:
             return SetParametersResult(successful=True)
-        result = self.core.request_update(changes, time.monotonic())
+        now = time.monotonic()
+        result = self.core.request_update(changes, now)
         if result.successful:
-            self.get_logger().info(f"accepted parameter update: {sorted(changes)}")
+            self._update_log.accepted(changes, now)
         else:
-            self.get_logger().warning(f"refused parameter update {sorted(changes)}: {result.reason}")
+            self._update_log.refused(changes, result.reason, now)
         return SetParametersResult(successful=result.successful, reason=result.reason)
 
     def _on_timer(self) -> None:
         now = time.monotonic()
+        self._update_log.flush(now)
         stale = self.core.check_input(now)
         hold = self.core.hold_setpoints() if stale else None
         stamp = self.get_clock().now().to_msg()

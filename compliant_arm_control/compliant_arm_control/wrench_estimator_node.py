@@ -4,7 +4,8 @@ Subscribes  limb_states (sensor_msgs/JointState: l [m], F [N]).
 Publishes   ee_pose (geometry_msgs/PoseStamped, frame arm_base, yaw = theta),
             ee_wrench (geometry_msgs/WrenchStamped: external wrench on the end effector at rest),
             both stamped with the input's stamp; /diagnostics every diagnostics_period.
-Limb lengths that no assembly satisfies, and malformed samples, give no output and are counted.
+Limb lengths that no assembly satisfies, lengths and forces that no actuator position within the
+stroke explains, and malformed samples give no output and are counted.
 """
 
 from __future__ import annotations
@@ -22,7 +23,13 @@ from .controller_core import PoseWrenchEstimator
 from .controller_parameters import WRENCH_ESTIMATOR_PARAMETERS, declare_parameters
 from .kinematics import KinematicsError
 from .ros_arm_config import declare_arm_config, limb_qos, spin_node
-from .safety import DROP_REASONS, InvalidLimbState, ordered_limb_state
+from .safety import (
+    DROP_REASONS,
+    InvalidLimbState,
+    check_implied_actuators,
+    ordered_limb_state,
+    plausible_actuator_range,
+)
 
 
 class WrenchEstimatorNode(Node):
@@ -33,6 +40,10 @@ class WrenchEstimatorNode(Node):
         config = declare_arm_config(self)
         values = declare_parameters(self, WRENCH_ESTIMATOR_PARAMETERS)
         self._estimator = PoseWrenchEstimator(config)
+        limbs = config.limbs
+        self._k_act = tuple(float(v) for v in limbs.spring_stiffness)
+        self._d = tuple(float(v) for v in limbs.free_length)
+        self._r_range = plausible_actuator_range(limbs.stroke_min, limbs.stroke_max)
         self._pose = PoseStamped()
         self._pose.header.frame_id = values["frame_id"]
         self._wrench = WrenchStamped()
@@ -50,6 +61,7 @@ class WrenchEstimatorNode(Node):
     def _on_limb_states(self, msg: JointState) -> None:
         try:
             lengths, forces = ordered_limb_state(msg.name, msg.position, msg.effort)
+            check_implied_actuators(lengths, forces, self._k_act, self._d, self._r_range)
             (x, y, theta), (fx, fy, mz) = self._estimator.estimate(lengths, forces)
         except InvalidLimbState as exc:
             self._drops[exc.kind] += 1

@@ -1,0 +1,185 @@
+"""State-in -> setpoint-out latency of the real stiffness_controller process against a bare relay node.
+
+    python benchmarks/bench_control_latency.py [--samples N] [--block B] [--params-file FILE]
+(inside tools/isolated.sh with the workspace environment; `make bench` does both).
+
+Three processes besides this one: a probe publishes limb_states at 1 kHz from an EventsExecutor timer,
+stamped with its monotonic clock, and times each answer on the same clock (round trip). Blocks of B
+samples (50 ms) go alternately to stiffness_controller (the installed executable with its parameter
+file) and to a relay node under /relay that republishes each JointState unchanged (same QoS,
+EventsExecutor, spin_once loop like the suite's nodes), so both paths see the same machine load. The
+relay's round trip is the floor (DDS, two executors, two Python callbacks); the controller's excess
+over it is the latency the controller adds. Also reports the fraction of limb states answered.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+RATE_HZ = 1000.0
+PATHS = ("controller", "relay")
+NAMESPACES = {"controller": "/", "relay": "/relay"}
+
+
+def _qos():
+    from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
+
+    # = compliant_arm_control.ros_arm_config.limb_qos(): what limb_states / actuator_setpoints use
+    return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+
+# ---- roles, each in its own process ----------------------------------------------------------------
+def run_relay() -> None:
+    """JointState in -> the same JointState out, nothing else."""
+    import rclpy
+    from rclpy.executors import ExternalShutdownException
+    from rclpy.experimental import EventsExecutor
+    from sensor_msgs.msg import JointState
+
+    rclpy.init()
+    node = rclpy.create_node("relay", namespace=NAMESPACES["relay"])
+    pub = node.create_publisher(JointState, "actuator_setpoints", _qos())
+    node.create_subscription(JointState, "limb_states", pub.publish, _qos())
+    executor = EventsExecutor()
+    executor.add_node(node)
+    try:
+        while rclpy.ok():
+            executor.spin_once(timeout_sec=0.1)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        rclpy.try_shutdown()
+
+
+def run_probe(samples: int, block: int) -> None:
+    """Send `samples` limb states per path at 1 kHz in alternating blocks; print JSON round trips [us]."""
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from sensor_msgs.msg import JointState
+
+    from compliant_arm_control.arm_config import ArmConfig
+    from compliant_arm_control.kinematics import inverse_kinematics
+
+    config = ArmConfig.default()
+    home = [float(v) for v in inverse_kinematics(config.geometry, config.geometry.home_pose)]
+    rclpy.init()
+    node = rclpy.create_node("latency_probe")
+    sent: dict[int, str] = {}
+    rtt: dict[str, list[float]] = {path: [] for path in PATHS}
+
+    def on_answer(msg):
+        now = time.monotonic_ns()
+        path = sent.pop(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, None)
+        if path is not None:  # (the controller's hold setpoints, between its blocks, are not answers)
+            rtt[path].append((now - msg.header.stamp.sec * 1_000_000_000 - msg.header.stamp.nanosec) * 1e-3)
+
+    pubs = {}
+    for path in PATHS:
+        ns = NAMESPACES[path].rstrip("/")
+        pubs[path] = node.create_publisher(JointState, f"{ns}/limb_states", _qos())
+        node.create_subscription(JointState, f"{ns}/actuator_setpoints", on_answer, _qos())
+    msg = JointState(name=["limb_1", "limb_2", "limb_3"])
+    count = 0
+
+    def tick():
+        nonlocal count
+        if count >= 2 * samples:
+            return
+        path = PATHS[(count // block) % 2]
+        # a slow wobble about home (0.5 mm, 1 Hz) with the spring forces of a small load
+        w = 5e-4 * math.sin(2.0 * math.pi * count / RATE_HZ)
+        msg.position = [home[0] + w, home[1] - w, home[2] + 0.5 * w]
+        msg.velocity = [0.0, 0.0, 0.0]
+        msg.effort = [1751.0 * w, -1751.0 * w, 0.0]
+        stamp = time.monotonic_ns()
+        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+        sent[stamp] = path
+        pubs[path].publish(msg)
+        count += 1
+
+    executor = EventsExecutor()
+    executor.add_node(node)
+    deadline = time.monotonic() + 30.0
+    while any(p.get_subscription_count() < 1 for p in pubs.values()) or any(
+            node.count_publishers(f"{NAMESPACES[p].rstrip('/')}/actuator_setpoints") < 1 for p in PATHS):
+        executor.spin_once(timeout_sec=0.05)
+        if time.monotonic() > deadline:
+            raise SystemExit("probe: relay or controller not discovered in 30 s")
+    time.sleep(0.5)  # let both ends finish matching
+    node.create_timer(1.0 / RATE_HZ, tick)
+    start = time.monotonic()
+    while count < 2 * samples:
+        executor.spin_once(timeout_sec=0.01)
+    elapsed = time.monotonic() - start
+    drain = time.monotonic() + 0.5
+    while time.monotonic() < drain:
+        executor.spin_once(timeout_sec=0.01)
+    print(json.dumps({"sent": samples, "rate_hz": count / elapsed, "rtt_us": rtt}))
+    rclpy.try_shutdown()
+
+
+# ---- the benchmark ---------------------------------------------------------------------------------
+def _percentile(values: list[float], q: float) -> float:
+    ordered = sorted(values)
+    return ordered[min(len(ordered) - 1, int(round(q / 100.0 * (len(ordered) - 1))))]
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=5000, help="limb states per path (1 kHz)")
+    parser.add_argument("--block", type=int, default=50, help="samples sent to one path before switching")
+    parser.add_argument("--params-file", action="append", default=[], type=Path,
+                        help="extra parameter file for stiffness_controller (after its own)")
+    parser.add_argument("--role", choices=("bench", "relay", "probe"), default="bench", help=argparse.SUPPRESS)
+    args = parser.parse_args([] if argv is None else argv)
+    if args.role == "relay":
+        return run_relay()
+    if args.role == "probe":
+        return run_probe(args.samples, args.block)
+
+    sys.path.insert(0, str(ROOT / "tools"))
+    import suite_processes
+
+    domain = int(os.environ.get("ROS_DOMAIN_ID", "77"))
+    env = suite_processes.ros_environment(domain)
+    group = suite_processes.ProcessGroup(domain)
+    try:
+        group.start("stiffness_controller", param_files=[
+            ROOT / "compliant_arm_control" / "config" / "stiffness_controller.yaml", *args.params_file])
+        log = group.log_dir / "relay.log"
+        with open(log, "wb") as out:
+            relay = subprocess.Popen([sys.executable, __file__, "--role", "relay"], env=env,
+                                     stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
+                                     start_new_session=True)
+        group.processes.append(suite_processes.SuiteProcess("relay", relay, log))
+        probe = subprocess.run([sys.executable, __file__, "--role", "probe", "--samples", str(args.samples),
+                                "--block", str(args.block)], env=env, capture_output=True, text=True, timeout=300)
+        if probe.returncode != 0:
+            raise RuntimeError(f"probe failed: {probe.stderr[-2000:]}\n{group.report()}")
+        result = json.loads(probe.stdout.strip().splitlines()[-1])
+    finally:
+        group.stop_all()
+
+    print(f"{args.samples} limb states per path at {result['rate_hz']:.0f} Hz, alternating blocks of "
+          f"{args.block}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    stats = {}
+    for path in ("relay", "controller"):
+        rtt = result["rtt_us"][path]
+        stats[path] = (_percentile(rtt, 50), _percentile(rtt, 99), len(rtt) / result["sent"])
+        print(f"{path:10s} round trip p50 {stats[path][0]:6.0f} us  p99 {stats[path][1]:6.0f} us  "
+              f"answered {100 * stats[path][2]:.2f} %")
+    (r50, r99, _), (c50, c99, _) = stats["relay"], stats["controller"]
+    print(f"added by the controller: p50 {c50 - r50:+.0f} us, p99 {c99 - r99:+.0f} us "
+          f"(target: p99 < +500 us, answered >= 99.9 %)")
+    print(f"ratio controller / relay: p50 {c50 / r50:.2f}, p99 {c99 / r99:.2f}")
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

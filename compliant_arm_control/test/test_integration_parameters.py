@@ -1,0 +1,321 @@
+"""stiffness_controller as a separate process, driven by limb_driver: runtime K updates through the
+standard parameter services, refused updates, an update flood, stale input and a restart.
+
+- A refused update changes nothing: the parameter read back, the status and the setpoints stay as they
+  were (the arm is clamped off home, so the setpoints depend on K and are otherwise constant).
+- 100 valid updates per second for 5 s: every limb state is still answered (limb_driver's counters).
+- limb_driver stopped: the controller holds the last setpoint and reports ERROR on /diagnostics.
+- controller restarted mid-run: it starts from the actuators' present position, so they do not jump.
+"""
+from __future__ import annotations
+
+import math
+import signal
+import struct
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import suite_processes
+from compliant_arm_analysis.paper_table1 import TABLE1
+from compliant_arm_control.arm_config import ArmConfig
+from compliant_arm_control.suite_layout import simulated_arm_nodes
+from suite_processes import ROOT
+
+K2 = [float(v) for v in TABLE1[1].desired.ravel()]  # Table 1 experiment 2, SI
+K3 = [float(v) for v in TABLE1[2].desired.ravel()]
+LIMBS = ArmConfig.default().limbs  # = config/arm.yaml, which every process reads
+# Clamped 3 mm / 3 mm / 0.01 rad off home: there the setpoints depend on K (eq 47) and are constant.
+CLAMP_POSE = [0.257, 0.505, 0.01]
+
+
+def _files(executable: str):
+    spec = next(s for s in simulated_arm_nodes() if s.executable == executable)
+    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
+
+
+def _stamp_ns(header) -> int:
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+
+
+def _raw_stamp(raw: bytes) -> int:
+    """Header stamp of a serialized (CDR, little-endian) stamped message: sec, nanosec after 4 bytes."""
+    sec, nanosec = struct.unpack_from("<iI", raw, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+class Suite:
+    """The test's view of the running processes: recorded topics and the controller's parameters.
+
+    The 1 kHz topics are taken raw (stamp parsed, message decoded only when a test needs it) into a
+    deep reader history, so this Python executor lagging behind does not lose or reorder samples;
+    tests select samples by stamp (the limb state a setpoint answers), never by arrival time.
+    """
+
+    def __init__(self, launch, ros_node, record_limbs: bool = True):
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.parameter_client import AsyncParameterClient
+        from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_parameters
+        from sensor_msgs.msg import JointState
+
+        from compliant_arm_msgs.msg import ControllerStatus
+
+        self.launch, self.ros = launch, ros_node
+        node = ros_node.node
+        deep = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
+        self.lock = threading.RLock()
+        self.states: dict[int, bytes] = {}  # limb_states by stamp
+        self.setpoints: list[tuple[int, bytes]] = []  # actuator_setpoints (stamp, raw) in arrival order
+        self.status: list = []
+        self.diagnostics: list = []  # stiffness_controller's DiagnosticStatus
+        self.driver_counts: list[tuple[int, dict]] = []  # limb_driver's (stamp, values) on /diagnostics
+        if record_limbs:
+            node.create_subscription(JointState, "limb_states", self._on_state, deep, raw=True)
+            node.create_subscription(JointState, "actuator_setpoints", self._on_setpoint, deep, raw=True)
+        node.create_subscription(ControllerStatus, "controller_status", self._on_status, 100)
+        node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
+        # depth 1000 (as the parameter services themselves): answers to a flood wait for this executor
+        self.params = AsyncParameterClient(node, "stiffness_controller", qos_profile=qos_profile_parameters)
+        self.processes = {}
+        self.recording = record_limbs
+
+    def _on_state(self, raw):
+        with self.lock:
+            self.states[_raw_stamp(raw)] = raw
+
+    def _on_setpoint(self, raw):
+        with self.lock:
+            self.setpoints.append((_raw_stamp(raw), raw))
+
+    def _on_status(self, msg):
+        with self.lock:
+            self.status.append(msg)
+
+    def _on_diagnostics(self, msg):
+        with self.lock:
+            self.diagnostics.extend(s for s in msg.status if s.name.startswith("stiffness_controller"))
+            self.driver_counts.extend((_stamp_ns(msg.header), {kv.key: kv.value for kv in s.values})
+                                      for s in msg.status if s.name.startswith("limb_driver"))
+
+    def start(self, name: str, **params):
+        self.processes[name] = self.launch(name, param_files=_files(name), params=params or None)
+        return self.processes[name]
+
+    def stop(self, name: str) -> None:
+        """SIGINT (Ctrl-C) and wait for the exit."""
+        proc = self.processes[name].popen
+        proc.send_signal(signal.SIGINT)
+        proc.wait(10.0)
+
+    def wait_running(self) -> None:
+        ok = self.ros.wait_for(lambda: len(self.status) > 5 and self.status[-1].cycles > 300 and (
+            not self.recording or (len(self.setpoints) > 300 and len(self.states) > 300)), 40.0)
+        assert ok, "no actuator_setpoints: " + ", ".join(f"{n} alive={p.alive()}" for n, p in self.processes.items())
+        assert self.params.wait_for_services(timeout_sec=10.0)
+
+    def drained(self, quiet: float = 0.3, timeout: float = 10.0) -> None:
+        """Wait until no setpoint has arrived for `quiet` seconds (this executor has caught up)."""
+        def settled():
+            n = len(self.setpoints)
+            time.sleep(quiet)
+            return len(self.setpoints) == n
+        assert suite_processes.wait_until(settled, timeout), "actuator_setpoints kept arriving"
+
+    def set(self, name: str, value):
+        """(successful, reason) of one set_parameters call."""
+        from rclpy.parameter import Parameter
+
+        future = self.params.set_parameters([Parameter(name, value=value)])
+        assert self.ros.wait_for(future.done, 10.0), "no answer from the parameter service"
+        result = future.result().results[0]
+        return result.successful, result.reason
+
+    def get(self, name: str):
+        future = self.params.get_parameters([name])
+        assert self.ros.wait_for(future.done, 10.0), "no answer from the parameter service"
+        return list(future.result().values[0].double_array_value)
+
+    def driver_counts_after(self, wall_ns: int) -> dict:
+        """limb_driver's first /diagnostics values stamped after `wall_ns` (waits for them)."""
+        def find():
+            with self.lock:
+                return next((v for stamp, v in self.driver_counts if stamp > wall_ns), None)
+        assert self.ros.wait_for(lambda: find() is not None, 10.0), "no /diagnostics from limb_driver"
+        return find()
+
+    def status_after(self, wall_ns: int):
+        """The first controller_status stamped after `wall_ns` (waits for it)."""
+        def find():
+            with self.lock:
+                return next((m for m in self.status if _stamp_ns(m.header) > wall_ns), None)
+        assert self.ros.wait_for(lambda: find() is not None, 10.0), "no controller_status"
+        return find()
+
+
+def _joint_state(raw: bytes):
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    return deserialize_message(raw, JointState)
+
+
+@pytest.fixture
+def suite(launch, ros_node):
+    return Suite(launch, ros_node)
+
+
+INVALID_UPDATES = [
+    ("8 values", K2[:8], "9 values"),
+    ("NaN", K2[:4] + [math.nan] + K2[5:], "finite"),
+    ("asymmetric", [K2[0], K2[1] + 50.0] + K2[2:], "symmetric"),
+    ("indefinite", [175.0, 400.0, 0.0, 400.0, 350.0, 0.0, 0.0, 0.0, 22.6], "positive definite"),
+    ("unachievable", [175.0, 0.0, 0.0, 0.0, 35000.0, 0.0, 0.0, 0.0, 22.6], "spring"),
+]
+
+
+def test_refused_updates_leave_stiffness_and_setpoints_unchanged(suite):
+    suite.start("limb_driver", **{"environment.mode": "clamped", "clamp.use_current_pose": False,
+                                  "clamp.pose": CLAMP_POSE})
+    suite.start("stiffness_controller")
+    suite.wait_running()
+    assert suite.set("cartesian_stiffness", K2) == (True, "")
+    time.sleep(1.0)  # the 0.5 s ramp into K2
+    before = suite.status_after(time.time_ns())
+    assert list(before.applied_stiffness) == K2
+
+    for what, value, words in INVALID_UPDATES:
+        ok, reason = suite.set("cartesian_stiffness", value)
+        assert not ok, f"{what} update was accepted"
+        assert words in reason, f"{what}: reason {reason!r} does not say {words!r}"
+
+    assert suite.get("cartesian_stiffness") == K2
+    after = suite.status_after(time.time_ns() + 200_000_000)
+    assert list(after.target_stiffness) == K2 and list(after.applied_stiffness) == K2
+    assert after.cycles > before.cycles + 100
+    # the arm is clamped, so unchanged K means bit-identical setpoints
+    assert list(after.actuator_setpoints) == list(before.actuator_setpoints)
+
+    # ... and they do depend on K: an accepted update moves them
+    assert suite.set("cartesian_stiffness", K3) == (True, "")
+    moved = suite.status_after(time.time_ns() + 1_000_000_000)
+    assert np.abs(np.subtract(moved.actuator_setpoints, before.actuator_setpoints)).max() > 1e-4
+
+
+# Answers in flight when limb_driver takes either report (its timer runs between a state and its
+# answer): the counters cannot tell these from lost ones. 0-1 normally, a few while a process is late.
+IN_FLIGHT = 5
+
+
+def test_update_flood_misses_no_control_cycle(launch, ros_node):
+    """limb_driver's own counters (limb states published = simulation steps, setpoints received) show
+    whether every limb state was answered; they do not depend on this process keeping up at 1 kHz."""
+    from rclpy.parameter import Parameter
+
+    suite = Suite(launch, ros_node, record_limbs=False)
+    suite.start("limb_driver")
+    suite.start("stiffness_controller")
+    suite.wait_running()
+    before = suite.driver_counts_after(time.time_ns())
+    futures = []
+    start = time.monotonic()
+    for i in range(500):  # 100 per second for 5 s, alternating experiments 2 and 3
+        while time.monotonic() < start + i / 100.0:
+            time.sleep(0.001)
+        futures.append(suite.params.set_parameters([Parameter("cartesian_stiffness", value=K2 if i % 2 else K3)]))
+    after = suite.driver_counts_after(time.time_ns())
+    assert suite.ros.wait_for(lambda: all(f.done() for f in futures), 30.0), (
+        f"{sum(not f.done() for f in futures)} of 500 updates unanswered")
+    assert all(f.result().results[0].successful for f in futures)
+
+    steps = round((float(after["sim_time"]) - float(before["sim_time"])) * 1000.0)  # one limb state each
+    answered = int(after["setpoints_received"]) - int(before["setpoints_received"])
+    assert steps >= 4500, f"limb_driver published only {steps} limb states over the 5 s flood"
+    assert abs(steps - answered) <= IN_FLIGHT, f"{steps - answered} of {steps} limb states unanswered in the flood"
+    assert suite.status_after(time.time_ns()).dropped_inputs == 0
+
+
+def test_stale_input_holds_the_actuators_and_reports_error(suite):
+    suite.start("limb_driver")
+    suite.start("stiffness_controller")
+    suite.wait_running()
+    suite.stop("limb_driver")
+
+    def error_reported():
+        with suite.lock:
+            return any(s.level == b"\x02" and "stale" in s.message for s in suite.diagnostics)
+
+    assert suite.ros.wait_for(error_reported, 5.0), [s.message for s in suite.diagnostics[-3:]]
+    with suite.lock:
+        last_state = max(suite.states)
+
+    def hold():
+        with suite.lock:
+            return [(s, r) for s, r in suite.setpoints if s > last_state]
+
+    assert suite.ros.wait_for(lambda: len(hold()) >= 5, 5.0), "no hold setpoints while the input is stale"
+    with suite.lock:
+        answers = {s: r for s, r in suite.setpoints if s in suite.states}
+        status = suite.status[-1]
+    last_answer = _joint_state(answers[max(answers)]).position
+    first_hold = min(s for s, _ in hold())
+    # held after the 0.1 s input_timeout, exactly where the actuators were last sent
+    assert 0.09e9 < first_hold - last_state < 1.0e9
+    assert all(list(_joint_state(r).position) == list(last_answer) for _, r in hold())
+    assert status.input_stale and status.mode == "hold"
+
+
+def _actuator_positions(raw: bytes) -> np.ndarray:
+    """Where the actuators are, from one limb state: r = l - d + F / K_act (eq 23 solved for r)."""
+    # 000_ce02b1a2665016a5.txt eq 23
+    msg = _joint_state(raw)
+    return np.array(msg.position) - LIMBS.free_length + np.array(msg.effort) / LIMBS.spring_stiffness
+
+
+def test_controller_restart_moves_the_actuators_without_a_jump(suite):
+    from geometry_msgs.msg import WrenchStamped
+
+    suite.start("limb_driver")
+    suite.start("stiffness_controller")
+    suite.wait_running()
+    # Load the arm under K2 so the actuators sit away from where the restarted controller's default
+    # (motors-still) stiffness wants them: the restart then has a real transfer to make.
+    pub = suite.ros.node.create_publisher(WrenchStamped, "sim/external_wrench", 10)
+    assert suite.ros.wait_for(lambda: pub.get_subscription_count() >= 1, 10.0)
+    assert suite.set("cartesian_stiffness", K2) == (True, "")
+    msg = WrenchStamped()
+    msg.header.frame_id = "arm_base"
+    msg.wrench.force.x, msg.wrench.force.y, msg.wrench.torque.z = 1.5, -5.0, 1.5
+    for _ in range(5):
+        pub.publish(msg)
+        time.sleep(0.5)
+
+    suite.stop("stiffness_controller")
+    suite.drained()
+    with suite.lock:
+        stopped_at = max(suite.states)
+        old_last = _joint_state(max(suite.setpoints)[1]).position
+    held = _actuator_positions(suite.states[stopped_at])
+    assert np.abs(held).max() > 5e-4, f"the load should move the actuators, they are at {held}"
+    np.testing.assert_allclose(held, old_last, rtol=0, atol=2e-5)  # the servos hold the last setpoint
+
+    suite.start("stiffness_controller")
+
+    def new():
+        with suite.lock:
+            return sorted(s for s, _ in suite.setpoints if s > stopped_at)
+
+    assert suite.ros.wait_for(lambda: len(new()) > 800, 40.0), "the restarted controller is silent"
+    with suite.lock:
+        first_answer = new()[0]
+        stamps = sorted(s for s in suite.states if s >= stopped_at and s <= first_answer + 800_000_000)
+        r = np.array([_actuator_positions(suite.states[s]) for s in stamps])
+    # The new law (motors-still K about home) wants the actuators elsewhere; the restart blends them
+    # there over the 0.5 s ramp, starting from where they are, so no 1 ms sample moves them much: a start
+    # at the law itself would run the servos at their 0.25 m/s speed limit (0.25 mm per sample) for many
+    # samples; the blend needs about 15 µm per sample here, plus a few encoder steps (5.08 µm).
+    change = np.abs(r[-1] - r[0]).max()
+    steps = np.abs(np.diff(r, axis=0)).max(axis=1)
+    assert change > 5e-4, f"the actuators moved only {change} m after the restart"
+    assert steps.max() < 1e-4, f"actuators jumped {steps.max()} m in one sample ({change} m in all)"

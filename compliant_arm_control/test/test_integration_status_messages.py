@@ -1,0 +1,158 @@
+"""The suite's own messages between real processes: compliant_arm_msgs/ControllerStatus from
+stiffness_controller and compliant_arm_msgs/StiffnessEstimate from stiffness_estimator, with
+limb_driver and wrench_estimator feeding them, checked for contents that mean something.
+
+With the arm still the estimator must refuse to give a number ("too little motion"); once the simulated
+operator moves it in x, y and theta, it must give the commanded K (Table 1 experiment 1) with standard
+errors. The status must carry that K, the joint stiffness of eq 34 at the pose, cond(B) and counters.
+"""
+from __future__ import annotations
+
+import math
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from compliant_arm_analysis.paper_table1 import TABLE1
+from compliant_arm_control.arm_config import ArmConfig
+from compliant_arm_control.kinematics import inverse_kinematics
+from compliant_arm_control.stiffness import joint_stiffness
+from compliant_arm_control.suite_layout import simulated_arm_nodes
+from compliant_arm_control.transmission import condition_number, force_transmission_matrix
+from suite_processes import ROOT
+
+K1 = TABLE1[0].desired
+ARM = ArmConfig.default()  # = config/arm.yaml, which every process reads
+HOME = ARM.geometry.home_pose
+# The live estimate against the commanded K, entry-wise relative to sqrt(K_ii K_jj) as in `make demo`
+# (whose offline identification gets 1.2 %); the estimator's 4 s window of operator motion gets 0.4 %
+# when the loop keeps perfect time (batch simulation); over ROS on a busy 2-core machine, timing jitter
+# of the 1 kHz loop has cost up to 6 %. The default (motors-still) K would be off by 400 %.
+ESTIMATE_TOLERANCE = 0.10
+ESTIMATES_OVER = 2.0  # [s] of consecutive estimates whose median is checked
+
+
+def _files(executable: str):
+    spec = next(s for s in simulated_arm_nodes() if s.executable == executable)
+    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
+
+
+def _scaled_error(estimate: np.ndarray, desired: np.ndarray) -> float:
+    d = np.sqrt(np.abs(np.diag(desired)))
+    return float(np.max(np.abs(estimate - desired) / np.outer(d, d)))
+
+
+class Messages:
+    """The latest ControllerStatus messages and StiffnessEstimate messages."""
+
+    def __init__(self, node):
+        from compliant_arm_msgs.msg import ControllerStatus, StiffnessEstimate
+
+        self.lock = threading.Lock()
+        self.status: list = []
+        self.estimates: list = []
+        node.create_subscription(ControllerStatus, "controller_status", self._keep(self.status), 100)
+        node.create_subscription(StiffnessEstimate, "stiffness_estimate", self._keep(self.estimates), 100)
+
+    def _keep(self, into):
+        def callback(msg):
+            with self.lock:
+                into.append(msg)
+        return callback
+
+    def last(self, which: str, predicate=lambda m: True):
+        with self.lock:
+            return next((m for m in reversed(getattr(self, which)) if predicate(m)), None)
+
+
+@pytest.fixture
+def suite(launch, ros_node):
+    from rclpy.parameter_client import AsyncParameterClient
+
+    processes = [launch(name, param_files=_files(name))
+                 for name in ("limb_driver", "wrench_estimator", "stiffness_controller", "stiffness_estimator")]
+    messages = Messages(ros_node.node)
+    up = ros_node.wait_for(lambda: messages.last("status", lambda m: m.cycles > 500) is not None
+                           and messages.last("estimates") is not None, 40.0)
+    assert up, ", ".join(f"{p.name} alive={p.alive()}" for p in processes)
+    clients = {name: AsyncParameterClient(ros_node.node, name) for name in ("stiffness_controller", "limb_driver")}
+    for client in clients.values():
+        assert client.wait_for_services(timeout_sec=10.0)
+    yield ros_node, messages, clients, processes
+
+
+def _set(ros_node, client, name, value) -> None:
+    from rclpy.parameter import Parameter
+
+    future = client.set_parameters([Parameter(name, value=value)])
+    assert ros_node.wait_for(future.done, 10.0)
+    result = future.result().results[0]
+    assert result.successful, result.reason
+
+
+def test_status_and_estimate_messages_carry_the_controlled_stiffness(suite):
+    ros_node, messages, clients, processes = suite
+    _set(ros_node, clients["stiffness_controller"], "cartesian_stiffness", [float(v) for v in K1.ravel()])
+    set_at = time.time_ns()
+
+    # --- arm still at home: status describes K1 at home; the estimator refuses to estimate ---
+    after_ramp = set_at + 600_000_000  # the 0.5 s stiffness ramp
+    assert ros_node.wait_for(lambda: messages.last("status", lambda m: _ns(m) > after_ramp) is not None, 10.0)
+    a = messages.last("status", lambda m: _ns(m) > after_ramp)
+    time.sleep(0.5)
+    b = messages.last("status")
+    for s in (a, b):
+        assert s.mode == "cartesian_stiffness" and s.fault == "" and not s.input_stale
+        assert list(s.target_stiffness) == list(K1.ravel()) and list(s.applied_stiffness) == list(K1.ravel())
+        assert s.dropped_inputs == 0 and not any(s.stroke_saturated) and not any(s.speed_saturated)
+    np.testing.assert_allclose(b.limb_lengths, inverse_kinematics(ARM.geometry, HOME), rtol=0, atol=2e-5)
+    np.testing.assert_allclose(b.limb_forces, 0.0, atol=0.05)
+    np.testing.assert_allclose(b.actuator_setpoints, 0.0, atol=2e-5)
+    B = force_transmission_matrix(ARM.geometry, HOME)
+    # 000_ce02b1a2665016a5.txt eq 34 at (very nearly) home
+    np.testing.assert_allclose(np.reshape(b.joint_stiffness, (3, 3)), joint_stiffness(B, K1), rtol=1e-3, atol=1e-2)
+    assert b.condition_number == pytest.approx(condition_number(B), rel=1e-3)
+    rate = (b.cycles - a.cycles) / ((_ns(b) - _ns(a)) * 1e-9)
+    # one cycle per limb state (test_integration_parameters checks each is answered); a loaded
+    # machine slows limb_driver's 1 kHz, never speeds it up
+    assert 300.0 < rate < 1050.0, f"controller ran {rate:.0f} cycles/s on 1 kHz limb states"
+
+    still = messages.last("estimates", lambda m: m.samples >= 50)
+    assert still is not None and not still.valid
+    assert "too little motion" in still.message, still.message
+    assert all(math.isnan(v) for v in still.stiffness)
+
+    # --- the operator moves the arm: the estimate becomes K1, with standard errors ---
+    _set(ros_node, clients["limb_driver"], "environment.mode", "operator")
+    moving_from = time.time_ns() + 700_000_000  # after the operator's 0.5 s fade-in
+
+    def moving_estimates():
+        with messages.lock:
+            return [m for m in messages.estimates if m.valid and _ns(m.window_start) > moving_from]
+
+    assert ros_node.wait_for(lambda: len(moving_estimates()) > 0, 15.0), messages.last("estimates").message
+    time.sleep(ESTIMATES_OVER)
+    estimates = moving_estimates()
+    assert len(estimates) >= 0.8 * ESTIMATES_OVER * 10.0, "stiffness_estimate (10 Hz) stopped being valid"
+    # the median of the estimates over ESTIMATES_OVER seconds, so one window hit by a stall does not decide
+    K_hat = np.median([np.reshape(m.stiffness, (3, 3)) for m in estimates], axis=0)
+    err = _scaled_error(K_hat, K1)
+    assert err <= ESTIMATE_TOLERANCE, f"live estimate {K_hat} vs K1 {K1}: {100 * err:.1f} %"
+    for est in estimates:
+        stderr = np.reshape(est.stderr, (3, 3))
+        assert np.all(np.isfinite(stderr)) and np.all(stderr > 0.0)
+        assert est.samples > 2000 and 3.5 < (_ns(est.window_end) - _ns(est.window_start)) * 1e-9 <= 4.01
+        assert all(e > 1e-3 for e in est.excitation) and est.message == ""
+    # the errors it claims are small, as the spread of the estimates says
+    assert _scaled_error(K1 + np.median([m.stderr for m in estimates], axis=0).reshape(3, 3), K1) < 0.05
+    moving = messages.last("status")
+    assert moving.dropped_inputs == 0 and moving.fault == "" and not any(moving.stroke_saturated)
+    assert all(p.alive() for p in processes)
+
+
+def _ns(msg_or_time) -> int:
+    stamp = getattr(msg_or_time, "header", None)
+    stamp = stamp.stamp if stamp is not None else msg_or_time
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
