@@ -7,6 +7,7 @@ Each benchmark measures a baseline in the same run and prints the ratio to it.
 from __future__ import annotations
 
 import importlib.util
+import inspect
 import platform
 import sys
 import time
@@ -47,8 +48,12 @@ def main(argv: list[str]) -> int:
         start = time.perf_counter()
         try:
             spec.loader.exec_module(module)
-            module.main()
-        except Exception as exc:  # keep going: one broken benchmark must not hide the others
+            # Each benchmark runs with its defaults: the names given here are not its arguments.
+            if inspect.signature(module.main).parameters:
+                module.main([])
+            else:
+                module.main()
+        except (Exception, SystemExit) as exc:  # keep going: one broken benchmark must not hide the others
             failures += 1
             print(f"FAILED: {type(exc).__name__}: {exc}")
         print(f"({time.perf_counter() - start:.1f} s)")

@@ -54,11 +54,20 @@ def declare_arm_config(node: Any) -> ArmConfig:
     return ArmConfig.from_parameters({name[len("arm."):]: value for name, value in values.items()})
 
 
-def limb_qos():
-    """QoS of limb_states / actuator_setpoints (and the 1 kHz derived topics): depth 10, reliable, volatile."""
+# History of the 1 kHz publishers: 100 ms, so a recorder that stalls briefly still gets every sample
+# (reliable keep-last drops what a slow reader has not acknowledged once the history is full).
+PUBLISHER_HISTORY = 100
+
+
+def limb_qos(depth: int = 10):
+    """QoS of limb_states / actuator_setpoints and the 1 kHz derived topics: reliable, volatile.
+
+    Subscriptions keep 10 (the controller wants fresh states, not a backlog); publishers pass
+    PUBLISHER_HISTORY.
+    """
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+    return QoSProfile(depth=depth, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
 def spin_node(node_factory: Callable[[], Any], args: list[str] | None = None) -> int:

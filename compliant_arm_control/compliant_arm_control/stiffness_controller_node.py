@@ -23,7 +23,7 @@ from compliant_arm_msgs.msg import ControllerStatus
 
 from .controller_core import StiffnessControllerCore, default_parameters
 from .controller_parameters import STIFFNESS_CONTROLLER_PARAMETERS, declare_parameters
-from .ros_arm_config import declare_arm_config, limb_qos, spin_node
+from .ros_arm_config import PUBLISHER_HISTORY, declare_arm_config, limb_qos, spin_node
 from .safety import (
     LIMB_NAMES,
     InvalidLimbState,
@@ -91,7 +91,7 @@ class StiffnessControllerNode(Node):
 
         self._setpoint = JointState()
         self._setpoint.name = list(LIMB_NAMES)
-        self._setpoint_pub = self.create_publisher(JointState, "actuator_setpoints", limb_qos())
+        self._setpoint_pub = self.create_publisher(JointState, "actuator_setpoints", limb_qos(PUBLISHER_HISTORY))
         self._status_pub = self.create_publisher(ControllerStatus, "controller_status", 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "limb_states", self._on_limb_states, limb_qos())

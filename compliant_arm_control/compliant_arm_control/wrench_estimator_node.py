@@ -22,7 +22,7 @@ from std_msgs.msg import Header
 from .controller_core import PoseWrenchEstimator
 from .controller_parameters import WRENCH_ESTIMATOR_PARAMETERS, declare_parameters
 from .kinematics import KinematicsError
-from .ros_arm_config import declare_arm_config, limb_qos, spin_node
+from .ros_arm_config import PUBLISHER_HISTORY, declare_arm_config, limb_qos, spin_node
 from .safety import (
     DROP_REASONS,
     InvalidLimbState,
@@ -48,8 +48,8 @@ class WrenchEstimatorNode(Node):
         self._pose.header.frame_id = values["frame_id"]
         self._wrench = WrenchStamped()
         self._wrench.header.frame_id = values["frame_id"]
-        self._pose_pub = self.create_publisher(PoseStamped, "ee_pose", limb_qos())
-        self._wrench_pub = self.create_publisher(WrenchStamped, "ee_wrench", limb_qos())
+        self._pose_pub = self.create_publisher(PoseStamped, "ee_pose", limb_qos(PUBLISHER_HISTORY))
+        self._wrench_pub = self.create_publisher(WrenchStamped, "ee_wrench", limb_qos(PUBLISHER_HISTORY))
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.create_subscription(JointState, "limb_states", self._on_limb_states, limb_qos())
         self.create_timer(values["diagnostics_period"], self._publish_diagnostics)

@@ -9,6 +9,7 @@ from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.controller_core import StiffnessControllerCore, StiffnessRamp, default_parameters
 from compliant_arm_control.kinematics import inverse_kinematics
 from compliant_arm_control.stiffness import limb_forces
+from compliant_arm_control.stiffness_controller_node import UpdateLog
 from compliant_arm_control.transmission import force_transmission_matrix
 
 CONFIG = ArmConfig.default()
@@ -268,3 +269,60 @@ def test_setpoints_are_clamped_to_the_stroke_and_flagged():
     assert out.setpoints[0] == CONFIG.limbs.stroke_max
     assert out.stroke_saturated == [True, False, False]
     assert core.snapshot(5.0).stroke_saturated == [True, False, False]
+
+
+class RecordingLogger:
+    """Stands in for the rclpy logger UpdateLog writes to."""
+
+    def __init__(self):
+        self.lines = []
+
+    def info(self, msg):
+        self.lines.append(("info", msg))
+
+    def warning(self, msg):
+        self.lines.append(("warning", msg))
+
+
+def test_update_log_writes_the_first_accepted_update_at_once_and_sums_the_rest_per_period():
+    logger = RecordingLogger()
+    log = UpdateLog(logger, period=1.0)
+    log.accepted(["cartesian_stiffness"], 10.0)
+    assert logger.lines == [("info", "accepted 1 parameter update(s) of ['cartesian_stiffness']")]
+    for t in (10.1, 10.5, 10.99):
+        log.accepted(["mode"] if t == 10.5 else ["cartesian_stiffness"], t)
+    log.flush(10.999)
+    assert len(logger.lines) == 1  # nothing more within the period
+    log.flush(11.0)  # one period after the last line
+    assert logger.lines[1:] == [("info", "accepted 3 parameter update(s) of ['cartesian_stiffness', 'mode']")]
+    log.flush(20.0)
+    assert len(logger.lines) == 2  # nothing pending, nothing written
+
+
+def test_update_log_writes_at_once_after_a_quiet_period():
+    logger = RecordingLogger()
+    log = UpdateLog(logger, period=1.0)
+    log.accepted(["cartesian_stiffness"], 0.0)
+    log.flush(3.0)  # nothing pending: must not count as a line written
+    log.accepted(["mode"], 3.5)  # names already written are not repeated
+    assert [m for _, m in logger.lines] == [
+        "accepted 1 parameter update(s) of ['cartesian_stiffness']",
+        "accepted 1 parameter update(s) of ['mode']",
+    ]
+
+
+def test_update_log_reports_refusals_as_warnings_with_the_last_reason():
+    logger = RecordingLogger()
+    log = UpdateLog(logger, period=0.5)
+    log.accepted(["mode"], 0.0)
+    log.accepted(["cartesian_stiffness"], 0.1)
+    log.refused(["cartesian_stiffness"], "not symmetric", 0.2)
+    log.refused(["mode", "cartesian_stiffness"], "stroke exceeded", 0.3)
+    assert len(logger.lines) == 1
+    log.accepted(["mode"], 0.6)
+    assert logger.lines[1:] == [
+        ("info", "accepted 2 parameter update(s) of ['cartesian_stiffness', 'mode']"),
+        ("warning", "refused 2 parameter update(s); last ['cartesian_stiffness', 'mode']: stroke exceeded"),
+    ]
+    log.accepted(["mode"], 1.2)  # refusals already reported are not repeated
+    assert logger.lines[3:] == [("info", "accepted 1 parameter update(s) of ['mode']")]

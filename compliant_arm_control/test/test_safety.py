@@ -5,9 +5,11 @@ import math
 import numpy as np
 import pytest
 
+from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.safety import (
     InvalidLimbState,
     blend_setpoints,
+    check_implied_actuators,
     clamp_to_stroke,
     is_near_singular,
     is_out_of_order,
@@ -15,6 +17,7 @@ from compliant_arm_control.safety import (
     limit_speed,
     measured_actuator_positions,
     ordered_limb_state,
+    plausible_actuator_range,
     raises_stiffness,
 )
 from compliant_arm_control.stiffness import limb_forces
@@ -104,3 +107,79 @@ def test_near_singular_above_the_limit_and_for_nan():
     assert is_near_singular(101.0, 100.0)
     assert is_near_singular(math.nan, 100.0)
     assert is_near_singular(math.inf, 100.0)
+
+
+# Default arm: K_act = 1751 N/m, d = (a, a sqrt 2, a) with a = 0.508 m, stroke [-0.05, 0.05] m.
+# Plain floats, as the controller node passes them (numpy would warn on inf - inf).
+LIMBS = ArmConfig.default().limbs
+K_DEFAULT = tuple(float(v) for v in LIMBS.spring_stiffness)
+D_DEFAULT = tuple(float(v) for v in LIMBS.free_length)
+R_RANGE = plausible_actuator_range(LIMBS.stroke_min, LIMBS.stroke_max)
+
+
+def state_implying(r, F):
+    """Limb lengths that, with forces F, imply actuator positions r on the default arm (by hand from eq 23)."""
+    return [r[i] + D_DEFAULT[i] - F[i] / K_DEFAULT[i] for i in range(3)], list(F)
+
+
+def test_plausible_range_is_the_stroke_widened_by_ten_percent_of_its_width():
+    assert R_RANGE == pytest.approx((-0.06, 0.06), abs=1e-15)  # 0.1 m stroke -> 0.01 m each side
+    assert plausible_actuator_range(0.0, 0.2) == pytest.approx((-0.02, 0.22), abs=1e-15)
+    assert plausible_actuator_range(-0.05, 0.05, margin=0.0) == (-0.05, 0.05)
+
+
+def test_implied_actuators_just_inside_the_margin_are_accepted():
+    # r = (0.0599, -0.0599, 0.0) m from lengths alone, from forces alone, and from both
+    check_implied_actuators(*state_implying([0.0599, -0.0599, 0.0], [0.0, 0.0, 0.0]), K_DEFAULT, D_DEFAULT, R_RANGE)
+    check_implied_actuators([0.508, 0.508 * math.sqrt(2.0), 0.508], [0.0599 * 1751.0, -0.0599 * 1751.0, 0.0],
+                            K_DEFAULT, D_DEFAULT, R_RANGE)
+    check_implied_actuators(*state_implying([0.05, -0.05, 0.0599], [-300.0, 80.0, 12.0]), K_DEFAULT, D_DEFAULT, R_RANGE)
+
+
+@pytest.mark.parametrize("limb", [0, 1, 2])
+@pytest.mark.parametrize("r_bad", [0.0601, -0.0601, 0.2])
+def test_implied_actuator_just_outside_the_margin_is_implausible_and_named(limb, r_bad):
+    r = [0.0, 0.0, 0.0]
+    r[limb] = r_bad
+    l, F = state_implying(r, [10.0, -20.0, 5.0])
+    with pytest.raises(InvalidLimbState) as err:
+        check_implied_actuators(l, F, K_DEFAULT, D_DEFAULT, R_RANGE)
+    assert err.value.kind == "implausible"
+    assert f"limb {limb + 1}:" in str(err.value)
+
+
+def test_force_sign_follows_eq_23_compression_positive():
+    # eq 23 F = -K_act (l - r - d): limb 1 stretched 0.04 m past d. With F = +0.03 K_act the implied
+    # r = 0.04 + 0.03 = 0.07 m (implausible); with F = -0.03 K_act, r = 0.01 m (fine). The opposite
+    # sign convention would swap the two verdicts.
+    l = [0.508 + 0.04, 0.508 * math.sqrt(2.0), 0.508]
+    check_implied_actuators(l, [-0.03 * 1751.0, 0.0, 0.0], K_DEFAULT, D_DEFAULT, R_RANGE)
+    with pytest.raises(InvalidLimbState, match="limb 1:"):
+        check_implied_actuators(l, [0.03 * 1751.0, 0.0, 0.0], K_DEFAULT, D_DEFAULT, R_RANGE)
+
+
+def test_each_limb_uses_its_own_free_length():
+    # At home with no force limb 2 is 0.718 m long, r = 0; measured against limb 1's d it would be r = 0.21 m.
+    home = [0.508, 0.508 * math.sqrt(2.0), 0.508]
+    check_implied_actuators(home, [0.0, 0.0, 0.0], K_DEFAULT, D_DEFAULT, R_RANGE)
+    with pytest.raises(InvalidLimbState, match="limb 2:"):
+        check_implied_actuators(home, [0.0, 0.0, 0.0], K_DEFAULT, [0.508, 0.508, 0.508], R_RANGE)
+
+
+def test_range_bounds_are_inclusive():
+    l, F = [0.5625, 0.4375, 0.5], [0.0, 0.0, 0.0]  # exact binary fractions: r = (0.0625, -0.0625, 0) with d = 0.5
+    check_implied_actuators(l, F, [1751.0] * 3, [0.5] * 3, (-0.0625, 0.0625))
+    with pytest.raises(InvalidLimbState):
+        check_implied_actuators(l, F, [1751.0] * 3, [0.5] * 3, (-0.0625, 0.0624))
+
+
+@pytest.mark.parametrize(
+    "l1, F1",
+    [(math.nan, 0.0), (0.508, math.nan), (math.inf, 0.0), (-math.inf, 0.0), (0.508, math.inf), (0.508, -math.inf),
+     (math.inf, -math.inf), (1e30, 0.0), (0.508, 1e30)],
+)
+def test_non_finite_or_absurd_states_imply_no_actuator_in_reach(l1, F1):
+    # inf - inf gives NaN, which fails every comparison and must still be dropped.
+    with pytest.raises(InvalidLimbState) as err:
+        check_implied_actuators([l1, 0.508 * math.sqrt(2.0), 0.508], [F1, 0.0, 0.0], K_DEFAULT, D_DEFAULT, R_RANGE)
+    assert err.value.kind == "implausible"
