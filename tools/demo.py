@@ -28,6 +28,8 @@ from compliant_arm_control.suite_layout import simulated_arm_nodes  # noqa: E402
 from suite_client import SuiteClient  # noqa: E402
 
 TOLERANCE = 0.03
+CONTROL_LOOP = ("limb_driver", "stiffness_controller")
+OBSERVER_NICE = 5
 _T0 = time.monotonic()
 
 
@@ -58,8 +60,10 @@ def print_results(segments: list[dict]) -> float:
     worst = 0.0
     print("\nIdentified stiffness per Table 1 experiment (SI: N/m, N/rad, N·m/rad  |  paper: N/cm, N, N·cm/rad)")
     for experiment in TABLE1:
-        seg = next((s for s in segments if s.get("desired") is not None
-                    and scaled_error(np.array(s["desired"]), experiment.desired) < 1e-6), None)
+        # The longest stretch with this desired K (a stale-input hold splits an experiment in two).
+        matching = [s for s in segments if s.get("desired") is not None
+                    and scaled_error(np.array(s["desired"]), experiment.desired) < 1e-6]
+        seg = max(matching, key=lambda s: s["samples"], default=None)
         print(f"\nExperiment {experiment.number}")
         if seg is None:
             print("  no segment of the bag carries this desired K")
@@ -89,12 +93,16 @@ def run_demo(args) -> int:
     demo = None
     try:
         say(f"starting the suite (ROS_DOMAIN_ID={domain}, loopback only; logs in {out / 'logs'})")
+        # On a 2-core machine the 1 kHz control loop (limb_driver, stiffness_controller) gets the CPU
+        # first; the observers (estimators, recorder) have deep enough queues to wait a little.
         for spec in simulated_arm_nodes():
-            group.start(spec.executable, param_files=config_files(spec)[1:])
-        recorder = group.start("recorder", "-o", str(bag), ros_args=False)
+            group.start(spec.executable, param_files=config_files(spec)[1:],
+                        nice=0 if spec.executable in CONTROL_LOOP else OBSERVER_NICE)
+        recorder = group.start("recorder", "-o", str(bag), ros_args=False, nice=OBSERVER_NICE)
         demo = SuiteClient(domain, "compliant_arm_demo")
         if not demo.wait_for(lambda: demo.limb_states > 100, 30.0):
             raise RuntimeError("no limb_states from limb_driver within 30 s:\n" + group.report())
+        demo.stop_counting_limb_states()
         say("limb_driver publishes limb_states; controller, estimators and recorder are up")
         ok, reason = demo.set_parameter("limb_driver", "environment.mode", "operator")
         if not ok:

@@ -26,8 +26,15 @@ class SuiteClient:
         }
         self.limb_states = 0
         self.estimate = None
-        self.node.create_subscription(JointState, "limb_states", self._on_limb_states, 10)
+        self._limb_sub = self.node.create_subscription(JointState, "limb_states", self._on_limb_states, 10)
         self.node.create_subscription(StiffnessEstimate, "stiffness_estimate", self._on_estimate, 10)
+
+    def stop_counting_limb_states(self) -> None:
+        """Unsubscribe from the 1 kHz limb_states once the suite is up: on 2 cores every extra
+        Python subscriber at 1 kHz takes CPU from the control loop."""
+        if self._limb_sub is not None:
+            self.node.destroy_subscription(self._limb_sub)
+            self._limb_sub = None
 
     def _on_limb_states(self, _msg):
         self.limb_states += 1

@@ -92,6 +92,13 @@ def _die_with_parent() -> None:
         pass  # not Linux: the group's stop_all() at exit still applies
 
 
+def _prepare_child(nice: int) -> None:
+    """In the child, before exec: die with the parent; a positive `nice` yields the CPU to the others."""
+    _die_with_parent()
+    if nice:
+        os.nice(nice)
+
+
 class ProcessGroup:
     """Processes started together and stopped together."""
 
@@ -110,6 +117,7 @@ class ProcessGroup:
         param_files: list[Path] | None = None,
         shared_arm_params: bool = True,
         ros_args: bool = True,
+        nice: int = 0,
     ) -> SuiteProcess:
         """Start `executable` with the shared arm parameter file, extra files and overrides."""
         node_name = name or executable
@@ -130,7 +138,7 @@ class ProcessGroup:
                 stdin=subprocess.DEVNULL,
                 env=ros_environment(self.domain_id),
                 start_new_session=True,
-                preexec_fn=_die_with_parent,
+                preexec_fn=lambda: _prepare_child(nice),
             )
         proc = SuiteProcess(node_name, popen, log_path, command)
         self.processes.append(proc)

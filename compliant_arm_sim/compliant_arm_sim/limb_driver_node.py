@@ -24,6 +24,7 @@ consecutive limb_states stamps are exactly one step apart.
 
 from __future__ import annotations
 
+import gc
 import math
 import sys
 import time
@@ -265,6 +266,10 @@ def main(args=None) -> int:
         node = LimbDriver()
         executor = EventsExecutor()
         executor.add_node(node)
+        # Move what start-up allocated out of the collector's reach: a full collection of it takes
+        # longer than a 1 ms step (the control nodes do the same in spin_node).
+        gc.collect()
+        gc.freeze()
         # spin_once in a Python loop: EventsExecutor.spin() does not return on SIGINT (rclpy 7.1)
         while rclpy.ok():
             executor.spin_once(timeout_sec=0.1)
