@@ -433,8 +433,10 @@ def config_files(spec) -> list[Path]:
 
 
 def start_suite(group: suite_processes.ProcessGroup, bag: Path) -> list[suite_processes.SuiteProcess]:
-    procs = [group.start(spec.executable, param_files=config_files(spec)[1:]) for spec in simulated_arm_nodes()]
-    procs.append(group.start("recorder", "-o", str(bag), ros_args=False))
+    nice = suite_processes.suite_nice  # the same priorities as make demo: the control loop first
+    procs = [group.start(spec.executable, param_files=config_files(spec)[1:], nice=nice(spec.executable))
+             for spec in simulated_arm_nodes()]
+    procs.append(group.start("recorder", "-o", str(bag), ros_args=False, nice=nice("recorder")))
     return procs
 
 

@@ -28,8 +28,6 @@ from compliant_arm_control.suite_layout import simulated_arm_nodes  # noqa: E402
 from suite_client import SuiteClient  # noqa: E402
 
 TOLERANCE = 0.03
-CONTROL_LOOP = ("limb_driver", "stiffness_controller")
-OBSERVER_NICE = 5
 _T0 = time.monotonic()
 
 
@@ -93,12 +91,10 @@ def run_demo(args) -> int:
     demo = None
     try:
         say(f"starting the suite (ROS_DOMAIN_ID={domain}, loopback only; logs in {out / 'logs'})")
-        # On a 2-core machine the 1 kHz control loop (limb_driver, stiffness_controller) gets the CPU
-        # first; the observers (estimators, recorder) have deep enough queues to wait a little.
+        nice = suite_processes.suite_nice  # the control loop gets the CPU first
         for spec in simulated_arm_nodes():
-            group.start(spec.executable, param_files=config_files(spec)[1:],
-                        nice=0 if spec.executable in CONTROL_LOOP else OBSERVER_NICE)
-        recorder = group.start("recorder", "-o", str(bag), ros_args=False, nice=OBSERVER_NICE)
+            group.start(spec.executable, param_files=config_files(spec)[1:], nice=nice(spec.executable))
+        recorder = group.start("recorder", "-o", str(bag), ros_args=False, nice=nice("recorder"))
         demo = SuiteClient(domain, "compliant_arm_demo")
         if not demo.wait_for(lambda: demo.limb_states > 100, 30.0):
             raise RuntimeError("no limb_states from limb_driver within 30 s:\n" + group.report())

@@ -81,6 +81,17 @@ class SuiteProcess:
         return self.popen.poll() is None
 
 
+# On a 2-core machine the 1 kHz control loop (limb_driver, stiffness_controller) should get the CPU
+# first; the observers (estimators, recorder) have deep enough queues to wait a little.
+CONTROL_LOOP = ("limb_driver", "stiffness_controller")
+OBSERVER_NICE = 5
+
+
+def suite_nice(executable: str) -> int:
+    """Niceness the demo and the soak give `executable`: 0 for the control loop, OBSERVER_NICE otherwise."""
+    return 0 if executable in CONTROL_LOOP else OBSERVER_NICE
+
+
 def _die_with_parent() -> None:
     """In the child: get SIGTERM when the starting process dies, so a killed test run leaves no node behind."""
     try:
