@@ -282,7 +282,8 @@ class StiffnessControllerCore:
                     f"the arm is near a singular pose (cond(B) = {cond:.4g} > max_condition_number {limit:.4g}); "
                     "only updates that do not stiffen it are accepted until it moves away.",
                 )
-        return UpdateResult(True)
+        # Accepted, perhaps with a caveat (e.g. not passive in every direction) the caller should see.
+        return UpdateResult(True, "; ".join(check.notes))
 
     def request_update(self, changes: Mapping[str, Any], now: float) -> UpdateResult:
         """Validate `changes` (name -> value) as a whole; apply them all or nothing."""
@@ -302,7 +303,7 @@ class StiffnessControllerCore:
             self._ramp.retarget(np.reshape(candidate["cartesian_stiffness"], (3, 3)), now, self._ramp_time)
         if law_changed and self._prev is not None:
             self._start_blend(list(self._prev), now)
-        return UpdateResult(True)
+        return result
 
     # ---- control cycle ----------------------------------------------------------------------
     def drop(self, kind: str) -> None:

@@ -326,3 +326,14 @@ def test_update_log_reports_refusals_as_warnings_with_the_last_reason():
     ]
     log.accepted(["mode"], 1.2)  # refusals already reported are not repeated
     assert logger.lines[3:] == [("info", "accepted 1 parameter update(s) of ['mode']")]
+
+
+def test_accepted_update_that_gives_up_passivity_somewhere_says_so():
+    # Table 1 experiment 2 at home: k = B^-1 K B^-T has diagonal (1094, 1050, 1270) N/m, each within
+    # K_act = 1751 N/m, but its largest eigenvalue is 2024 N/m (1.16 K_act): accepted, with the caveat.
+    core = settled_core()
+    plain = core.request_update({"cartesian_stiffness": TABLE1[0].ravel().tolist()}, now=1.0)
+    assert plain.successful and plain.reason == ""
+    noted = core.request_update({"cartesian_stiffness": TABLE1[1].ravel().tolist()}, now=2.0)
+    assert noted.successful
+    assert "largest eigenvalue of K_act^-1/2 k K_act^-1/2 is 1.16 > 1" in noted.reason
