@@ -28,16 +28,16 @@ unit: setup
 	@. tools/env.sh && python -m pytest -m "not soak" -k "not integration" $(PYTEST_ARGS)
 
 demo: setup
-	@$(IN_WORKSPACE) '. tools/env.sh && $(OWN_DOMAIN) && python tools/demo.py $(DEMO_ARGS)'
+	@$(IN_WORKSPACE) '$(OWN_DOMAIN) && . tools/env.sh && python tools/demo.py $(DEMO_ARGS)'
 
 bench: setup
-	@$(IN_WORKSPACE) '. tools/env.sh && $(OWN_DOMAIN) && python benchmarks/run_all.py $(BENCH_ARGS)'
+	@$(IN_WORKSPACE) '$(OWN_DOMAIN) && . tools/env.sh && python benchmarks/run_all.py $(BENCH_ARGS)'
 
 soak: setup
-	@$(IN_WORKSPACE) '. tools/env.sh && $(OWN_DOMAIN) && python benchmarks/soak.py $(SOAK_ARGS)'
+	@$(IN_WORKSPACE) '$(OWN_DOMAIN) && . tools/env.sh && python benchmarks/soak.py $(SOAK_ARGS)'
 
 bags: setup
-	@$(IN_WORKSPACE) '. tools/env.sh && $(OWN_DOMAIN) && python bags/make_bags.py'
+	@$(IN_WORKSPACE) '$(OWN_DOMAIN) && . tools/env.sh && python bags/make_bags.py'
 
 clean:
 	rm -rf build install log
