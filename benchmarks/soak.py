@@ -50,6 +50,7 @@ from compliant_arm_analysis.bag_reader import read_bag  # noqa: E402
 from compliant_arm_analysis.cdr import header_stamp_ns  # noqa: E402
 from compliant_arm_analysis.paper_table1 import TABLE1  # noqa: E402
 from compliant_arm_control.suite_layout import simulated_arm_nodes  # noqa: E402
+from suite_client import SuiteClient  # noqa: E402
 
 PERIOD_NS = 1_000_000  # limb_driver's step at rate 1000 Hz (config/limb_driver.yaml)
 # A leak of one pointer (8 B) per 1 kHz message grows 0.46 MB/min, of one Python object (>= 24 B)
@@ -261,42 +262,6 @@ class Monitor:
         self.rclpy.try_shutdown(context=self.context)
 
 
-class ParameterSetter:
-    """Sets the suite's parameters through their parameter services (what `ros2 param set` calls)."""
-
-    def __init__(self, domain_id: int):
-        import rclpy
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.parameter_client import AsyncParameterClient
-        from rclpy.signals import SignalHandlerOptions
-
-        self.rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("soak_parameters", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.clients = {n: AsyncParameterClient(self.node, n) for n in ("stiffness_controller", "limb_driver")}
-
-    def set(self, node: str, name: str, value, timeout: float = 5.0) -> tuple[bool, str]:
-        from rclpy.parameter import Parameter
-
-        client = self.clients[node]
-        if not client.wait_for_services(timeout_sec=timeout):
-            return False, f"{node} offers no parameter services"
-        future = client.set_parameters([Parameter(name, value=value)])
-        self.executor.spin_until_future_complete(future, timeout_sec=timeout)
-        if not future.done():
-            return False, f"{node} did not answer within {timeout} s"
-        result = future.result().results[0]
-        return result.successful, result.reason
-
-    def close(self) -> None:
-        self.executor.shutdown(timeout_sec=1.0)
-        self.node.destroy_node()
-        self.rclpy.try_shutdown(context=self.context)
-
-
 # ----------------------------------------------------------------------------- analysis of the bag
 
 def stamps_ns(topic_data) -> np.ndarray:
@@ -460,13 +425,13 @@ def run_soak(args, out: Path, bag: Path) -> dict:
         procs = start_suite(group, bag)
         recorder = procs[-1]
         monitor = Monitor(domain)
-        params = ParameterSetter(domain)
+        params = SuiteClient(domain, "soak_parameters", watch_topics=False, signal_handlers=False)
         if not suite_processes.wait_until(lambda: monitor.gaps["limb_states"].count > 100, 30.0, 0.1):
             raise RuntimeError("no limb_states from limb_driver within 30 s:\n" + group.report())
         if not suite_processes.wait_until(lambda: "skipped_time_s" in monitor.driver, 10.0, 0.1):
             raise RuntimeError("no /diagnostics from limb_driver within 10 s:\n" + group.report())
         verify_pids(procs)
-        ok, reason = params.set("limb_driver", "environment.mode", "operator")
+        ok, reason = params.set_parameter("limb_driver", "environment.mode", "operator")
         if not ok:
             raise RuntimeError(f"limb_driver refused operator mode: {reason}")
         series = [MemorySeries(p.name, p.popen.pid) for p in procs]
@@ -493,7 +458,7 @@ def run_soak(args, out: Path, bag: Path) -> dict:
                 next_sample += args.sample_period
             if now >= next_k:
                 experiment = TABLE1[k_index % len(TABLE1)]
-                ok, reason = params.set("stiffness_controller", "cartesian_stiffness",
+                ok, reason = params.set_parameter("stiffness_controller", "cartesian_stiffness",
                                         [float(v) for v in experiment.desired.ravel()])
                 if ok:
                     result["k_updates"]["accepted"] += 1

@@ -109,8 +109,6 @@ def run_demo(args) -> int:
                                             [float(v) for v in k.ravel()])
             if not ok:
                 raise RuntimeError(f"experiment {experiment.number}: K refused: {reason}")
-            if reason:
-                say(f"experiment {experiment.number}: accepted with a note: {reason}")
             say(f"experiment {experiment.number}: K set at runtime "
                 f"(Kxx {k[0, 0]:.0f} N/m, Kyy {k[1, 1]:.0f} N/m, Kθθ {k[2, 2]:.1f} N·m/rad); "
                 f"operator moves the arm for {args.seconds:.0f} s")

@@ -1,4 +1,4 @@
-"""The demo's and the bag script's handle on a running suite: parameter clients and live topics."""
+"""The demo's, the soak's and the bag script's handle on a running suite: parameter clients and live topics."""
 from __future__ import annotations
 
 import time
@@ -7,17 +7,21 @@ import time
 class SuiteClient:
     """A ROS node of its own that sets the suite's parameters and watches its topics."""
 
-    def __init__(self, domain_id: int, name: str):
+    def __init__(self, domain_id: int, name: str, watch_topics: bool = True, signal_handlers: bool = True):
+        """`watch_topics`: count limb_states and keep the last stiffness_estimate; `signal_handlers`:
+        False leaves SIGINT/SIGTERM to the caller (rclpy installs its own otherwise)."""
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.parameter_client import AsyncParameterClient
+        from rclpy.signals import SignalHandlerOptions
         from sensor_msgs.msg import JointState
 
         from compliant_arm_msgs.msg import StiffnessEstimate
 
         self.rclpy = rclpy
         self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id)
+        rclpy.init(context=self.context, domain_id=domain_id,
+                   signal_handler_options=None if signal_handlers else SignalHandlerOptions.NO)
         self.node = rclpy.create_node(name, context=self.context)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -26,8 +30,10 @@ class SuiteClient:
         }
         self.limb_states = 0
         self.estimate = None
-        self._limb_sub = self.node.create_subscription(JointState, "limb_states", self._on_limb_states, 10)
-        self.node.create_subscription(StiffnessEstimate, "stiffness_estimate", self._on_estimate, 10)
+        self._limb_sub = None
+        if watch_topics:
+            self._limb_sub = self.node.create_subscription(JointState, "limb_states", self._on_limb_states, 10)
+            self.node.create_subscription(StiffnessEstimate, "stiffness_estimate", self._on_estimate, 10)
 
     def stop_counting_limb_states(self) -> None:
         """Unsubscribe from the 1 kHz limb_states once the suite is up: on 2 cores every extra

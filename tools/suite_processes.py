@@ -84,7 +84,7 @@ class SuiteProcess:
 # On a 2-core machine the 1 kHz control loop (limb_driver, stiffness_controller) should get the CPU
 # first; the observers (estimators, recorder) have deep enough queues to wait a little.
 CONTROL_LOOP = ("limb_driver", "stiffness_controller")
-OBSERVER_NICE = 5
+OBSERVER_NICE = 10
 
 
 def suite_nice(executable: str) -> int:

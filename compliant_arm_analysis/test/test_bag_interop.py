@@ -2,8 +2,6 @@
 schema text, QoS metadata and type hashes are laid out as rosbag2 (Jazzy) writes them."""
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -14,20 +12,11 @@ from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
 from rosbags.rosbag2.metadata import parse_qos
 
+import bag_fixtures as fx  # shared test data; this folder is on pytest's pythonpath
 from compliant_arm_analysis import ros2_schemas
 from compliant_arm_analysis.bag_reader import read_bag
 from compliant_arm_analysis.bag_writer import Ros2BagWriter
 
-
-def _load_fixtures():
-    if "bag_fixtures" not in sys.modules:
-        spec = importlib.util.spec_from_file_location("bag_fixtures", Path(__file__).with_name("bag_fixtures.py"))
-        sys.modules["bag_fixtures"] = module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    return sys.modules["bag_fixtures"]
-
-
-fx = _load_fixtures()
 COUNT = 60
 SEP = "=" * 80
 PUBLISHER_QOS = {"history": 3, "depth": 0, "reliability": 1, "durability": 2, "deadline": 2**63 - 1,

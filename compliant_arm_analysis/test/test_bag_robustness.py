@@ -2,9 +2,7 @@
 the bag does not have."""
 from __future__ import annotations
 
-import importlib.util
 import shutil
-import sys
 import warnings
 from pathlib import Path
 
@@ -12,19 +10,10 @@ import numpy as np
 import pytest
 from mcap.reader import make_reader
 
+import bag_fixtures as fx  # shared test data; this folder is on pytest's pythonpath
 from compliant_arm_analysis.bag_reader import BagError, BagWarning, MissingTopicError, read_bag
 from compliant_arm_analysis.bag_writer import Ros2BagWriter
 
-
-def _load_fixtures():
-    if "bag_fixtures" not in sys.modules:
-        spec = importlib.util.spec_from_file_location("bag_fixtures", Path(__file__).with_name("bag_fixtures.py"))
-        sys.modules["bag_fixtures"] = module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    return sys.modules["bag_fixtures"]
-
-
-fx = _load_fixtures()
 COUNT = 3000
 TYPES = {"/limb_states": "sensor_msgs/msg/JointState", "/ee_wrench": "geometry_msgs/msg/WrenchStamped"}
 

@@ -2,26 +2,15 @@
 read_bag, compared field by field with the messages that were serialized."""
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+import bag_fixtures as fx  # shared test data; this folder is on pytest's pythonpath
 from compliant_arm_analysis.bag_reader import read_bag
 from compliant_arm_analysis.bag_writer import Ros2BagWriter
 
-
-def _load_fixtures():
-    if "bag_fixtures" not in sys.modules:
-        spec = importlib.util.spec_from_file_location("bag_fixtures", Path(__file__).with_name("bag_fixtures.py"))
-        sys.modules["bag_fixtures"] = module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-    return sys.modules["bag_fixtures"]
-
-
-fx = _load_fixtures()
 SUITE_TYPES = sorted(set(fx.SUITE_TOPICS.values()))
 
 

@@ -129,6 +129,8 @@ class StiffnessControllerNode(Node):
         result = self.core.request_update(changes, now)
         if result.successful:
             self._update_log.accepted(changes, now)
+            if result.reason:  # a caveat; rclpy drops the reason of a successful set, so log it
+                self.get_logger().warning(f"accepted with a caveat: {result.reason}")
         else:
             self._update_log.refused(changes, result.reason, now)
         return SetParametersResult(successful=result.successful, reason=result.reason)
