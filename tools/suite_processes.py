@@ -81,15 +81,15 @@ class SuiteProcess:
         return self.popen.poll() is None
 
 
-# On a 2-core machine the 1 kHz control loop (limb_driver, stiffness_controller) should get the CPU
-# first; the observers (estimators, recorder) have deep enough queues to wait a little.
-CONTROL_LOOP = ("limb_driver", "stiffness_controller")
+# On a 2-core machine the 1 kHz control loop (limb_driver, stiffness_controller) and the recorder (which
+# must not drop) get the CPU first; the estimators have deep enough queues to wait a little.
+MUST_KEEP_UP = ("limb_driver", "stiffness_controller", "recorder")
 OBSERVER_NICE = 10
 
 
 def suite_nice(executable: str) -> int:
-    """Niceness the demo and the soak give `executable`: 0 for the control loop, OBSERVER_NICE otherwise."""
-    return 0 if executable in CONTROL_LOOP else OBSERVER_NICE
+    """Niceness the demo and the soak give `executable`: 0 for MUST_KEEP_UP, OBSERVER_NICE otherwise."""
+    return 0 if executable in MUST_KEEP_UP else OBSERVER_NICE
 
 
 def _die_with_parent() -> None:
