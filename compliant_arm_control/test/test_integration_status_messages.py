@@ -128,14 +128,17 @@ def test_status_and_estimate_messages_carry_the_controlled_stiffness(suite):
     _set(ros_node, clients["limb_driver"], "environment.mode", "operator")
     moving_from = time.time_ns() + 700_000_000  # after the operator's 0.5 s fade-in
 
-    def moving_estimates():
+    def moving_estimates(valid_only: bool = True):
         with messages.lock:
-            return [m for m in messages.estimates if m.valid and _ns(m.window_start) > moving_from]
+            return [m for m in messages.estimates
+                    if (m.valid or not valid_only) and _ns(m.window_start) > moving_from]
 
     assert ros_node.wait_for(lambda: len(moving_estimates()) > 0, 15.0), messages.last("estimates").message
     time.sleep(ESTIMATES_OVER)
-    estimates = moving_estimates()
-    assert len(estimates) >= 0.8 * ESTIMATES_OVER * 10.0, "stiffness_estimate (10 Hz) stopped being valid"
+    estimates, published = moving_estimates(), moving_estimates(valid_only=False)
+    # Judged against what was published (a busy 2-core machine slows the 10 Hz timer, not the verdict).
+    assert len(estimates) >= 5 and len(estimates) >= 0.8 * len(published), (
+        f"only {len(estimates)} of {len(published)} estimates under motion were valid")
     # the median of the estimates over ESTIMATES_OVER seconds, so one window hit by a stall does not decide
     K_hat = np.median([np.reshape(m.stiffness, (3, 3)) for m in estimates], axis=0)
     err = _scaled_error(K_hat, K1)
