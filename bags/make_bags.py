@@ -208,10 +208,6 @@ def record_sweep(out: Path, domain: int, seconds: float, attempts: int) -> None:
                        f"in {attempts} attempts")
 
 
-def _interrupt(_signum, _frame):
-    raise KeyboardInterrupt  # SIGTERM shuts down like Ctrl-C: every process is stopped
-
-
 def main() -> int:
     names = [f"table1_experiment_{e.number}" for e in TABLE1] + [SWEEP_NAME]
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -224,24 +220,20 @@ def main() -> int:
     parser.add_argument("--only", nargs="+", choices=names, default=names, metavar="NAME",
                         help=f"bags to remake (default all: {', '.join(names)})")
     args = parser.parse_args()
-    signal.signal(signal.SIGTERM, _interrupt)
     domain = int(os.environ.get("ROS_DOMAIN_ID", "42"))
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     wanted = set(args.only)
-    try:
+
+    def record() -> int:
         if wanted - {SWEEP_NAME}:
             record_table1(out, domain, args.seconds, wanted, args.attempts, args.full_suite)
         if SWEEP_NAME in wanted:
             record_sweep(out, domain, args.sweep_seconds, args.attempts)
-    except KeyboardInterrupt:
-        print("\ninterrupted: every process was stopped", file=sys.stderr)
-        return 130
-    except RuntimeError as exc:
-        print(f"make_bags failed: {exc}", file=sys.stderr)
-        return 1
-    say(f"done: {', '.join(sorted(wanted))} in {out}")
-    return 0
+        say(f"done: {', '.join(sorted(wanted))} in {out}")
+        return 0
+
+    return suite_processes.run_script("make_bags", record)
 
 
 if __name__ == "__main__":

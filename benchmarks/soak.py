@@ -31,7 +31,6 @@ import argparse
 import json
 import os
 import re
-import signal
 import subprocess
 import sys
 import threading
@@ -607,10 +606,6 @@ def summarise(result: dict, args, out: Path) -> int:
     return 0
 
 
-def _interrupt(_signum, _frame):
-    raise KeyboardInterrupt  # SIGTERM shuts down like Ctrl-C: every process is stopped
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--minutes", type=float, default=10.0, help="soak duration [10]")
@@ -621,21 +616,12 @@ def main() -> int:
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "soak"),
                         help="folder for the bag, logs, rss.csv, summary.json [benchmarks/results/soak]")
     args = parser.parse_args()
-    signal.signal(signal.SIGTERM, _interrupt)
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     bag = out / "soak_bag"
     if bag.exists():
         subprocess.run(["rm", "-rf", str(bag)], check=True)
-    try:
-        result = run_soak(args, out, bag)
-    except KeyboardInterrupt:
-        print("\ninterrupted: every process was stopped", file=sys.stderr)
-        return 130
-    except RuntimeError as exc:
-        print(f"soak failed: {exc}", file=sys.stderr)
-        return 1
-    return summarise(result, args, out)
+    return suite_processes.run_script("soak", lambda: summarise(run_soak(args, out, bag), args, out))
 
 
 if __name__ == "__main__":

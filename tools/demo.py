@@ -11,7 +11,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import subprocess
 import sys
 import time
@@ -147,24 +146,12 @@ def run_demo(args) -> int:
     return 0 if worst <= TOLERANCE else 1
 
 
-def _interrupt(_signum, _frame):
-    raise KeyboardInterrupt  # SIGTERM shuts down like Ctrl-C: every process is stopped
-
-
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default=str(ROOT / "demo_output"), help="output folder [demo_output]")
     parser.add_argument("--seconds", type=float, default=20.0, help="operator motion per experiment [20]")
     args = parser.parse_args()
-    signal.signal(signal.SIGTERM, _interrupt)
-    try:
-        return run_demo(args)
-    except KeyboardInterrupt:
-        print("\ninterrupted: every process was stopped", file=sys.stderr)
-        return 130
-    except RuntimeError as exc:
-        print(f"demo failed: {exc}", file=sys.stderr)
-        return 1
+    return suite_processes.run_script("demo", lambda: run_demo(args))
 
 
 if __name__ == "__main__":

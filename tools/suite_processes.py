@@ -9,8 +9,10 @@ from __future__ import annotations
 import os
 import signal
 import subprocess
+import sys
 import tempfile
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -192,3 +194,20 @@ def wait_until(predicate, timeout: float, interval: float = 0.02) -> bool:
             return True
         time.sleep(interval)
     return bool(predicate())
+
+
+def run_script(label: str, body: Callable[[], int]) -> int:
+    """Exit code of a script that runs the suite: SIGTERM stops it like Ctrl-C (its ProcessGroup's
+    `finally` stops every process), Ctrl-C gives 130, a RuntimeError is printed and gives 1."""
+    def interrupt(_signum, _frame):
+        raise KeyboardInterrupt
+
+    signal.signal(signal.SIGTERM, interrupt)
+    try:
+        return body()
+    except KeyboardInterrupt:
+        print("\ninterrupted: every process was stopped", file=sys.stderr)
+        return 130
+    except RuntimeError as exc:
+        print(f"{label} failed: {exc}", file=sys.stderr)
+        return 1
