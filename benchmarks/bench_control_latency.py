@@ -152,7 +152,8 @@ def main(argv: list[str] | None = None) -> None:
     group = suite_processes.ProcessGroup(domain)
     try:
         group.start("stiffness_controller", param_files=[
-            ROOT / "compliant_arm_control" / "config" / "stiffness_controller.yaml", *args.params_file])
+            ROOT / "compliant_arm_control" / "config" / "stiffness_controller.yaml", *args.params_file],
+            scheduling=suite_processes.Scheduling())  # normal, as the relay: a fair comparison
         log = group.log_dir / "relay.log"
         with open(log, "wb") as out:
             relay = subprocess.Popen([sys.executable, __file__, "--role", "relay"], env=env,

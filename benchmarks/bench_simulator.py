@@ -307,7 +307,7 @@ def ros_benchmark(seconds: float) -> None:
     recorder = ArrivalRecorder(domain)
     group = suite_processes.ProcessGroup(domain)
     try:
-        driver = group.start("limb_driver")
+        driver = group.start("limb_driver", scheduling=suite_processes.Scheduling())  # normal, as the bare timer
         node = recorder.measure(driver.alive, seconds)
         diagnostics = dict(recorder.diagnostics)
         group.stop(driver)

@@ -9,10 +9,11 @@ matrices every --k-period seconds, and measures:
   of a least-squares line after the warm-up;
 - control gaps: intervals between consecutive limb_states and actuator_setpoints, from the bag's
   header stamps (limb_driver's simulated time; the controller echoes its input's stamp), from the
-  recorder's receive times (the bag's log_time) and from a monitoring node in this process;
+  recorder's receive times (the bag's log_time) and, with --watch-topics, from a monitoring node in
+  this process (off by default: two more 1 kHz readers load the suite it measures);
 - recording: after the recorder is stopped with SIGINT, whether the bag holds every limb state that
-  another subscriber (the controller, the monitor) received, and every 1 ms slot that limb_driver
-  did not skip itself.
+  another subscriber (the controller, the monitor if watching) received, and every 1 ms slot that
+  limb_driver did not skip itself.
 Criteria, over the soak window (first K update to the recorder's stop), exit 1 if one fails:
 - every process's |VmRSS slope| <= --max-rss-slope MB/min;
 - no interval over 2 ms between consecutive header stamps of limb_states, nor of actuator_setpoints,
@@ -48,6 +49,7 @@ import suite_processes  # noqa: E402
 from compliant_arm_analysis.bag_reader import read_bag  # noqa: E402
 from compliant_arm_analysis.cdr import header_stamp_ns  # noqa: E402
 from compliant_arm_analysis.paper_table1 import TABLE1  # noqa: E402
+from compliant_arm_control.polled_subscription import PolledSubscription  # noqa: E402
 from compliant_arm_control.suite_layout import simulated_arm_nodes  # noqa: E402
 from suite_client import SuiteClient  # noqa: E402
 
@@ -188,12 +190,18 @@ class GapTracker:
 
 
 class Monitor:
-    """A node of this process: header stamps and receive gaps of limb_states / actuator_setpoints (raw,
-    no decode), and limb_driver's / the controller's /diagnostics; spun on its own thread."""
+    """A node of this process: limb_driver's / the controller's /diagnostics and, with `watch_topics`,
+    header stamps and receive gaps of limb_states / actuator_setpoints (raw, taken every 20 ms);
+    spun on its own thread.
+
+    Watching the 1 kHz topics is off by default: two more readers cost limb_driver and the controller
+    about 10 % of a core each, and this process as much again (make soak SOAK_ARGS=--watch-topics
+    shows it), which is the load whose effect the soak measures. The controller's answers (the
+    stamps it echoes into actuator_setpoints) prove a recorder drop without them."""
 
     TOPICS = ("limb_states", "actuator_setpoints")
 
-    def __init__(self, domain_id: int):
+    def __init__(self, domain_id: int, watch_topics: bool = False):
         import rclpy
         from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.experimental import EventsExecutor
@@ -214,20 +222,22 @@ class Monitor:
         self.driver_lateness_max_us = 0
         self.driver_rate_min = float("inf")
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        for topic in self.TOPICS:
-            self.node.create_subscription(JointState, topic, self._on_raw(topic), qos, raw=True)
+        self.watching = watch_topics
+        self.queues = {}
+        if watch_topics:  # taken every 20 ms, not a callback each: two 1 kHz callbacks cost half a core
+            self.queues = {t: PolledSubscription(self.node, JointState, t, qos, raw=True) for t in self.TOPICS}
+            self.node.create_timer(0.02, self._take)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
-    def _on_raw(self, topic: str):
-        stamps, gaps, clock = self.stamps[topic].append, self.gaps[topic].add, time.perf_counter
-
-        def on_message(data: bytes) -> None:
-            gaps(clock())
-            stamps(header_stamp_ns(data))
-        return on_message
+    def _take(self) -> None:
+        for topic, queue in self.queues.items():
+            stamps, gaps = self.stamps[topic].append, self.gaps[topic].add
+            for data, info in queue.take_all():
+                gaps(info["received_timestamp"] * 1e-9)  # when DDS received it, however late it is taken
+                stamps(header_stamp_ns(data))
 
     def _on_diagnostics(self, msg) -> None:
         for status in msg.status:
@@ -257,6 +267,8 @@ class Monitor:
         self._stop.set()
         self._thread.join(timeout=2.0)
         self.executor.shutdown()
+        for queue in self.queues.values():
+            queue.destroy()
         self.node.destroy_node()
         self.rclpy.try_shutdown(context=self.context)
 
@@ -397,10 +409,9 @@ def config_files(spec) -> list[Path]:
 
 
 def start_suite(group: suite_processes.ProcessGroup, bag: Path) -> list[suite_processes.SuiteProcess]:
-    nice = suite_processes.suite_nice  # the same priorities as make demo: the control loop first
-    procs = [group.start(spec.executable, param_files=config_files(spec)[1:], nice=nice(spec.executable))
+    procs = [group.start(spec.executable, param_files=config_files(spec)[1:])
              for spec in simulated_arm_nodes()]
-    procs.append(group.start("recorder", "-o", str(bag), ros_args=False, nice=nice("recorder")))
+    procs.append(group.start("recorder", "-o", str(bag), ros_args=False))
     return procs
 
 
@@ -423,13 +434,13 @@ def run_soak(args, out: Path, bag: Path) -> dict:
         say(f"starting the suite (ROS_DOMAIN_ID={domain}, loopback only; logs in {out / 'logs'})")
         procs = start_suite(group, bag)
         recorder = procs[-1]
-        monitor = Monitor(domain)
+        monitor = Monitor(domain, args.watch_topics)
         params = SuiteClient(domain, "soak_parameters", watch_topics=False, signal_handlers=False)
-        if not suite_processes.wait_until(lambda: monitor.gaps["limb_states"].count > 100, 30.0, 0.1):
-            raise RuntimeError("no limb_states from limb_driver within 30 s:\n" + group.report())
-        if not suite_processes.wait_until(lambda: "skipped_time_s" in monitor.driver, 10.0, 0.1):
-            raise RuntimeError("no /diagnostics from limb_driver within 10 s:\n" + group.report())
+        if not suite_processes.wait_until(lambda: float(monitor.driver.get("sim_time", 0.0)) > 0.1, 40.0, 0.1):
+            raise RuntimeError("limb_driver reports no simulation steps on /diagnostics within 40 s:\n"
+                               + group.report())
         verify_pids(procs)
+        result["scheduling"] = {p.name: suite_processes.scheduling_of(p.popen.pid) for p in procs}
         ok, reason = params.set_parameter("limb_driver", "environment.mode", "operator")
         if not ok:
             raise RuntimeError(f"limb_driver refused operator mode: {reason}")
@@ -467,8 +478,8 @@ def run_soak(args, out: Path, bag: Path) -> dict:
                 next_k += args.k_period
             if now >= next_report:
                 rss = ", ".join(f"{s.name} {s.rss_kb[-1] / 1024:.1f}" for s in series)
-                say(f"K = Table 1 exp {TABLE1[(k_index - 1) % len(TABLE1)].number}; "
-                    f"{monitor.gaps['limb_states'].count} limb_states received; RSS MB: {rss}")
+                say(f"K = Table 1 exp {TABLE1[(k_index - 1) % len(TABLE1)].number}; limb_driver at "
+                    f"{monitor.driver.get('sim_time', '?')} s simulated; RSS MB: {rss}")
                 next_report += 60.0
             time.sleep(max(0.0, min(next_sample, next_k, next_report, start + duration) - time.monotonic()))
         for s in series:
@@ -527,6 +538,7 @@ def summarise(result: dict, args, out: Path) -> int:
         if not flat:
             failures.append(f"memory of {s.name} not flat: {slope:+.3f} MB/min")
 
+    print("  scheduling: " + "; ".join(f"{name} {how}" for name, how in result["scheduling"].items()))
     loads = result["load_average"]
     print(f"  this process (monitor, parameter client): {result['soak_process_cpu_percent']:.1f} % CPU; "
           f"machine load average (1 min) during the soak: mean {np.mean(loads):.2f}, max {max(loads):.2f} "
@@ -539,7 +551,8 @@ def summarise(result: dict, args, out: Path) -> int:
         st, rr, mg = topic["stamp_gaps"], topic["recorder_receive_gaps"], mon[name]
         print(f"  {name:20s} {st['largest_ms']:9.3f} / {st['over_2ms']:6d} / {st['intervals']:7d}"
               f" {rr['largest_ms']:12.3f} / {rr['over_2ms']:6d} / {rr['intervals']:7d}"
-              f" {mg['largest'] * 1e3:9.3f} / {mg['over']:6d} / {max(0, mg['count'] - 1):7d}")
+              + (f" {mg['largest'] * 1e3:9.3f} / {mg['over']:6d} / {max(0, mg['count'] - 1):7d}"
+                 if mg["count"] else f" {'not watched':>26s}"))
         if st["largest_ms"] > MAX_GAP_MS:
             failures.append(f"{name}: {st['over_2ms']} stamp gap(s) > {MAX_GAP_MS:g} ms in the bag, "
                             f"largest {st['largest_ms']:.3f} ms")
@@ -567,7 +580,7 @@ def summarise(result: dict, args, out: Path) -> int:
           f"{ls['missing_slots']} without a message, {ls['duplicates']} duplicates, {ls['off_grid']} off the grid")
     print(f"  controller answers in the window: {sp['answered_in_window']}, their limb state missing from "
           f"the bag: {sp['answered_missing_from_bag']}")
-    for topic, seen in rec["monitor_seen"].items():
+    for topic, seen in rec["monitor_seen"].items() if result["monitor_gaps"]["limb_states"]["count"] else ():
         print(f"  monitor received {seen['in_window']} {topic} in the window; limb state missing from the "
               f"bag: {seen['missing_from_bag']}")
     print(f"  dropped by the recorder: {rec['proven_drops']} proven (another subscriber got them), "
@@ -588,7 +601,8 @@ def summarise(result: dict, args, out: Path) -> int:
     summary = {"minutes": args.minutes, "memory": memory, "recording": rec, "monitor_gaps": mon,
                "driver": driver, "driver_at_start": d0, "controller": ctrl, "recorder_counts": counts, "k_updates": result["k_updates"],
                "driver_lateness_max_us": result["driver_lateness_max_us"], "load_average": loads,
-               "soak_process_cpu_percent": result["soak_process_cpu_percent"], "failures": failures}
+               "soak_process_cpu_percent": result["soak_process_cpu_percent"],
+               "scheduling": result["scheduling"], "failures": failures}
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     with open(out / "rss.csv", "w") as f:
         f.write("process,pid,t_s,vm_rss_kb,rss_anon_kb\n")
@@ -609,6 +623,8 @@ def summarise(result: dict, args, out: Path) -> int:
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--minutes", type=float, default=10.0, help="soak duration [10]")
+    parser.add_argument("--watch-topics", action="store_true",
+                        help="also subscribe to limb_states / actuator_setpoints here (costs the suite CPU)")
     parser.add_argument("--k-period", type=float, default=30.0, help="seconds between K changes [30]")
     parser.add_argument("--sample-period", type=float, default=5.0, help="seconds between RSS samples [5]")
     parser.add_argument("--max-rss-slope", type=float, default=DEFAULT_MAX_RSS_SLOPE_MB_PER_MIN,

@@ -24,7 +24,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "recorder = compliant_arm_analysis.recorder_node:main",
+            "recorder = compliant_arm_analysis.executables:recorder",
             "identify = compliant_arm_analysis.identify:main",
             "stack_stiffness = compliant_arm_analysis.stack_stiffness:main",
         ],

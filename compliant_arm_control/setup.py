@@ -23,9 +23,9 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "wrench_estimator = compliant_arm_control.wrench_estimator_node:main",
-            "stiffness_controller = compliant_arm_control.stiffness_controller_node:main",
-            "stiffness_estimator = compliant_arm_control.stiffness_estimator_node:main",
+            "wrench_estimator = compliant_arm_control.executables:wrench_estimator",
+            "stiffness_controller = compliant_arm_control.executables:stiffness_controller",
+            "stiffness_estimator = compliant_arm_control.executables:stiffness_estimator",
             "param = compliant_arm_control.param_cli:main",
         ],
     },

@@ -23,7 +23,7 @@ setup(
     license="Apache-2.0",
     entry_points={
         "console_scripts": [
-            "limb_driver = compliant_arm_sim.limb_driver_node:main",
+            "limb_driver = compliant_arm_sim.executables:limb_driver",
         ],
     },
 )

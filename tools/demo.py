@@ -90,15 +90,16 @@ def run_demo(args) -> int:
     demo = None
     try:
         say(f"starting the suite (ROS_DOMAIN_ID={domain}, loopback only; logs in {out / 'logs'})")
-        nice = suite_processes.suite_nice  # the control loop gets the CPU first
         for spec in simulated_arm_nodes():
-            group.start(spec.executable, param_files=config_files(spec)[1:], nice=nice(spec.executable))
-        recorder = group.start("recorder", "-o", str(bag), ros_args=False, nice=nice("recorder"))
+            group.start(spec.executable, param_files=config_files(spec)[1:])
+        recorder = group.start("recorder", "-o", str(bag), ros_args=False)
         demo = SuiteClient(domain, "compliant_arm_demo")
         if not demo.wait_for(lambda: demo.limb_states > 100, 30.0):
             raise RuntimeError("no limb_states from limb_driver within 30 s:\n" + group.report())
         demo.stop_counting_limb_states()
         say("limb_driver publishes limb_states; controller, estimators and recorder are up")
+        say("scheduling: " + "; ".join(f"{p.name} {suite_processes.scheduling_of(p.popen.pid)}"
+                                       for p in group.processes))
         ok, reason = demo.set_parameter("limb_driver", "environment.mode", "operator")
         if not ok:
             raise RuntimeError(f"limb_driver refused operator mode: {reason}")

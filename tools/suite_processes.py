@@ -83,15 +83,40 @@ class SuiteProcess:
         return self.popen.poll() is None
 
 
-# On a 2-core machine the 1 kHz control loop (limb_driver, stiffness_controller) and the recorder (which
-# must not drop) get the CPU first; the estimators have deep enough queues to wait a little.
-MUST_KEEP_UP = ("limb_driver", "stiffness_controller", "recorder")
+# Six Python processes at 1 kHz ask about 1.8 of 2 cores, so the order in which they get the CPU decides
+# what keeps time. As on a robot computer: the 1 kHz loop (limb_driver, stiffness_controller) at a
+# real-time priority, then the recorder (which must not drop), both where the machine permits
+# SCHED_FIFO (root or CAP_SYS_NICE; else normal scheduling, and scheduling_of() says so); the
+# estimators, whose queues can wait, yield to everything else. Whole processes, DDS threads included:
+# a real-time executor waiting on a mutex of a normal-priority DDS thread would wait for that thread.
+# Priorities below the kernel's threaded interrupts (50).
+REALTIME_PRIORITY = {"limb_driver": 20, "stiffness_controller": 20, "recorder": 10}
 OBSERVER_NICE = 10
 
 
-def suite_nice(executable: str) -> int:
-    """Niceness the demo and the soak give `executable`: 0 for MUST_KEEP_UP, OBSERVER_NICE otherwise."""
-    return 0 if executable in MUST_KEEP_UP else OBSERVER_NICE
+@dataclass(frozen=True)
+class Scheduling:
+    """SCHED_FIFO at `realtime_priority` where permitted (0: normal scheduling), and a niceness."""
+
+    realtime_priority: int = 0
+    nice: int = 0
+
+
+def suite_scheduling(executable: str) -> Scheduling:
+    """How the suite's runner starts `executable` (demo, soak, sample bags, integration tests)."""
+    if executable in REALTIME_PRIORITY:
+        return Scheduling(realtime_priority=REALTIME_PRIORITY[executable])
+    return Scheduling(nice=OBSERVER_NICE)
+
+
+def scheduling_of(pid: int) -> str:
+    """'SCHED_FIFO 20' or 'nice 10' of a process's main thread (where its executor runs)."""
+    try:
+        if os.sched_getscheduler(pid) == os.SCHED_FIFO:
+            return f"SCHED_FIFO {os.sched_getparam(pid).sched_priority}"
+        return f"nice {os.getpriority(os.PRIO_PROCESS, pid)}"
+    except OSError as exc:
+        return f"unknown ({exc.strerror})"
 
 
 def _die_with_parent() -> None:
@@ -105,11 +130,16 @@ def _die_with_parent() -> None:
         pass  # not Linux: the group's stop_all() at exit still applies
 
 
-def _prepare_child(nice: int) -> None:
-    """In the child, before exec: die with the parent; a positive `nice` yields the CPU to the others."""
+def _prepare_child(scheduling: Scheduling) -> None:
+    """In the child, before exec: die with the parent, then take its scheduling."""
     _die_with_parent()
-    if nice:
-        os.nice(nice)
+    if scheduling.realtime_priority:
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(scheduling.realtime_priority))
+        except OSError:
+            pass  # not permitted here: normal scheduling (scheduling_of() reports it)
+    if scheduling.nice:
+        os.nice(scheduling.nice)
 
 
 class ProcessGroup:
@@ -130,9 +160,12 @@ class ProcessGroup:
         param_files: list[Path] | None = None,
         shared_arm_params: bool = True,
         ros_args: bool = True,
-        nice: int = 0,
+        scheduling: Scheduling | None = None,
     ) -> SuiteProcess:
-        """Start `executable` with the shared arm parameter file, extra files and overrides."""
+        """Start `executable` with the shared arm parameter file, extra files and overrides, scheduled
+        as suite_scheduling() says unless `scheduling` is given."""
+        if scheduling is None:
+            scheduling = suite_scheduling(executable)
         node_name = name or executable
         command = [str(executable_path(executable)), *args]
         if ros_args:
@@ -151,7 +184,7 @@ class ProcessGroup:
                 stdin=subprocess.DEVNULL,
                 env=ros_environment(self.domain_id),
                 start_new_session=True,
-                preexec_fn=lambda: _prepare_child(nice),
+                preexec_fn=lambda: _prepare_child(scheduling),
             )
         proc = SuiteProcess(node_name, popen, log_path, command)
         self.processes.append(proc)

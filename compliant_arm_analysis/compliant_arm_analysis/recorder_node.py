@@ -6,9 +6,12 @@
 OUT ending in `.mcap` is one MCAP file; otherwise a rosbag2 bag directory (OUT/OUT_0.mcap, … and
 metadata.yaml), default `rosbag2_<date>-<time>`. Without topics it records the suite's topics
 (DEFAULT_TOPICS; relative names resolve in the node's namespace); `-a` records every topic it sees.
-Subscriptions are raw (no Python decode): types and publisher QoS come from the graph, which is
-polled so topics that appear later are picked up. log_time = receive time; publish_time = the
-header stamp for stamped messages, else the receive time. Chunks are flushed by size and at least
+Subscriptions are raw (no Python decode) and polled: every TAKE_PERIOD_S the recorder takes what
+each reader's queue holds (SUBSCRIPTION_DEPTH messages of headroom) instead of running a callback per
+message, which at 1 kHz costs a quarter of a core per topic. Types and publisher QoS come from the
+graph, which is polled so topics that appear later are picked up. log_time = when DDS received the
+message; publish_time = the header stamp for stamped messages, else the sender's source timestamp;
+each batch is written in receive order across topics. Chunks are flushed by size and at least
 every --flush-interval seconds, so a killed recorder loses at most the last chunk; SIGINT/SIGTERM
 close the bag properly. Prints the messages per topic at exit.
 """
@@ -24,10 +27,13 @@ from datetime import datetime
 from typing import Any
 
 import rclpy
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
+
+from compliant_arm_control.polled_subscription import PolledSubscription
 
 from . import ros2_schemas
 from .bag_writer import Ros2BagWriter
@@ -38,7 +44,8 @@ DEFAULT_TOPICS = (
     "controller_status", "stiffness_estimate", "/diagnostics", "/parameter_events",
 )
 DISCOVERY_PERIOD_S = 0.1  # as rosbag2's topic polling
-SUBSCRIPTION_DEPTH = 1000  # queue headroom while a chunk is compressed
+TAKE_PERIOD_S = 0.02  # 20 messages per take of a 1 kHz topic
+SUBSCRIPTION_DEPTH = 1000  # 1 s of a 1 kHz topic: headroom for a late take or a slow chunk compression
 
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
@@ -57,9 +64,6 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
                         help="uncompressed chunk size (default 262144)")
     parser.add_argument("--flush-interval", type=float, default=1.0, metavar="SECONDS",
                         help="write the open chunk at least this often (default 1.0)")
-    parser.add_argument("--executor", choices=("events", "single"), default="events",
-                        help="rclpy executor (events keeps up with 1 kHz topics; single also records the "
-                             "sender's source timestamp as publish_time)")
     args = parser.parse_args(list(argv))
     args.topics = list(args.topics_positional) + list(args.topics)
     if args.all and args.topics:
@@ -84,16 +88,15 @@ def message_class(type_name: str) -> Any:
 class Recorder:
     """Subscribes (raw) to the wanted topics as they appear and writes every message to the bag."""
 
-    def __init__(self, node: Node, writer: Ros2BagWriter, topics: Sequence[str] | None, flush_interval: float,
-                 with_message_info: bool):
+    def __init__(self, node: Node, writer: Ros2BagWriter, topics: Sequence[str] | None, flush_interval: float):
         self.node = node
         self.writer = writer
         self.wanted = None if topics is None else {node.resolve_topic_name(t) for t in topics}
         self.flush_interval = flush_interval
-        self.with_info = with_message_info
-        self.subscriptions: dict[str, Any] = {}
+        self.subscriptions: dict[str, tuple[PolledSubscription, bool]] = {}
         self.failed: set[str] = set()
         node.create_timer(DISCOVERY_PERIOD_S, self.discover)
+        node.create_timer(TAKE_PERIOD_S, self.take)
         node.create_timer(min(flush_interval / 2, 0.25), self.flush_old_chunk)
         self.discover()
 
@@ -123,8 +126,8 @@ class Recorder:
         type_hash = hashes.pop() if len(hashes) == 1 else ros2_schemas.type_hash(type_name)
         qos_yaml = ros2_schemas.offered_qos_yaml(p.qos_profile for p in publishers)
         self.writer.add_topic(name, type_name, schema, qos_yaml, type_hash)
-        self.subscriptions[name] = self.node.create_subscription(
-            msg_type, name, self._callback(name, stamped), self._request_qos(publishers), raw=True)
+        queue = PolledSubscription(self.node, msg_type, name, self._request_qos(publishers), raw=True)
+        self.subscriptions[name] = (queue, stamped)
         self.node.get_logger().info(f"recording {name} ({type_name})")
 
     @staticmethod
@@ -137,40 +140,29 @@ class Recorder:
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
-    def _callback(self, topic: str, stamped: bool) -> Any:
+    def take(self) -> None:
+        """Write what every queue holds, in receive order across topics."""
+        batch, now = [], time.time_ns()
+        for topic, (queue, stamped) in self.subscriptions.items():
+            for data, info in queue.take_all():
+                received = info.get("received_timestamp") or now  # 0 where the rmw does not tell
+                sent = (header_stamp_ns(data) if stamped else 0) or info["source_timestamp"] or received
+                batch.append((received, topic, data, sent))
+        batch.sort(key=lambda item: item[0])
         write = self.writer.write
-        now = time.time_ns
-        if self.with_info:
-            def on_message_info(data: bytes, info: dict) -> None:
-                received = now()
-                write(topic, data, received, info.get("source_timestamp") or received)
-            return on_message_info
-        if stamped:
-            def on_stamped(data: bytes) -> None:
-                received = now()
-                write(topic, data, received, header_stamp_ns(data) or received)
-            return on_stamped
+        for received, topic, data, sent in batch:
+            write(topic, data, received, sent)
 
-        def on_message(data: bytes) -> None:
-            received = now()
-            write(topic, data, received, received)
-        return on_message
+    def close(self) -> None:
+        """Take what is still queued, then release the subscriptions."""
+        self.take()
+        for queue, _ in self.subscriptions.values():
+            queue.destroy()
+        self.subscriptions.clear()
 
     def flush_old_chunk(self) -> None:
         if self.writer.pending_age() >= self.flush_interval:
             self.writer.flush()
-
-
-def _make_executor(kind: str) -> tuple[Any, bool]:
-    """(executor, callbacks receive message info)."""
-    if kind == "events":
-        try:
-            from rclpy.experimental import EventsExecutor
-            return EventsExecutor(), False
-        except ImportError:
-            pass
-    from rclpy.executors import SingleThreadedExecutor
-    return SingleThreadedExecutor(), True
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -184,15 +176,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         stop["signal"] = signum
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = writer = None
+    node = writer = recorder = None
     try:
         writer = Ros2BagWriter(args.output, compression=args.compression, chunk_size=args.chunk_size,
                                split_size_bytes=args.max_bag_size or None,
                                split_duration_s=args.max_bag_duration or None)
         node = rclpy.create_node("recorder")
-        executor, with_info = _make_executor(args.executor)
+        executor = EventsExecutor()
         executor.add_node(node)
-        Recorder(node, writer, None if args.all else args.topics, args.flush_interval, with_info)
+        recorder = Recorder(node, writer, None if args.all else args.topics, args.flush_interval)
         print(f"recorder: recording to {writer.path}; topics: "
               f"{'all' if args.all else ' '.join(args.topics)}", flush=True)
         while stop["signal"] is None and rclpy.ok():
@@ -201,6 +193,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"recorder: {exc}", file=sys.stderr)
         return 2
     finally:
+        if recorder is not None:
+            recorder.close()
         if writer is not None:
             writer.close()
             _print_summary(writer)

@@ -60,6 +60,25 @@ class PoseWrenchEstimator:
 
     def __init__(self, config: ArmConfig) -> None:
         self._fk = stiffness.StiffnessLaw(config).fk
+        limbs = config.limbs
+        self._k_act = tuple(float(v) for v in limbs.spring_stiffness)
+        self._d = tuple(float(v) for v in limbs.free_length)
+        self._r_range = safety.plausible_actuator_range(limbs.stroke_min, limbs.stroke_max)
+
+    def from_limb_state(
+        self, names: Sequence[str], positions: Sequence[float], efforts: Sequence[float]
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """(pose, wrench) of one limb_states sample, checked as the controller checks its input.
+
+        Raises safety.InvalidLimbState, its `kind` one of safety.DROP_REASONS ("no_assembly" when no
+        assembly has these lengths).
+        """
+        lengths, forces = safety.ordered_limb_state(names, positions, efforts)
+        safety.check_implied_actuators(lengths, forces, self._k_act, self._d, self._r_range)
+        try:
+            return self.estimate(lengths, forces)
+        except KinematicsError as exc:
+            raise safety.InvalidLimbState("no_assembly", str(exc)) from exc
 
     def estimate(
         self, lengths: Sequence[float], forces: Sequence[float]

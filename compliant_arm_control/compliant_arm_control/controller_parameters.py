@@ -128,11 +128,18 @@ WRENCH_ESTIMATOR_PARAMETERS: tuple[ParameterSpec, ...] = (
         "diagnostics_period", "double", 1.0, "Period of the /diagnostics report.",
         units="s", min_value=0.05, max_value=60.0, read_only=True,
     ),
+    ParameterSpec(
+        "batch_period", "double", 0.01,
+        "Take the queued limb_states every batch_period and publish their poses and wrenches together "
+        "(each with its own stamp): one executor wake-up per batch instead of one per sample, outputs up "
+        "to batch_period later. 0: a callback per sample, for consumers that need the lowest latency.",
+        units="s", min_value=0.0, max_value=0.5, read_only=True,
+    ),
 )
 
 STIFFNESS_ESTIMATOR_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
-        "window_s", "double", 4.0, "Length of the sliding window of ee_pose / ee_wrench samples fitted.",
+        "window_s", "double", 4.0, "Length of the sliding window of limb_states samples fitted.",
         units="s", min_value=0.05, max_value=120.0,
     ),
     ParameterSpec(
@@ -157,6 +164,12 @@ STIFFNESS_ESTIMATOR_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "max_samples", "integer", 20000, "Capacity of the sample buffer (oldest dropped first).",
         min_value=100, max_value=1_000_000, read_only=True,
+    ),
+    ParameterSpec(
+        "input_queue", "integer", 1000,
+        "limb_states held between two fits (taken in a batch, not one callback each); must exceed "
+        "the input rate / publish_rate, with headroom for a late timer.",
+        min_value=10, max_value=100_000, read_only=True,
     ),
 )
 

@@ -157,30 +157,3 @@ class SampleWindow:
         """Samples with t_end - length <= t <= t_end (any arrival order)."""
         mask = (self._t >= t_end - length) & (self._t <= t_end)
         return self._t[mask], self._x[mask], self._w[mask]
-
-
-class StampPairer:
-    """Pairs ee_pose and ee_wrench samples that carry the same stamp (the wrench estimator stamps both alike)."""
-
-    def __init__(self, max_pending: int = 64) -> None:
-        self._poses: dict[int, tuple[float, float, float]] = {}
-        self._wrenches: dict[int, tuple[float, float, float]] = {}
-        self._max = max_pending
-
-    def _push(self, mine: dict, other: dict, stamp: int, value) -> tuple | None:
-        if stamp in other:
-            return other.pop(stamp)
-        mine[stamp] = value
-        if len(mine) > self._max:
-            del mine[min(mine)]
-        return None
-
-    def add_pose(self, stamp_ns: int, pose: tuple[float, float, float]):
-        """Returns (pose, wrench) when the wrench of this stamp already arrived, else None."""
-        wrench = self._push(self._poses, self._wrenches, stamp_ns, pose)
-        return None if wrench is None else (pose, wrench)
-
-    def add_wrench(self, stamp_ns: int, wrench: tuple[float, float, float]):
-        """Returns (pose, wrench) when the pose of this stamp already arrived, else None."""
-        pose = self._push(self._wrenches, self._poses, stamp_ns, wrench)
-        return None if pose is None else (pose, wrench)

@@ -59,6 +59,13 @@ def declare_arm_config(node: Any) -> ArmConfig:
 PUBLISHER_HISTORY = 100
 
 
+def time_msg(stamp_ns: int):
+    """builtin_interfaces/Time of a stamp in ns (floor division keeps nanosec in [0, 1e9) below zero too)."""
+    from builtin_interfaces.msg import Time
+
+    return Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
+
+
 def limb_qos(depth: int = 10):
     """QoS of limb_states / actuator_setpoints and the 1 kHz derived topics: reliable, volatile.
 

@@ -14,8 +14,9 @@ import numpy as np
 
 LIMB_NAMES = ("limb_1", "limb_2", "limb_3")
 
-# Reasons an input is dropped (keys of the drop counters reported in status and /diagnostics).
-DROP_REASONS = ("names", "size", "not_finite", "implausible", "out_of_order", "no_assembly", "singular")
+# Reasons an input is dropped (keys of the drop counters reported in status and /diagnostics);
+# "malformed": bytes that do not decode as a JointState.
+DROP_REASONS = ("malformed", "names", "size", "not_finite", "implausible", "out_of_order", "no_assembly", "singular")
 
 
 class InvalidLimbState(ValueError):

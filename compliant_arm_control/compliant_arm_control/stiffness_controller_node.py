@@ -23,7 +23,8 @@ from compliant_arm_msgs.msg import ControllerStatus
 
 from .controller_core import StiffnessControllerCore, default_parameters
 from .controller_parameters import STIFFNESS_CONTROLLER_PARAMETERS, declare_parameters
-from .ros_arm_config import PUBLISHER_HISTORY, declare_arm_config, limb_qos, spin_node
+from .joint_state_cdr import JointStateDecodeError, JointStateDecoder
+from .ros_arm_config import PUBLISHER_HISTORY, declare_arm_config, limb_qos, spin_node, time_msg
 from .safety import (
     LIMB_NAMES,
     InvalidLimbState,
@@ -48,12 +49,15 @@ class UpdateLog:
         self._last = -float("inf")
         self._accepted: set[str] = set()
         self._accepted_count = 0
+        self._caveat = ""
         self._refused_count = 0
         self._last_refusal = ""
 
-    def accepted(self, names, now: float) -> None:
+    def accepted(self, names, now: float, caveat: str = "") -> None:
+        """`caveat`: the reason of an accepted update (rclpy drops it on success, so the log keeps it)."""
         self._accepted.update(names)
         self._accepted_count += 1
+        self._caveat = caveat or self._caveat
         self.flush(now)
 
     def refused(self, names, reason: str, now: float) -> None:
@@ -68,9 +72,11 @@ class UpdateLog:
         self._last = now
         if self._accepted_count:
             self._logger.info(f"accepted {self._accepted_count} parameter update(s) of {sorted(self._accepted)}")
+        if self._caveat:
+            self._logger.warning(f"accepted with a caveat: {self._caveat}")
         if self._refused_count:
             self._logger.warning(f"refused {self._refused_count} parameter update(s); last {self._last_refusal}")
-        self._accepted, self._accepted_count, self._refused_count = set(), 0, 0
+        self._accepted, self._accepted_count, self._refused_count, self._caveat = set(), 0, 0, ""
 
 
 class StiffnessControllerNode(Node):
@@ -94,7 +100,9 @@ class StiffnessControllerNode(Node):
         self._setpoint_pub = self.create_publisher(JointState, "actuator_setpoints", limb_qos(PUBLISHER_HISTORY))
         self._status_pub = self.create_publisher(ControllerStatus, "controller_status", 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "limb_states", self._on_limb_states, limb_qos())
+        # raw + joint_state_cdr: a fifth of the cost of rclpy's conversion to a Python message
+        self.create_subscription(JointState, "limb_states", self._on_limb_states, limb_qos(), raw=True)
+        self._decode = JointStateDecoder()
         self._update_log = UpdateLog(self.get_logger())
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.create_timer(1.0 / float(values["status_rate"]), self._on_timer)
@@ -104,20 +112,24 @@ class StiffnessControllerNode(Node):
             f"stiffness_controller ready: mode {values['mode']}, K = {values['cartesian_stiffness']} (SI)"
         )
 
-    def _on_limb_states(self, msg: JointState) -> None:
+    def _on_limb_states(self, data: bytes) -> None:
         now = time.monotonic()
         try:
+            msg = self._decode(data)
             lengths, forces = ordered_limb_state(msg.name, msg.position, msg.effort, self._max_force)
             check_implied_actuators(lengths, forces, self._k_act, self._d, self._r_range)
+        except JointStateDecodeError as exc:
+            self.core.drop("malformed")
+            self._last_drop = str(exc)
+            return
         except InvalidLimbState as exc:
             self.core.drop(exc.kind)
             self._last_drop = str(exc)
             return
-        stamp = msg.header.stamp
-        out = self.core.step(lengths, forces, stamp.sec * 1_000_000_000 + stamp.nanosec, now)
+        out = self.core.step(lengths, forces, msg.stamp_ns, now)
         if out is None:
             return
-        self._setpoint.header.stamp = stamp
+        self._setpoint.header.stamp = time_msg(msg.stamp_ns)
         self._setpoint.position = out.setpoints
         self._setpoint_pub.publish(self._setpoint)
 
@@ -128,9 +140,7 @@ class StiffnessControllerNode(Node):
         now = time.monotonic()
         result = self.core.request_update(changes, now)
         if result.successful:
-            self._update_log.accepted(changes, now)
-            if result.reason:  # a caveat; rclpy drops the reason of a successful set, so log it
-                self.get_logger().warning(f"accepted with a caveat: {result.reason}")
+            self._update_log.accepted(changes, now, result.reason)
         else:
             self._update_log.refused(changes, result.reason, now)
         return SetParametersResult(successful=result.successful, reason=result.reason)

@@ -1,6 +1,8 @@
 """wrench_estimator: limb_states -> ee_pose (forward kinematics) and ee_wrench (-B F), at the input rate.
 
-Subscribes  limb_states (sensor_msgs/JointState: l [m], F [N]).
+Subscribes  limb_states (sensor_msgs/JointState: l [m], F [N]; raw, decoded by joint_state_cdr, which
+            costs a fifth of rclpy's conversion to a Python message), taken every batch_period
+            (PolledSubscription) or, with batch_period 0, one callback per sample.
 Publishes   ee_pose (geometry_msgs/PoseStamped, frame arm_base, yaw = theta),
             ee_wrench (geometry_msgs/WrenchStamped: external wrench on the end effector at rest),
             both stamped with the input's stamp; /diagnostics every diagnostics_period.
@@ -21,15 +23,12 @@ from std_msgs.msg import Header
 
 from .controller_core import PoseWrenchEstimator
 from .controller_parameters import WRENCH_ESTIMATOR_PARAMETERS, declare_parameters
-from .kinematics import KinematicsError
-from .ros_arm_config import PUBLISHER_HISTORY, declare_arm_config, limb_qos, spin_node
-from .safety import (
-    DROP_REASONS,
-    InvalidLimbState,
-    check_implied_actuators,
-    ordered_limb_state,
-    plausible_actuator_range,
-)
+from .joint_state_cdr import JointStateDecodeError, JointStateDecoder
+from .polled_subscription import PolledSubscription
+from .ros_arm_config import PUBLISHER_HISTORY, declare_arm_config, limb_qos, spin_node, time_msg
+from .safety import DROP_REASONS, InvalidLimbState
+
+BATCH_QUEUE = 1000  # limb_states held between batches [messages]
 
 
 class WrenchEstimatorNode(Node):
@@ -40,10 +39,7 @@ class WrenchEstimatorNode(Node):
         config = declare_arm_config(self)
         values = declare_parameters(self, WRENCH_ESTIMATOR_PARAMETERS)
         self._estimator = PoseWrenchEstimator(config)
-        limbs = config.limbs
-        self._k_act = tuple(float(v) for v in limbs.spring_stiffness)
-        self._d = tuple(float(v) for v in limbs.free_length)
-        self._r_range = plausible_actuator_range(limbs.stroke_min, limbs.stroke_max)
+        self._decode = JointStateDecoder()
         self._pose = PoseStamped()
         self._pose.header.frame_id = values["frame_id"]
         self._wrench = WrenchStamped()
@@ -51,33 +47,48 @@ class WrenchEstimatorNode(Node):
         self._pose_pub = self.create_publisher(PoseStamped, "ee_pose", limb_qos(PUBLISHER_HISTORY))
         self._wrench_pub = self.create_publisher(WrenchStamped, "ee_wrench", limb_qos(PUBLISHER_HISTORY))
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "limb_states", self._on_limb_states, limb_qos())
+        self._batched = None
+        if values["batch_period"] > 0.0:
+            # a second of 1 kHz input: headroom for a late timer on a busy machine
+            self._batched = PolledSubscription(self, JointState, "limb_states", limb_qos(BATCH_QUEUE), raw=True)
+            self.create_timer(values["batch_period"], self._on_batch)
+        else:
+            self.create_subscription(JointState, "limb_states", self._on_limb_states, limb_qos(), raw=True)
         self.create_timer(values["diagnostics_period"], self._publish_diagnostics)
         self._published = 0
         self._drops = dict.fromkeys(DROP_REASONS, 0)
         self._drops_reported = 0
         self._last_drop = ""
 
-    def _on_limb_states(self, msg: JointState) -> None:
+    def _on_batch(self) -> None:
+        for data, _info in self._batched.take_all():
+            self._on_limb_states(data)
+
+    def destroy_node(self) -> None:
+        if self._batched is not None:
+            self._batched.destroy()
+        super().destroy_node()
+
+    def _on_limb_states(self, data: bytes) -> None:
         try:
-            lengths, forces = ordered_limb_state(msg.name, msg.position, msg.effort)
-            check_implied_actuators(lengths, forces, self._k_act, self._d, self._r_range)
-            (x, y, theta), (fx, fy, mz) = self._estimator.estimate(lengths, forces)
+            msg = self._decode(data)
+            (x, y, theta), (fx, fy, mz) = self._estimator.from_limb_state(msg.name, msg.position, msg.effort)
+        except JointStateDecodeError as exc:
+            self._drops["malformed"] += 1
+            self._last_drop = str(exc)
+            return
         except InvalidLimbState as exc:
             self._drops[exc.kind] += 1
             self._last_drop = str(exc)
             return
-        except KinematicsError as exc:
-            self._drops["no_assembly"] += 1
-            self._last_drop = str(exc)
-            return
+        stamp = time_msg(msg.stamp_ns)
         pose = self._pose
-        pose.header.stamp = msg.header.stamp
+        pose.header.stamp = stamp
         p, q = pose.pose.position, pose.pose.orientation
         p.x, p.y = x, y
         q.z, q.w = math.sin(0.5 * theta), math.cos(0.5 * theta)
         wrench = self._wrench
-        wrench.header.stamp = msg.header.stamp
+        wrench.header.stamp = stamp
         wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.torque.z = fx, fy, mz
         self._pose_pub.publish(pose)
         self._wrench_pub.publish(wrench)

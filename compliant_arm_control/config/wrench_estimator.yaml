@@ -4,3 +4,4 @@
   ros__parameters:
     frame_id: arm_base                 # frame of ee_pose and ee_wrench
     diagnostics_period: 1.0            # /diagnostics report period [s]
+    batch_period: 0.01                 # publish the queued samples every 10 ms; 0 = as each arrives [s]

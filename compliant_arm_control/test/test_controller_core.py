@@ -311,6 +311,19 @@ def test_update_log_writes_at_once_after_a_quiet_period():
     ]
 
 
+def test_update_log_keeps_the_caveat_of_an_accepted_update_within_its_rate_limit():
+    logger = RecordingLogger()
+    log = UpdateLog(logger, period=1.0)
+    log.accepted(["cartesian_stiffness"], 0.0, "not passive in every direction")
+    assert logger.lines[1] == ("warning", "accepted with a caveat: not passive in every direction")
+    for t in (0.2, 0.4, 0.6):  # a flood of such updates: no line each
+        log.accepted(["cartesian_stiffness"], t, "eigenvalue 1.16 > 1")
+    assert len(logger.lines) == 2
+    log.flush(1.6)
+    assert logger.lines[2:] == [("info", "accepted 3 parameter update(s) of ['cartesian_stiffness']"),
+                                ("warning", "accepted with a caveat: eigenvalue 1.16 > 1")]
+
+
 def test_update_log_reports_refusals_as_warnings_with_the_last_reason():
     logger = RecordingLogger()
     log = UpdateLog(logger, period=0.5)
@@ -337,3 +350,22 @@ def test_accepted_update_that_gives_up_passivity_somewhere_says_so():
     noted = core.request_update({"cartesian_stiffness": TABLE1[1].ravel().tolist()}, now=2.0)
     assert noted.successful
     assert "largest eigenvalue of K_act^-1/2 k K_act^-1/2 is 1.16 > 1" in noted.reason
+
+
+def test_pose_wrench_from_a_limb_state_checks_it_as_the_controller_does():
+    from compliant_arm_control.controller_core import PoseWrenchEstimator
+    from compliant_arm_control.safety import InvalidLimbState
+
+    config = ArmConfig.default()
+    estimator = PoseWrenchEstimator(config)
+    lengths = [float(v) for v in inverse_kinematics(config.geometry, config.geometry.home_pose)]
+    forces = [1.0, -2.0, 0.5]
+    pose, wrench = estimator.from_limb_state(["limb_3", "limb_1", "limb_2"], [lengths[2], lengths[0], lengths[1]],
+                                             [forces[2], forces[0], forces[1]])
+    assert (pose, wrench) == estimator.estimate(lengths, forces)  # reordered by name
+    for names, lens, kind in ((["limb_1", "limb_2"], lengths[:2], "names"),
+                              (["limb_1", "limb_2", "limb_3"], [lengths[0], float("nan"), lengths[2]], "not_finite"),
+                              (["limb_1", "limb_2", "limb_3"], [10.0, 10.0, 10.0], "implausible")):
+        with pytest.raises(InvalidLimbState) as err:
+            estimator.from_limb_state(names, lens, forces[:len(lens)])
+        assert err.value.kind == kind

@@ -55,7 +55,7 @@ def _evaluate(path: Path):
 
 def _console_scripts(package: str) -> set[str]:
     text = (ROOT / package / "setup.py").read_text()
-    return set(re.findall(r'"(\w+) = [\w.]+:main"', text))
+    return set(re.findall(r'"(\w+) = [\w.]+:\w+"', text))
 
 
 @pytest.mark.parametrize("which, expected", [("arm", arm_nodes), ("simulated", simulated_arm_nodes)])

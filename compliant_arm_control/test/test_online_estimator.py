@@ -5,7 +5,6 @@ import pytest
 
 from compliant_arm_control.online_estimator import (
     SampleWindow,
-    StampPairer,
     excitation_problem,
     fit_stiffness,
 )
@@ -84,14 +83,3 @@ def test_sample_window_keeps_the_last_seconds_and_the_newest_samples():
     assert len(window) == 100
     t, X, W = window.window(t_end=2.495, length=0.5)
     assert t.size == 50 and X[:, 0].min() == 200 and W[:, 2].max() == 249
-
-
-def test_stamp_pairer_matches_pose_and_wrench_of_the_same_stamp():
-    pairer = StampPairer(max_pending=4)
-    assert pairer.add_pose(1, (1.0, 0.0, 0.0)) is None
-    assert pairer.add_wrench(2, (0.0, 2.0, 0.0)) is None
-    assert pairer.add_wrench(1, (0.0, 1.0, 0.0)) == ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0))
-    assert pairer.add_pose(2, (2.0, 0.0, 0.0)) == ((2.0, 0.0, 0.0), (0.0, 2.0, 0.0))
-    for n in range(10, 20):  # unmatched samples do not pile up
-        pairer.add_pose(n, (0.0, 0.0, 0.0))
-    assert pairer.add_wrench(10, (0.0, 0.0, 0.0)) is None

@@ -2,7 +2,8 @@
 
 Publishes `limb_states` (JointState, limb_1..3: l [m], l' [m/s], F [N]) every simulation step (1 kHz),
 `sim/ee_pose` (ground truth, PoseStamped in arm_base) at pose_rate and `/diagnostics` (rate, timing,
-rejected inputs, mode). Subscribes `actuator_setpoints` (JointState, r_des [m]) and
+rejected inputs, mode). Subscribes `actuator_setpoints` (JointState, r_des [m]; taken from the queue
+at each step, as a drive reads its latest command each cycle, so no executor wake-up per message) and
 `sim/external_wrench` (WrenchStamped, arm_base, reference point, held until the next message).
 
 Model and integration (compliant_arm_sim.simulator): each step of 1/rate seconds (1 ms by default)
@@ -41,6 +42,8 @@ from sensor_msgs.msg import JointState
 
 from compliant_arm_control.arm_config import ArmConfigError
 from compliant_arm_control.controller_parameters import declare_parameters
+from compliant_arm_control.joint_state_cdr import JointStateDecodeError, JointStateDecoder
+from compliant_arm_control.polled_subscription import PolledSubscription
 from compliant_arm_control.ros_arm_config import declare_arm_config
 
 from .driver_core import LIMB_NAMES, Pacer, TimingMonitor, parse_setpoints, parse_wrench
@@ -89,7 +92,8 @@ class LimbDriver(Node):
             JointState, "limb_states", QoSProfile(depth=STATES_HISTORY, reliability=ReliabilityPolicy.RELIABLE))
         self.pose_pub = self.create_publisher(PoseStamped, "sim/ee_pose", qos)
         self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "actuator_setpoints", self._on_setpoints, qos)
+        self._setpoints = PolledSubscription(self, JointState, "actuator_setpoints", qos, raw=True)
+        self._decode_setpoints = JointStateDecoder()
         self.create_subscription(WrenchStamped, "sim/external_wrench", self._on_wrench, qos)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -105,6 +109,10 @@ class LimbDriver(Node):
         self.get_logger().info(
             f"limb_driver: {1.0 / self.period:.0f} Hz, mode {self.env_settings.mode}, "
             f"{self.substeps} RK4 substep(s), arm home {self.config.geometry.home_pose.tolist()}")
+
+    def destroy_node(self) -> None:
+        self._setpoints.destroy()
+        super().destroy_node()
 
     def _new_simulator(self) -> Simulator:
         return Simulator(self.config, step=self.period, substeps=self.substeps, sensors=self.sensor_settings,
@@ -127,6 +135,8 @@ class LimbDriver(Node):
 
     def _run_due_steps(self) -> None:
         count = self.pacer.due(time.monotonic())
+        if count:
+            self._take_setpoints()
         for _ in range(count):
             try:
                 reading = self.sim.step()
@@ -165,10 +175,21 @@ class LimbDriver(Node):
         self.pose_pub.publish(msg)
 
     # --- inputs -------------------------------------------------------------------------------------
-    def _on_setpoints(self, msg: JointState) -> None:
+    def _take_setpoints(self) -> None:
+        """Apply every actuator_setpoints message queued since the last step, in order (the last one holds)."""
+        for data, _info in self._setpoints.take_all():
+            try:
+                sample = self._decode_setpoints(data)
+            except JointStateDecodeError as exc:
+                self.counters["setpoints_received"] += 1
+                self._reject("setpoints_rejected", f"actuator_setpoints refused: {exc}")
+                continue
+            self._on_setpoints(sample.name, sample.position)
+
+    def _on_setpoints(self, names, positions) -> None:
         self.counters["setpoints_received"] += 1
         lp = self.config.limbs
-        decision = parse_setpoints(msg.name, msg.position, lp.stroke_min, lp.stroke_max)
+        decision = parse_setpoints(names, positions, lp.stroke_min, lp.stroke_max)
         if not decision.accepted:
             self._reject("setpoints_rejected", f"actuator_setpoints refused: {decision.reason}")
             return

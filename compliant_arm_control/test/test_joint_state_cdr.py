@@ -1,0 +1,75 @@
+"""joint_state_cdr: every field as rclpy serialises it, the fast path equal to the full decode, bad bytes refused."""
+import struct
+
+import pytest
+from rclpy.serialization import serialize_message
+from sensor_msgs.msg import JointState
+
+from compliant_arm_control.joint_state_cdr import JointStateDecodeError, JointStateDecoder, decode_joint_state
+
+
+def _message(sec=12, nanosec=345, frame="arm_base", names=("limb_1", "limb_2", "limb_3"),
+             position=(0.508, 0.718, 0.508), velocity=(0.001, -0.002, 0.0), effort=(1.5, -2.25, 3.0)):
+    msg = JointState()
+    msg.header.stamp.sec, msg.header.stamp.nanosec, msg.header.frame_id = sec, nanosec, frame
+    msg.name, msg.position, msg.velocity, msg.effort = list(names), list(position), list(velocity), list(effort)
+    return msg
+
+
+@pytest.mark.parametrize("fields", [
+    {},
+    {"frame": "", "names": (), "position": (), "velocity": (), "effort": ()},  # an empty JointState
+    {"sec": -3, "nanosec": 999_999_999},  # a stamp before the epoch
+    {"velocity": ()},  # the driver's encoders without a velocity
+    {"names": ("a", "longer_joint_name", "c", "d"), "position": (1.0, 2.0, 3.0, 4.0), "effort": (5.0,)},
+])
+def test_decode_matches_what_rclpy_serialised(fields):
+    msg = _message(**fields)
+    sample = decode_joint_state(serialize_message(msg))
+    assert sample.stamp_ns == msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    assert sample.frame_id == msg.header.frame_id
+    assert list(sample.name) == list(msg.name)
+    assert list(sample.position) == list(msg.position)
+    assert list(sample.velocity) == list(msg.velocity)
+    assert list(sample.effort) == list(msg.effort)
+
+
+def test_fast_path_reads_each_new_sample_and_falls_back_when_the_layout_changes():
+    decode = JointStateDecoder()
+    stream = [_message(sec=s, position=(0.1 * s, 0.2, 0.3)) for s in range(5)]
+    stream.append(_message(names=("limb_1", "limb_2")))  # other names: another layout
+    stream.append(_message(velocity=()))  # other lengths
+    stream.append(_message(sec=99, effort=(7.0, 8.0, 9.0)))  # the first layout again
+    for msg in stream:
+        data = serialize_message(msg)
+        assert decode(data) == decode_joint_state(data)
+
+
+def test_fast_path_ignores_the_alignment_padding():
+    """The serializer leaves padding uninitialised; other padding bytes must neither miss the cache
+    nor change a value."""
+    decode = JointStateDecoder()
+    data = bytearray(serialize_message(_message(frame="ab")))  # 'ab\0' + 1 byte of padding at 19
+    first = decode(bytes(data))
+    layout = decode._layout
+    data[19] ^= 0xFF
+    assert layout.matches(bytes(data))
+    assert decode(bytes(data)) == first
+
+
+def test_truncated_and_corrupt_bytes_are_refused_with_a_reason():
+    data = serialize_message(_message())
+    with pytest.raises(JointStateDecodeError, match="truncated at byte"):
+        decode_joint_state(data[:-30])
+    with pytest.raises(JointStateDecodeError, match="doubles at byte .* do not fit"):
+        decode_joint_state(data[:-12])
+    with pytest.raises(JointStateDecodeError, match="not a CDR message"):
+        decode_joint_state(b"\x00\x01")
+    corrupt = bytearray(data)
+    corrupt[28:32] = struct.pack("<I", 1 << 30)  # the number of names (after "arm_base\0" and padding)
+    with pytest.raises(JointStateDecodeError, match="implausible"):
+        decode_joint_state(bytes(corrupt))
+    decode = JointStateDecoder()
+    decode(data)
+    with pytest.raises(JointStateDecodeError):
+        decode(data[:-30])  # the fast path does not hide a short message
