@@ -87,11 +87,11 @@ class SuiteProcess:
 # what keeps time. As on a robot computer: the 1 kHz loop (limb_driver, stiffness_controller) at a
 # real-time priority, then the recorder (which must not drop), both where the machine permits
 # SCHED_FIFO (root or CAP_SYS_NICE; else normal scheduling, and scheduling_of() says so); the
-# estimators, whose queues can wait, yield to everything else. Whole processes, DDS threads included:
+# estimators, whose queues can wait, share what is left with everything else at normal priority (a
+# positive nice would starve them behind the caller's own node). Whole processes, DDS threads included:
 # a real-time executor waiting on a mutex of a normal-priority DDS thread would wait for that thread.
 # Priorities below the kernel's threaded interrupts (50).
 REALTIME_PRIORITY = {"limb_driver": 20, "stiffness_controller": 20, "recorder": 10}
-OBSERVER_NICE = 10
 
 
 @dataclass(frozen=True)
@@ -104,9 +104,7 @@ class Scheduling:
 
 def suite_scheduling(executable: str) -> Scheduling:
     """How the suite's runner starts `executable` (demo, soak, sample bags, integration tests)."""
-    if executable in REALTIME_PRIORITY:
-        return Scheduling(realtime_priority=REALTIME_PRIORITY[executable])
-    return Scheduling(nice=OBSERVER_NICE)
+    return Scheduling(realtime_priority=REALTIME_PRIORITY.get(executable, 0))
 
 
 def scheduling_of(pid: int) -> str:
