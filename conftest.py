@@ -33,9 +33,18 @@ def ros_domain() -> int:
 
 @pytest.fixture
 def launch(ros_domain, tmp_path, request):
-    """launch(executable, *args, name=, params=, param_files=) -> SuiteProcess; all stopped at teardown."""
+    """launch(executable, *args, name=, params=, param_files=) -> SuiteProcess; all stopped at teardown.
+
+    At normal priority, as `ros2 run` starts a node: the tests check the nodes, not the runner's
+    real-time scheduling (whose throttling, when real-time tasks take 95 % of a core, would stall the
+    loop for tens of milliseconds at unpredictable times)."""
     group = suite_processes.ProcessGroup(ros_domain, tmp_path / "logs")
-    yield group.start
+
+    def start(executable, *args, **kwargs):
+        kwargs.setdefault("scheduling", suite_processes.Scheduling())
+        return group.start(executable, *args, **kwargs)
+
+    yield start
     failed = getattr(request.node, "rep_call", None)
     group.stop_all()
     if failed is not None and failed.failed:

@@ -103,7 +103,7 @@ class Scheduling:
 
 
 def suite_scheduling(executable: str) -> Scheduling:
-    """How the suite's runner starts `executable` (demo, soak, sample bags, integration tests)."""
+    """How the suite's runner starts `executable` by default (demo, soak, sample bags)."""
     return Scheduling(realtime_priority=REALTIME_PRIORITY.get(executable, 0))
 
 

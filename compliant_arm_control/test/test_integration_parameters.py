@@ -208,9 +208,9 @@ def test_refused_updates_leave_stiffness_and_setpoints_unchanged(suite):
 IN_FLIGHT = 5
 # Cycles a 100 Hz flood may cost on a 2-core machine: each update takes the controller's only thread
 # about 2.5 ms (rclpy's parameter service plus the achievability check), and a burst of queued requests
-# outlasts the 10-state input queue. Measured on the 2-core CI machine (2026-12-16): 0, 14, 18, 33 and
-# 139 of about 6000 states in five runs with the suite's real-time scheduling; 144 to 2350 before
-# (normal priority, a caveat log line per update). The bound catches a regression, not the last percent.
+# outlasts the 10-state input queue. Measured on the 2-core CI machine (2026-12-16), normal priority:
+# 144 to 457 of about 6000 states with a log line per update and rclpy's deserialisation of every
+# state; 3 of 3 runs within the bound since. The bound catches a regression, not the last percent.
 FLOOD_MISS_FRACTION = 0.03
 
 
