@@ -59,11 +59,10 @@ def declare_arm_config(node: Any) -> ArmConfig:
 PUBLISHER_HISTORY = 100
 
 
-def time_msg(stamp_ns: int):
-    """builtin_interfaces/Time of a stamp in ns (floor division keeps nanosec in [0, 1e9) below zero too)."""
-    from builtin_interfaces.msg import Time
-
-    return Time(sec=stamp_ns // 1_000_000_000, nanosec=stamp_ns % 1_000_000_000)
+def set_stamp(header: Any, stamp_ns: int) -> None:
+    """Write a stamp in ns into `header` in place (no new Time per 1 kHz message); floor division keeps
+    nanosec in [0, 1e9) below zero too."""
+    header.stamp.sec, header.stamp.nanosec = divmod(stamp_ns, 1_000_000_000)
 
 
 def limb_qos(depth: int = 10):

@@ -24,7 +24,7 @@ from compliant_arm_msgs.msg import ControllerStatus
 from .controller_core import StiffnessControllerCore, default_parameters
 from .controller_parameters import STIFFNESS_CONTROLLER_PARAMETERS, declare_parameters
 from .joint_state_cdr import JointStateDecodeError, JointStateDecoder
-from .ros_arm_config import PUBLISHER_HISTORY, declare_arm_config, limb_qos, spin_node, time_msg
+from .ros_arm_config import PUBLISHER_HISTORY, declare_arm_config, limb_qos, set_stamp, spin_node
 from .safety import (
     LIMB_NAMES,
     InvalidLimbState,
@@ -129,7 +129,7 @@ class StiffnessControllerNode(Node):
         out = self.core.step(lengths, forces, msg.stamp_ns, now)
         if out is None:
             return
-        self._setpoint.header.stamp = time_msg(msg.stamp_ns)
+        set_stamp(self._setpoint.header, msg.stamp_ns)
         self._setpoint.position = out.setpoints
         self._setpoint_pub.publish(self._setpoint)
 

@@ -25,7 +25,7 @@ from .controller_core import PoseWrenchEstimator
 from .controller_parameters import WRENCH_ESTIMATOR_PARAMETERS, declare_parameters
 from .joint_state_cdr import JointStateDecodeError, JointStateDecoder
 from .polled_subscription import PolledSubscription
-from .ros_arm_config import PUBLISHER_HISTORY, declare_arm_config, limb_qos, spin_node, time_msg
+from .ros_arm_config import PUBLISHER_HISTORY, declare_arm_config, limb_qos, set_stamp, spin_node
 from .safety import DROP_REASONS, InvalidLimbState
 
 BATCH_QUEUE = 1000  # limb_states held between batches [messages]
@@ -81,14 +81,13 @@ class WrenchEstimatorNode(Node):
             self._drops[exc.kind] += 1
             self._last_drop = str(exc)
             return
-        stamp = time_msg(msg.stamp_ns)
         pose = self._pose
-        pose.header.stamp = stamp
+        set_stamp(pose.header, msg.stamp_ns)
         p, q = pose.pose.position, pose.pose.orientation
         p.x, p.y = x, y
         q.z, q.w = math.sin(0.5 * theta), math.cos(0.5 * theta)
         wrench = self._wrench
-        wrench.header.stamp = stamp
+        set_stamp(wrench.header, msg.stamp_ns)
         wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.torque.z = fx, fy, mz
         self._pose_pub.publish(pose)
         self._wrench_pub.publish(wrench)
