@@ -222,7 +222,6 @@ class Monitor:
         self.driver_lateness_max_us = 0
         self.driver_rate_min = float("inf")
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        self.watching = watch_topics
         self.queues = {}
         if watch_topics:  # taken every 20 ms, not a callback each: two 1 kHz callbacks cost half a core
             self.queues = {t: PolledSubscription(self.node, JointState, t, qos, raw=True) for t in self.TOPICS}

@@ -96,10 +96,9 @@ REALTIME_PRIORITY = {"limb_driver": 20, "stiffness_controller": 20, "recorder": 
 
 @dataclass(frozen=True)
 class Scheduling:
-    """SCHED_FIFO at `realtime_priority` where permitted (0: normal scheduling), and a niceness."""
+    """SCHED_FIFO at `realtime_priority` where permitted (0: normal scheduling)."""
 
     realtime_priority: int = 0
-    nice: int = 0
 
 
 def suite_scheduling(executable: str) -> Scheduling:
@@ -108,7 +107,7 @@ def suite_scheduling(executable: str) -> Scheduling:
 
 
 def scheduling_of(pid: int) -> str:
-    """'SCHED_FIFO 20' or 'nice 10' of a process's main thread (where its executor runs)."""
+    """'SCHED_FIFO 20' or 'nice 0' of a process's main thread (where its executor runs)."""
     try:
         if os.sched_getscheduler(pid) == os.SCHED_FIFO:
             return f"SCHED_FIFO {os.sched_getparam(pid).sched_priority}"
@@ -136,8 +135,6 @@ def _prepare_child(scheduling: Scheduling) -> None:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(scheduling.realtime_priority))
         except OSError:
             pass  # not permitted here: normal scheduling (scheduling_of() reports it)
-    if scheduling.nice:
-        os.nice(scheduling.nice)
 
 
 class ProcessGroup:

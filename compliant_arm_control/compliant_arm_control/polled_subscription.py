@@ -34,8 +34,6 @@ class PolledSubscription:
             self._handle = _rclpy.Subscription(node.handle, msg_type, topic, qos.get_c_qos_profile())
         self.msg_type = msg_type
         self.raw = raw
-        self.depth = qos.depth
-        self.topic_name = self._handle.get_topic_name()
 
     def take_all(self) -> list[tuple[Any, dict]]:
         """Every message queued since the last call, oldest first (at most `depth`)."""
@@ -45,9 +43,6 @@ class PolledSubscription:
             while (item := take(self.msg_type, self.raw)) is not None:
                 taken.append(item)
         return taken
-
-    def publisher_count(self) -> int:
-        return self._handle.get_publisher_count()
 
     def destroy(self) -> None:
         self._handle.destroy_when_not_in_use()
