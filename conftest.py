@@ -37,7 +37,8 @@ def launch(ros_domain, tmp_path, request):
 
     At normal priority, as `ros2 run` starts a node: the tests check the nodes, not the runner's
     real-time scheduling (whose throttling, when real-time tasks take 95 % of a core, would stall the
-    loop for tens of milliseconds at unpredictable times)."""
+    loop for tens of milliseconds at unpredictable times). A test that measures what the loop achieves
+    passes its own `scheduling=` (the live-estimate test: real-time, one core each)."""
     group = suite_processes.ProcessGroup(ros_domain, tmp_path / "logs")
 
     def start(executable, *args, **kwargs):

@@ -93,6 +93,15 @@ def load_average() -> float:
     return float(Path("/proc/loadavg").read_text().split()[0])
 
 
+def machine_cpu_ticks() -> tuple[int, int, int]:
+    """(busy, steal, total) clock ticks of all cores so far (/proc/stat 'cpu' line; idle and iowait
+    are not busy; steal is time the hypervisor gave this VM's cores to someone else)."""
+    # user nice system idle iowait irq softirq steal (guest time is already counted in user and nice)
+    values = [int(v) for v in Path("/proc/stat").read_text().splitlines()[0].split()[1:9]]
+    idle, steal = values[3] + values[4], values[7] if len(values) > 7 else 0
+    return sum(values) - idle - steal, steal, sum(values)
+
+
 def children_of(pid: int) -> list[int]:
     """Processes whose parent is `pid`."""
     found = []
@@ -454,6 +463,7 @@ def run_soak(args, out: Path, bag: Path) -> dict:
         k_index = 0
         loads: list[float] = []
         own_cpu = time.process_time()
+        machine_at_start = machine_cpu_ticks()
         say(f"soak for {args.minutes:g} min: operator mode, K switched every {args.k_period:g} s, "
             f"RSS every {args.sample_period:g} s")
         while (now := time.monotonic()) < start + duration:
@@ -486,6 +496,8 @@ def run_soak(args, out: Path, bag: Path) -> dict:
         window = (start_ns, time.time_ns())
         result["monitor_gaps"] = {t: vars(g).copy() for t, g in monitor.gaps.items()}
         result["soak_process_cpu_percent"] = 100.0 * (time.process_time() - own_cpu) / duration
+        busy, steal, total = (b - a for a, b in zip(machine_at_start, machine_cpu_ticks(), strict=True))
+        result["machine_cpu"] = {"busy_percent": 100.0 * busy / total, "steal_percent": 100.0 * steal / total}
         time.sleep(1.0)  # diagnostics covering the window's last second reach the monitor
         say("stopping the recorder (SIGINT) so the bag is closed properly")
         group.stop(recorder)
@@ -538,6 +550,10 @@ def summarise(result: dict, args, out: Path) -> int:
             failures.append(f"memory of {s.name} not flat: {slope:+.3f} MB/min")
 
     print("  scheduling: " + "; ".join(f"{name} {how}" for name, how in result["scheduling"].items()))
+    machine = result["machine_cpu"]
+    print(f"  CPU: the suite {sum(m['cpu_percent'] for m in memory.values()):.0f} % of one core in all; the "
+          f"machine's {os.cpu_count()} cores {machine['busy_percent']:.1f} % busy, {machine['steal_percent']:.2f} % "
+          f"stolen by the hypervisor (/proc/stat over the window)")
     loads = result["load_average"]
     print(f"  this process (monitor, parameter client): {result['soak_process_cpu_percent']:.1f} % CPU; "
           f"machine load average (1 min) during the soak: mean {np.mean(loads):.2f}, max {max(loads):.2f} "
@@ -600,7 +616,7 @@ def summarise(result: dict, args, out: Path) -> int:
     summary = {"minutes": args.minutes, "memory": memory, "recording": rec, "monitor_gaps": mon,
                "driver": driver, "driver_at_start": d0, "controller": ctrl, "recorder_counts": counts, "k_updates": result["k_updates"],
                "driver_lateness_max_us": result["driver_lateness_max_us"], "load_average": loads,
-               "soak_process_cpu_percent": result["soak_process_cpu_percent"],
+               "soak_process_cpu_percent": result["soak_process_cpu_percent"], "machine_cpu": result["machine_cpu"],
                "scheduling": result["scheduling"], "failures": failures}
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     with open(out / "rss.csv", "w") as f:

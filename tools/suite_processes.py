@@ -83,7 +83,7 @@ class SuiteProcess:
         return self.popen.poll() is None
 
 
-# Six Python processes at 1 kHz ask about 1.8 of 2 cores, so the order in which they get the CPU decides
+# Six Python processes at 1 kHz ask about 1.9 of 2 cores, so the order in which they get the CPU decides
 # what keeps time. As on a robot computer: the 1 kHz loop (limb_driver, stiffness_controller) at a
 # real-time priority, then the recorder (which must not drop), both where the machine permits
 # SCHED_FIFO (root or CAP_SYS_NICE; else normal scheduling, and scheduling_of() says so); the
@@ -96,9 +96,10 @@ REALTIME_PRIORITY = {"limb_driver": 20, "stiffness_controller": 20, "recorder": 
 
 @dataclass(frozen=True)
 class Scheduling:
-    """SCHED_FIFO at `realtime_priority` where permitted (0: normal scheduling)."""
+    """SCHED_FIFO at `realtime_priority` where permitted (0: normal scheduling), on core `cpu` if given."""
 
     realtime_priority: int = 0
+    cpu: int | None = None
 
 
 def suite_scheduling(executable: str) -> Scheduling:
@@ -107,11 +108,14 @@ def suite_scheduling(executable: str) -> Scheduling:
 
 
 def scheduling_of(pid: int) -> str:
-    """'SCHED_FIFO 20' or 'nice 0' of a process's main thread (where its executor runs)."""
+    """'SCHED_FIFO 20, core 0' or 'nice 0' of a process's main thread (where its executor runs)."""
     try:
         if os.sched_getscheduler(pid) == os.SCHED_FIFO:
-            return f"SCHED_FIFO {os.sched_getparam(pid).sched_priority}"
-        return f"nice {os.getpriority(os.PRIO_PROCESS, pid)}"
+            how = f"SCHED_FIFO {os.sched_getparam(pid).sched_priority}"
+        else:
+            how = f"nice {os.getpriority(os.PRIO_PROCESS, pid)}"
+        cores = os.sched_getaffinity(pid)
+        return how + (f", core {', '.join(map(str, sorted(cores)))}" if len(cores) < (os.cpu_count() or 1) else "")
     except OSError as exc:
         return f"unknown ({exc.strerror})"
 
@@ -128,13 +132,19 @@ def _die_with_parent() -> None:
 
 
 def _prepare_child(scheduling: Scheduling) -> None:
-    """In the child, before exec: die with the parent, then take its scheduling."""
+    """In the child, before exec: die with the parent, then take its scheduling (the core only with the
+    real-time priority: a normal-priority process is better left to the kernel's load balancing)."""
     _die_with_parent()
     if scheduling.realtime_priority:
         try:
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(scheduling.realtime_priority))
         except OSError:
-            pass  # not permitted here: normal scheduling (scheduling_of() reports it)
+            return  # not permitted here: normal scheduling (scheduling_of() reports it)
+        if scheduling.cpu is not None:
+            try:
+                os.sched_setaffinity(0, {scheduling.cpu})
+            except OSError:
+                pass  # no such core: any core (scheduling_of() reports it)
 
 
 class ProcessGroup:

@@ -289,6 +289,7 @@ class StiffnessControllerCore:
             ),
             symmetry_tolerance=float(candidate["symmetry_tolerance"]),
             max_condition=math.inf,
+            kinematics=self._fk,
         )
         if not check.ok:
             return UpdateResult(False, check.reason)

@@ -155,6 +155,7 @@ def check_stiffness_request(
     symmetry_tolerance: float = DEFAULT_SYMMETRY_TOLERANCE,
     max_condition: float = DEFAULT_MAX_CONDITION,
     require_passive: bool = False,
+    kinematics: ForwardKinematics | None = None,
 ) -> StiffnessCheck:
     """Can the arm hold Cartesian stiffness K (SI) about pose (default home)? Reasons are actionable.
 
@@ -165,33 +166,40 @@ def check_stiffness_request(
     [m, m, rad] (plus the preload offset, limb forces `preload` [N]) stays within the stroke.
     Eigenvalues of K_act^-1/2 k K_act^-1/2 above 1 mean the arm is not passive in every direction;
     the paper's Table 1 experiments 2 and 3 are like that, so it is only a note unless require_passive.
+    `kinematics` (a ForwardKinematics of config.geometry) computes B and the limb lengths in plain
+    floats: the controller validates every parameter update in its control thread.
     """
     # 000_ce02b1a2665016a5.txt eqs 34 and 47
-    values = np.asarray(K, dtype=float) if _is_numeric(K) else None
+    try:
+        values = np.asarray(K, dtype=float)
+    except (TypeError, ValueError):
+        values = None
     if values is None or values.size != 9 or values.shape not in ((9,), (3, 3)):
         shape = "not numeric" if values is None else f"shape {values.shape}"
         return StiffnessCheck(False, f"K must be 9 numbers (row-major 3x3, SI) or a 3x3 matrix; got {shape}")
-    K = values.reshape(3, 3)
+    rows = values.reshape(3, 3).tolist()  # plain floats: element checks without numpy scalars
     for i in range(3):
         for j in range(3):
-            if not math.isfinite(K[i, j]):
-                return StiffnessCheck(False, f"K[{i}][{j}] = {K[i, j]} is not finite; give a finite stiffness")
+            if not math.isfinite(rows[i][j]):
+                return StiffnessCheck(False, f"K[{i}][{j}] = {rows[i][j]} is not finite; give a finite stiffness")
     for i in range(3):
         for j in range(i + 1, 3):
-            scale = max(math.sqrt(abs(K[i, i] * K[j, j])), abs(K[i, j]), abs(K[j, i]), 1e-12)
-            if abs(K[i, j] - K[j, i]) > symmetry_tolerance * scale:
+            kij, kji = rows[i][j], rows[j][i]
+            scale = max(math.sqrt(abs(rows[i][i] * rows[j][j])), abs(kij), abs(kji), 1e-12)
+            if abs(kij - kji) > symmetry_tolerance * scale:
                 return StiffnessCheck(
                     False,
-                    f"K[{i}][{j}]={K[i, j]:.6g} differs from K[{j}][{i}]={K[j, i]:.6g} by more than "
+                    f"K[{i}][{j}]={kij:.6g} differs from K[{j}][{i}]={kji:.6g} by more than "
                     f"{symmetry_tolerance:.3g} x {scale:.4g}; a stiffness matrix must be symmetric, give equal "
                     f"{AXES[i]}-{AXES[j]} coupling terms",
                 )
-    K = 0.5 * (K + K.T)
     for i in range(3):
-        if K[i, i] <= 0.0:
+        if rows[i][i] <= 0.0:
             return StiffnessCheck(
-                False, f"K[{i}][{i}] = {K[i, i]:.6g} must be > 0: the arm must resist motion along {AXES[i]}"
+                False, f"K[{i}][{i}] = {rows[i][i]:.6g} must be > 0: the arm must resist motion along {AXES[i]}"
             )
+    K = values.reshape(3, 3)
+    K = 0.5 * (K + K.T)
     eigenvalues, eigenvectors = np.linalg.eigh(K)
     if eigenvalues[0] <= 0.0:
         return StiffnessCheck(
@@ -203,18 +211,18 @@ def check_stiffness_request(
     geometry, limbs = config.geometry, config.limbs
     x = geometry.home_pose if pose is None else np.asarray(pose, dtype=float)
     try:
-        B = force_transmission_matrix(geometry, x)
+        B = _transmission(geometry, x, kinematics)
         check_singularity(B, max_condition)
     except KinematicsError as exc:
         return StiffnessCheck(False, f"cannot control stiffness at pose {_fmt(x)}: {exc}")
     k = joint_stiffness(B, K)
     kact = limbs.spring_stiffness
     diag = np.diag(k)
-    over = diag > kact * (1.0 + 1e-9)
-    passive_k = np.diag(kact)
-    if np.any(over):
-        i = int(np.argmax(diag / kact))
-        factor = float(np.min(kact / diag))
+    ratio = (diag / kact).tolist()
+    if max(ratio) > 1.0 + 1e-9:
+        i = ratio.index(max(ratio))
+        factor = 1.0 / max(ratio)
+        passive_k = np.diag(kact)
         return StiffnessCheck(
             False,
             f"limb {i + 1} would need joint stiffness k{i + 1}{i + 1} = {diag[i]:.4g} N/m, more than its spring "
@@ -224,7 +232,8 @@ def check_stiffness_request(
             k,
         )
     notes: list[str] = []
-    scaled = k / np.sqrt(np.outer(kact, kact))
+    root = np.sqrt(kact)
+    scaled = k / root[:, None] / root[None, :]
     top = float(np.linalg.eigvalsh(scaled)[-1])
     if top > 1.0 + 1e-9:
         message = (
@@ -236,16 +245,20 @@ def check_stiffness_request(
             return StiffnessCheck(False, message + "; lower the stiffness or its coupling terms", k)
         notes.append(message)
     env = np.asarray(envelope, dtype=float)
-    if env.shape != (3,) or np.any(env < 0.0) or not np.all(np.isfinite(env)):
+    if env.shape != (3,) or not all(math.isfinite(v) and v >= 0.0 for v in env.tolist()):
         raise ValueError(f"envelope must be 3 non-negative numbers (m, m, rad), got {envelope!r}")
-    f = np.zeros(3) if preload is None else _vector(preload, "preload")
-    l0 = inverse_kinematics(geometry, x)
-    r0 = l0 - limbs.free_length + f / kact  # eq 47 at l = l_o
+    if kinematics is not None and x.shape == (3,):
+        l0 = np.array(kinematics.lengths(*x.tolist()))
+    else:
+        l0 = inverse_kinematics(geometry, x)
+    r0 = l0 - limbs.free_length  # eq 47 at l = l_o
+    if preload is not None:
+        r0 = r0 + _vector(preload, "preload") / kact
     motion = (np.eye(3) - k / kact[:, None]) @ B.T  # Delta r = (I - K_act^-1 k) B^T Delta X
     reach = np.abs(motion) @ env
     low, high = r0 - reach, r0 + reach
     bad = (low < limbs.stroke_min - 1e-12) | (high > limbs.stroke_max + 1e-12)
-    if np.any(bad):
+    if bad.any():
         room = np.minimum(limbs.stroke_max - r0, r0 - limbs.stroke_min)
         with np.errstate(divide="ignore"):
             shrink = np.where(reach > 0.0, room / reach, np.inf)
@@ -263,12 +276,14 @@ def check_stiffness_request(
     return StiffnessCheck(True, "", k, tuple(notes))
 
 
-def _is_numeric(value: Any) -> bool:
+def _transmission(geometry, pose: np.ndarray, kinematics: ForwardKinematics | None) -> np.ndarray:
+    """B at pose: plain-float rows from `kinematics` when given (KinematicsError either way)."""
+    if kinematics is None or pose.shape != (3,):
+        return force_transmission_matrix(geometry, pose)
     try:
-        np.asarray(value, dtype=float)
-    except (TypeError, ValueError):
-        return False
-    return True
+        return np.array(kinematics.transmission_rows(*pose.tolist()))
+    except ZeroDivisionError:  # a limb of zero length: let the array path say which
+        return force_transmission_matrix(geometry, pose)
 
 
 def _as_rows(K: Any) -> tuple[tuple[float, float, float], ...]:

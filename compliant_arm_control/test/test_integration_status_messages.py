@@ -9,12 +9,14 @@ errors. The status must carry that K, the joint stiffness of eq 34 at the pose, 
 from __future__ import annotations
 
 import math
+import os
 import threading
 import time
 
 import numpy as np
 import pytest
 
+import suite_processes
 from compliant_arm_analysis.paper_table1 import TABLE1
 from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.kinematics import inverse_kinematics
@@ -28,8 +30,9 @@ ARM = ArmConfig.default()  # = config/arm.yaml, which every process reads
 HOME = ARM.geometry.home_pose
 # The live estimate against the commanded K, entry-wise relative to sqrt(K_ii K_jj) as in `make demo`
 # (whose offline identification gets 1.2 %); the estimator's 4 s window of operator motion gets 0.4 %
-# when the loop keeps perfect time (batch simulation); over ROS on a busy 2-core machine, timing jitter
-# of the 1 kHz loop has cost up to 6 %. The default (motors-still) K would be off by 400 %.
+# when the loop keeps perfect time (batch simulation), and 0.3-0.4 % over ROS with the loop real-time, one
+# core each (5 runs on the 2-core CI machine, 2026-12-16). At normal priority the same machine's timing
+# jitter cost up to 16 %. The default (motors-still) K would be off by 400 %.
 ESTIMATE_TOLERANCE = 0.10
 ESTIMATES_OVER = 2.0  # [s] of consecutive estimates whose median is checked
 
@@ -67,11 +70,22 @@ class Messages:
             return next((m for m in reversed(getattr(self, which)) if predicate(m)), None)
 
 
+def _loop_scheduling(name: str):
+    """The live estimate measures the stiffness the loop achieves, so the 1 kHz loop runs real-time
+    (where permitted), one core each. At normal priority a 2-core machine busy with these four nodes and
+    this process delayed the answers enough to bias K by up to 16 %. Real-time on any core, 1 run in 4
+    stalled the input for 100 ms ("hold"): two real-time processes on one core can pass the kernel's
+    real-time share (95 % of each second) and are then stopped for the rest of it."""
+    priority = suite_processes.suite_scheduling(name).realtime_priority
+    core = {"limb_driver": 0, "stiffness_controller": 1}.get(name) if (os.cpu_count() or 1) > 1 else None
+    return suite_processes.Scheduling(realtime_priority=priority, cpu=core)
+
+
 @pytest.fixture
 def suite(launch, ros_node):
     from rclpy.parameter_client import AsyncParameterClient
 
-    processes = [launch(name, param_files=_files(name))
+    processes = [launch(name, param_files=_files(name), scheduling=_loop_scheduling(name))
                  for name in ("limb_driver", "wrench_estimator", "stiffness_controller", "stiffness_estimator")]
     messages = Messages(ros_node.node)
     up = ros_node.wait_for(lambda: messages.last("status", lambda m: m.cycles > 500) is not None
@@ -99,10 +113,19 @@ def test_status_and_estimate_messages_carry_the_controlled_stiffness(suite):
 
     # --- arm still at home: status describes K1 at home; the estimator refuses to estimate ---
     after_ramp = set_at + 600_000_000  # the 0.5 s stiffness ramp
-    assert ros_node.wait_for(lambda: messages.last("status", lambda m: _ns(m) > after_ramp) is not None, 10.0)
-    a = messages.last("status", lambda m: _ns(m) > after_ramp)
-    time.sleep(0.5)
-    b = messages.last("status")
+
+    def steady_after(t_ns):
+        """The first status after t_ns with K1 in force; a stall of the machine (input stale: hold,
+        then the ramp again) delays it, and a controller that never gets there fails the wait."""
+        def steady(m):
+            return (_ns(m) > t_ns and m.mode == "cartesian_stiffness" and not m.input_stale
+                    and list(m.applied_stiffness) == list(K1.ravel()))
+        assert ros_node.wait_for(lambda: messages.last("status", steady) is not None, 10.0), messages.last("status")
+        with messages.lock:
+            return next(m for m in messages.status if steady(m))
+
+    a = steady_after(after_ramp)
+    b = steady_after(_ns(a) + 500_000_000)
     for s in (a, b):
         assert s.mode == "cartesian_stiffness" and s.fault == "" and not s.input_stale
         assert list(s.target_stiffness) == list(K1.ravel()) and list(s.applied_stiffness) == list(K1.ravel())
@@ -119,8 +142,10 @@ def test_status_and_estimate_messages_carry_the_controlled_stiffness(suite):
     # machine slows limb_driver's 1 kHz, never speeds it up
     assert 300.0 < rate < 1050.0, f"controller ran {rate:.0f} cycles/s on 1 kHz limb states"
 
+    # the estimator's first windows may still be filling on a busy machine: wait for one of 50 samples
+    assert ros_node.wait_for(lambda: messages.last("estimates", lambda m: m.samples >= 50) is not None, 10.0)
     still = messages.last("estimates", lambda m: m.samples >= 50)
-    assert still is not None and not still.valid
+    assert not still.valid
     assert "too little motion" in still.message, still.message
     assert all(math.isnan(v) for v in still.stiffness)
 

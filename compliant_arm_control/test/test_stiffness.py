@@ -1,6 +1,7 @@
 """Stiffness mapping (eq 34), control laws (eqs 25, 47), the paper's nominal table and Table 1."""
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -203,6 +204,39 @@ def test_singular_pose_is_refused():
     pose = [centre[0], centre[1], math.atan2(direction[1], direction[0])]
     check = check_stiffness_request(TABLE1[0], CONFIG, pose)
     assert not check.ok and "singular" in check.reason
+
+
+def _singular_pose():
+    p2 = np.array([0.1, 0.45])  # limb 1 along the moving link (eq 21), as above
+    direction = (p2 - SQUARE.ground_pivots[0]) / np.linalg.norm(p2 - SQUARE.ground_pivots[0])
+    centre = p2 + 0.254 * direction
+    return [centre[0], centre[1], math.atan2(direction[1], direction[0])]
+
+
+@pytest.mark.parametrize(
+    ("K", "pose", "options"),
+    [
+        (TABLE1[0], None, {}),
+        (TABLE1[1], [0.27, 0.5, 0.05], {}),
+        (TABLE1[2], None, {"require_passive": True}),
+        (TABLE1[0], None, {"preload": [80.0, 0.0, 0.0]}),
+        (np.diag([10.0, 10.0, 1.0]), None, {"envelope": (0.04, 0.04, 0.1)}),
+        (np.diag([8000.0, 40000.0, 2000.0]), None, {}),
+        (np.diag([500.0, -1.0, 50.0]), None, {}),
+        (TABLE1[0], _singular_pose(), {}),
+    ],
+)
+def test_plain_float_kinematics_give_the_same_verdict(K, pose, options):
+    """The controller passes its ForwardKinematics (plain floats, cheaper per update): same outcome."""
+    from compliant_arm_control.kinematics import ForwardKinematics
+
+    array = check_stiffness_request(K, CONFIG, pose, **options)
+    scalar = check_stiffness_request(K, CONFIG, pose, kinematics=ForwardKinematics(SQUARE), **options)
+    assert (scalar.ok, scalar.notes) == (array.ok, array.notes)
+    # the same sentence; a condition number at an exact singularity is rounding noise (1e17 vs 1e18)
+    assert re.sub(r"\d\.\d+e\+\d+", "#", scalar.reason) == re.sub(r"\d\.\d+e\+\d+", "#", array.reason)
+    if array.joint_stiffness is not None:
+        np.testing.assert_allclose(scalar.joint_stiffness, array.joint_stiffness, rtol=1e-12, atol=1e-9)
 
 
 def test_passive_entries_in_paper_units():

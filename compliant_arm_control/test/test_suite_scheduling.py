@@ -1,0 +1,31 @@
+"""The runner's scheduling: the 1 kHz loop real-time; a core where a caller asks for one."""
+import os
+import subprocess
+
+import suite_processes
+from suite_processes import Scheduling, scheduling_of, suite_scheduling
+
+
+def _started_with(scheduling: Scheduling) -> str:
+    child = subprocess.Popen(["sleep", "5"], preexec_fn=lambda: suite_processes._prepare_child(scheduling))
+    try:
+        return scheduling_of(child.pid)
+    finally:
+        child.kill()
+        child.wait()
+
+
+def test_the_loop_gets_a_real_time_priority():
+    assert suite_scheduling("limb_driver") == suite_scheduling("stiffness_controller") == Scheduling(20)
+    assert suite_scheduling("recorder") == Scheduling(realtime_priority=10)
+    assert suite_scheduling("wrench_estimator") == suite_scheduling("stiffness_estimator") == Scheduling()
+
+
+def test_a_child_is_pinned_only_with_its_real_time_priority():
+    assert _started_with(Scheduling(cpu=0)).startswith("nice ")  # normal priority: left to the kernel
+    assert ", core" not in _started_with(Scheduling(cpu=0))
+    pinned = _started_with(Scheduling(realtime_priority=20, cpu=0))
+    if pinned.startswith("SCHED_FIFO"):  # permitted here (root or CAP_SYS_NICE)
+        assert pinned == ("SCHED_FIFO 20, core 0" if os.cpu_count() > 1 else "SCHED_FIFO 20")
+    else:
+        assert pinned.startswith("nice ") and ", core" not in pinned  # not permitted: as ros2 run starts it
