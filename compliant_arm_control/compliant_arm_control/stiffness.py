@@ -219,9 +219,10 @@ def check_stiffness_request(
     kact = limbs.spring_stiffness
     diag = np.diag(k)
     ratio = (diag / kact).tolist()
-    if max(ratio) > 1.0 + 1e-9:
-        i = ratio.index(max(ratio))
-        factor = 1.0 / max(ratio)
+    worst = max(ratio)
+    if worst > 1.0 + 1e-9:
+        i = ratio.index(worst)
+        factor = 1.0 / worst
         passive_k = np.diag(kact)
         return StiffnessCheck(
             False,

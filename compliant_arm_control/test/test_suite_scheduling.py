@@ -22,8 +22,8 @@ def test_the_loop_gets_a_real_time_priority():
 
 
 def test_a_child_is_pinned_only_with_its_real_time_priority():
-    assert _started_with(Scheduling(cpu=0)).startswith("nice ")  # normal priority: left to the kernel
-    assert ", core" not in _started_with(Scheduling(cpu=0))
+    normal = _started_with(Scheduling(cpu=0))
+    assert normal.startswith("nice ") and ", core" not in normal  # normal priority: left to the kernel
     pinned = _started_with(Scheduling(realtime_priority=20, cpu=0))
     if pinned.startswith("SCHED_FIFO"):  # permitted here (root or CAP_SYS_NICE)
         assert pinned == ("SCHED_FIFO 20, core 0" if os.cpu_count() > 1 else "SCHED_FIFO 20")
