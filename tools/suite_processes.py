@@ -120,6 +120,18 @@ def scheduling_of(pid: int) -> str:
         return f"unknown ({exc.strerror})"
 
 
+def pin_threads(pid: int, cores: set[int]) -> None:
+    """Keep every thread of process `pid` (and the threads they start later) on `cores`.
+
+    os.sched_setaffinity(pid) moves only the thread with that id; an rclpy process runs its
+    middleware in threads it started long before."""
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            os.sched_setaffinity(int(tid), cores)
+        except ProcessLookupError:
+            pass  # the thread ended meanwhile
+
+
 def _die_with_parent() -> None:
     """In the child: get SIGTERM when the starting process dies, so a killed test run leaves no node behind."""
     try:

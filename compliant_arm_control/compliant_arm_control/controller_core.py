@@ -98,7 +98,7 @@ class StiffnessRamp:
     def __init__(self, K: np.ndarray) -> None:
         self._start = np.array(K, dtype=float)
         self._target = np.array(K, dtype=float)
-        self._target_rows = _rows(self._target)
+        self._start_rows = self._target_rows = _rows(self._target)
         self._t0 = 0.0
         self._duration = 0.0
         self._t_end = -math.inf
@@ -109,7 +109,8 @@ class StiffnessRamp:
 
     def retarget(self, K: np.ndarray, now: float, duration: float) -> None:
         """Start ramping from the K applied at `now` to `K` over `duration` seconds."""
-        self._start = self.value(now)
+        self._start_rows = self.rows(now)
+        self._start = np.array(self._start_rows)
         self._target = np.array(K, dtype=float)
         self._target_rows = _rows(self._target)
         self._t0 = now
@@ -128,8 +129,17 @@ class StiffnessRamp:
         return self._target.copy() if s >= 1.0 else self._start + s * (self._target - self._start)
 
     def rows(self, now: float) -> Rows:
-        """K applied at `now` as rows of plain floats (no allocation once the ramp is over)."""
-        return self._target_rows if self.fraction(now) >= 1.0 else _rows(self.value(now))
+        """K applied at `now` as rows of plain floats (no allocation once the ramp is over).
+
+        Interpolated in floats, not through value(): the loop asks every cycle, a flood of updates
+        keeps it ramping, and the arrays cost as much as the rest of the control law."""
+        s = self.fraction(now)
+        if s >= 1.0:
+            return self._target_rows
+        return tuple(
+            tuple(a + s * (b - a) for a, b in zip(start, target, strict=True))
+            for start, target in zip(self._start_rows, self._target_rows, strict=True)
+        )  # type: ignore[return-value]
 
 
 @dataclass

@@ -1,7 +1,9 @@
-"""Decode a serialized sensor_msgs/JointState (CDR, as a raw subscription delivers it) without rclpy.
+"""Decode and encode a serialized sensor_msgs/JointState (CDR, as raw subscriptions and publishers
+pass it) without rclpy.
 
 A raw take plus this decoder costs a fraction of rclpy's conversion to a Python message, which
-builds a Header, a Time, a list of str and three array objects per sample.
+builds a Header, a Time, a list of str and three array objects per sample; a raw publish of this
+encoder's bytes about half of publishing the message (measured at 1 kHz: 49 against 101 us).
 Classic CDR (XCDR1): a 4-byte encapsulation header (byte 1: 0x01 little endian, 0x00 big endian),
 then the fields in order, each primitive aligned to its size relative to the end of that header.
 """
@@ -62,13 +64,14 @@ class _Layout:
         # The bytes that fix the layout: encapsulation, string lengths and texts, sequence counts (not
         # the alignment padding, which the serializer leaves uninitialised).
         self.fixed = [(a, b, bytes(data[a:b])) for a, b in [(0, _ENCAPSULATION), *fixed]]
+        # where each array's doubles start: after its count, aligned to 8 unless it is empty
+        self.starts = [at + 4 + (-(at + 4 - _ENCAPSULATION) % 8 if n else 0) for at, n in arrays]
+        self.lengths = [n for _, n in arrays]
         fmt, pos = order + "iI", _ENCAPSULATION + 8
-        for at, n in arrays:
-            start = at + 4 + (-(at + 4 - _ENCAPSULATION) % 8 if n else 0)
+        for start, n in zip(self.starts, self.lengths, strict=True):
             fmt += f"{start - pos}x{n}d"
             pos = start + 8 * n
         self.numbers = struct.Struct(fmt)
-        self.lengths = [n for _, n in arrays]
         self.frame_id, self.name = sample.frame_id, sample.name
 
     def matches(self, data: bytes | memoryview) -> bool:
@@ -140,3 +143,58 @@ def _decode(buf: memoryview) -> tuple[JointStateSample, _Layout]:
     # (the serializer may leave a few bytes after the last field: its size estimate is an upper bound)
     sample = JointStateSample(sec * 1_000_000_000 + nanosec, frame_id, names, position, velocity, effort)
     return sample, _Layout(buf, sample, order, arrays, fixed)
+
+
+def encode_joint_state(stamp_ns: int, frame_id: str, names, position=(), velocity=(), effort=()) -> bytes:
+    """One JointState as little-endian CDR, the bytes rclpy's serializer writes (padding zeroed)."""
+    out = bytearray(b"\x00\x01\x00\x00")
+
+    def align(size: int) -> None:
+        out.extend(bytes(-(len(out) - _ENCAPSULATION) % size))
+
+    def uint32(value: int) -> None:
+        align(4)
+        out.extend(struct.pack("<I", value))
+
+    def string(text: str) -> None:
+        data = text.encode("utf-8") + b"\x00"
+        uint32(len(data))
+        out.extend(data)
+
+    sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
+    out.extend(struct.pack("<iI", sec, nanosec))
+    string(frame_id)
+    uint32(len(names))
+    for name in names:
+        string(name)
+    for values in (position, velocity, effort):
+        uint32(len(values))
+        if values:
+            align(8)
+            out.extend(struct.pack(f"<{len(values)}d", *values))
+    return bytes(out)
+
+
+class JointStateEncoder:
+    """encode_joint_state, fast for a stream of one layout (frame, names, array lengths).
+
+    The layout is encoded once; each message writes only the stamp and the numbers into it.
+    """
+
+    def __init__(self, names, frame_id: str = "", lengths: tuple[int, int, int] = (0, 0, 0)) -> None:
+        template = encode_joint_state(0, frame_id, names, *([0.0] * n for n in lengths))
+        layout = _decode(memoryview(template))[1]
+        self._buffer = bytearray(template)
+        self._stamp = struct.Struct("<iI")
+        self._arrays = [(start, struct.Struct(f"<{n}d")) for start, n in zip(layout.starts, lengths, strict=True)]
+        self.lengths = tuple(lengths)
+
+    def __call__(self, stamp_ns: int, position=(), velocity=(), effort=()) -> bytes:
+        """The bytes of one message; ValueError if an array's length is not the layout's."""
+        buffer = self._buffer
+        self._stamp.pack_into(buffer, _ENCAPSULATION, *divmod(stamp_ns, 1_000_000_000))
+        for (start, numbers), values in zip(self._arrays, (position, velocity, effort), strict=True):
+            if len(values) != numbers.size // 8:
+                raise ValueError(f"{len(values)} values for an array of {numbers.size // 8} in this layout")
+            numbers.pack_into(buffer, start, *values)
+        return bytes(buffer)

@@ -23,8 +23,8 @@ from compliant_arm_msgs.msg import ControllerStatus
 
 from .controller_core import StiffnessControllerCore, default_parameters
 from .controller_parameters import STIFFNESS_CONTROLLER_PARAMETERS, declare_parameters
-from .joint_state_cdr import JointStateDecodeError, JointStateDecoder
-from .ros_arm_config import PUBLISHER_HISTORY, declare_arm_config, limb_qos, set_stamp, spin_node
+from .joint_state_cdr import JointStateDecodeError, JointStateDecoder, JointStateEncoder
+from .ros_arm_config import PUBLISHER_HISTORY, declare_arm_config, limb_qos, spin_node
 from .safety import (
     LIMB_NAMES,
     InvalidLimbState,
@@ -95,8 +95,8 @@ class StiffnessControllerNode(Node):
         self._r_range = plausible_actuator_range(limbs.stroke_min, limbs.stroke_max)
         self._last_drop = ""
 
-        self._setpoint = JointState()
-        self._setpoint.name = list(LIMB_NAMES)
+        # published raw (JointStateEncoder): half of rclpy's cost of publishing the message
+        self._encode_setpoints = JointStateEncoder(LIMB_NAMES, lengths=(3, 0, 0))
         self._setpoint_pub = self.create_publisher(JointState, "actuator_setpoints", limb_qos(PUBLISHER_HISTORY))
         self._status_pub = self.create_publisher(ControllerStatus, "controller_status", 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
@@ -129,9 +129,7 @@ class StiffnessControllerNode(Node):
         out = self.core.step(lengths, forces, msg.stamp_ns, now)
         if out is None:
             return
-        set_stamp(self._setpoint.header, msg.stamp_ns)
-        self._setpoint.position = out.setpoints
-        self._setpoint_pub.publish(self._setpoint)
+        self._setpoint_pub.publish(self._encode_setpoints(msg.stamp_ns, out.setpoints))
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         changes = {p.name: p.value for p in parameters if p.name in self._names}
@@ -150,11 +148,10 @@ class StiffnessControllerNode(Node):
         self._update_log.flush(now)
         stale = self.core.check_input(now)
         hold = self.core.hold_setpoints() if stale else None
-        stamp = self.get_clock().now().to_msg()
+        clock = self.get_clock().now()
+        stamp = clock.to_msg()
         if hold is not None:
-            self._setpoint.header.stamp = stamp
-            self._setpoint.position = hold
-            self._setpoint_pub.publish(self._setpoint)
+            self._setpoint_pub.publish(self._encode_setpoints(clock.nanoseconds, hold))
         snap = self.core.snapshot(now)
         msg = ControllerStatus()
         msg.header.stamp = stamp

@@ -138,6 +138,14 @@ def test_ramp_interpolates_linearly_from_applied_to_target():
     np.testing.assert_allclose(ramp.value(1.5), ramp2.value(1.5))
 
 
+def test_ramp_rows_for_the_loop_equal_its_matrix_value():
+    ramp = StiffnessRamp(TABLE1[0])
+    ramp.retarget(TABLE1[1], now=1.0, duration=0.5)
+    ramp.retarget(TABLE1[2], now=1.2, duration=0.5)  # mid-ramp: starts from the K applied at 1.2
+    for now in np.linspace(0.9, 1.8, 19):
+        np.testing.assert_allclose(np.array(ramp.rows(now)), ramp.value(now), rtol=1e-15, atol=1e-12)
+
+
 def test_stiffness_update_is_ramped_in_without_a_setpoint_jump():
     core = settled_core(stiffness_ramp_time=1.0)
     pose = HOME + [0.004, -0.003, 0.02]

@@ -3,13 +3,15 @@ standard parameter services, refused updates, an update flood, stale input and a
 
 - A refused update changes nothing: the parameter read back, the status and the setpoints stay as they
   were (the arm is clamped off home, so the setpoints depend on K and are otherwise constant).
-- 100 valid updates per second for 5 s: every limb state is still answered (limb_driver's counters).
+- 100 valid updates per second for 5 s: at most 3 % of the limb states go unanswered (limb_driver's counters;
+  the controller on a core of its own).
 - limb_driver stopped: the controller holds the last setpoint and reports ERROR on /diagnostics.
 - controller restarted mid-run: it starts from the actuators' present position, so they do not jump.
 """
 from __future__ import annotations
 
 import math
+import os
 import signal
 import struct
 import threading
@@ -206,19 +208,21 @@ def test_refused_updates_leave_stiffness_and_setpoints_unchanged(suite):
 # Answers in flight when limb_driver takes either report (its timer runs between a state and its
 # answer): the counters cannot tell these from lost ones. 0-1 normally, a few while a process is late.
 IN_FLIGHT = 5
-# Cycles a 100 Hz flood may cost on a 2-core machine: each update takes the controller's only thread
-# about 2.1 ms (rclpy's parameter service and its reply, plus the achievability check, 0.45 ms of it),
-# and now and then the CPU is elsewhere long enough for the 10-state input queue to overflow (a deeper
-# queue would answer stale states after a stall). Measured on the 2-core CI machine on 2026-12-16,
-# normal priority, as the VM grew busier through the day: 4 to 9 % of about 6000 states with the
-# 0.7 ms check (4 runs), then 0.8 to 3.2 % with the 0.45 ms one (4 runs) and 10 % in one later run.
-# The loop at a real-time priority made it worse (0.3 to 30 % in 3 runs). So the bound is loose: it
-# catches an update path that blocks the loop for many milliseconds per update, not the last percent,
-# which depends on the machine.
-FLOOD_MISS_FRACTION = 0.15
+# What a flood of 100 updates per second may cost the loop. Each update takes the controller's only
+# thread about 2.4 ms of CPU (rclpy's parameter service, its reply and parameter event, and the
+# achievability check), so during the flood the controller needs about 0.65 of a core, limb_driver and
+# this test's client another 0.8. On 2 cores that is most of the machine, and whether the controller's
+# 10-state input queue overflows then depends on the scheduler and the hypervisor: on the 2-core CI
+# machine on 2026-12-16, more than 5 states unanswered in 7 of 10 runs (up to 2.2 % where counted),
+# and 21 % in one CI run before the setpoints were published raw. So the controller gets a core of
+# its own: 0 to 1.6 % in 22 runs (half of them 5 or fewer states). A deeper input queue (20) was
+# worse (0.5 to 4.7 % in 6 runs). The bound fails an update path that costs the loop 4 ms more per
+# update (busy-waiting in the callback: 4.8 % and more; 2 ms more: 3.3 to 4.3 %), not the last
+# percent, which is the machine's.
+FLOOD_MISS_FRACTION = 0.03
 
 
-def test_update_flood_costs_at_most_a_few_percent_of_the_control_cycles(launch, ros_node):
+def test_update_flood_misses_few_control_cycles(launch, ros_node):
     """limb_driver's own counters (limb states published = simulation steps, setpoints received) show
     whether every limb state was answered; they do not depend on this process keeping up at 1 kHz."""
     from rclpy.parameter import Parameter
@@ -227,14 +231,22 @@ def test_update_flood_costs_at_most_a_few_percent_of_the_control_cycles(launch, 
     suite.start("limb_driver")
     suite.start("stiffness_controller")
     suite.wait_running()
-    before = suite.driver_counts_after(time.time_ns())
-    futures = []
-    start = time.monotonic()
-    for i in range(500):  # 100 per second for 5 s, alternating experiments 2 and 3
-        while time.monotonic() < start + i / 100.0:
-            time.sleep(0.001)
-        futures.append(suite.params.set_parameters([Parameter("cartesian_stiffness", value=K2 if i % 2 else K3)]))
-    after = suite.driver_counts_after(time.time_ns())
+    cores = sorted(os.sched_getaffinity(0))
+    if len(cores) > 1:  # the controller on the last core, limb_driver and this process on the others
+        suite_processes.pin_threads(suite.processes["stiffness_controller"].popen.pid, {cores[-1]})
+        suite_processes.pin_threads(suite.processes["limb_driver"].popen.pid, set(cores[:-1]))
+        suite_processes.pin_threads(os.getpid(), set(cores[:-1]))
+    try:
+        before = suite.driver_counts_after(time.time_ns())
+        futures = []
+        start = time.monotonic()
+        for i in range(500):  # 100 per second for 5 s, alternating experiments 2 and 3
+            while time.monotonic() < start + i / 100.0:
+                time.sleep(0.001)
+            futures.append(suite.params.set_parameters([Parameter("cartesian_stiffness", value=K2 if i % 2 else K3)]))
+        after = suite.driver_counts_after(time.time_ns())
+    finally:
+        suite_processes.pin_threads(os.getpid(), set(cores))
     assert suite.ros.wait_for(lambda: all(f.done() for f in futures), 30.0), (
         f"{sum(not f.done() for f in futures)} of 500 updates unanswered")
     assert all(f.result().results[0].successful for f in futures)

@@ -1,11 +1,18 @@
-"""joint_state_cdr: every field as rclpy serialises it, the fast path equal to the full decode, bad bytes refused."""
+"""joint_state_cdr: every field as rclpy serialises it, the fast path equal to the full decode, bad bytes
+refused; encoded bytes read back by rclpy as the message they encode."""
 import struct
 
 import pytest
-from rclpy.serialization import serialize_message
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
-from compliant_arm_control.joint_state_cdr import JointStateDecodeError, JointStateDecoder, decode_joint_state
+from compliant_arm_control.joint_state_cdr import (
+    JointStateDecodeError,
+    JointStateDecoder,
+    JointStateEncoder,
+    decode_joint_state,
+    encode_joint_state,
+)
 
 
 def _message(sec=12, nanosec=345, frame="arm_base", names=("limb_1", "limb_2", "limb_3"),
@@ -16,13 +23,16 @@ def _message(sec=12, nanosec=345, frame="arm_base", names=("limb_1", "limb_2", "
     return msg
 
 
-@pytest.mark.parametrize("fields", [
+LAYOUTS = [
     {},
     {"frame": "", "names": (), "position": (), "velocity": (), "effort": ()},  # an empty JointState
     {"sec": -3, "nanosec": 999_999_999},  # a stamp before the epoch
     {"velocity": ()},  # the driver's encoders without a velocity
     {"names": ("a", "longer_joint_name", "c", "d"), "position": (1.0, 2.0, 3.0, 4.0), "effort": (5.0,)},
-])
+]
+
+
+@pytest.mark.parametrize("fields", LAYOUTS)
 def test_decode_matches_what_rclpy_serialised(fields):
     msg = _message(**fields)
     sample = decode_joint_state(serialize_message(msg))
@@ -73,3 +83,35 @@ def test_truncated_and_corrupt_bytes_are_refused_with_a_reason():
     decode(data)
     with pytest.raises(JointStateDecodeError):
         decode(data[:-30])  # the fast path does not hide a short message
+
+
+def _same_message(a, b) -> bool:
+    return (a.header.stamp.sec, a.header.stamp.nanosec, a.header.frame_id, list(a.name), list(a.position),
+            list(a.velocity), list(a.effort)) == (b.header.stamp.sec, b.header.stamp.nanosec, b.header.frame_id,
+                                                  list(b.name), list(b.position), list(b.velocity), list(b.effort))
+
+
+@pytest.mark.parametrize("fields", LAYOUTS)
+def test_encoded_bytes_are_the_message_for_rclpy_and_the_decoder(fields):
+    msg = _message(**fields)
+    stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+    data = encode_joint_state(stamp, msg.header.frame_id, msg.name, msg.position, msg.velocity, msg.effort)
+    assert _same_message(deserialize_message(data, JointState), msg)
+    assert decode_joint_state(data) == decode_joint_state(serialize_message(msg))
+
+
+def test_stream_encoder_writes_each_sample_into_its_layout():
+    names = ("limb_1", "limb_2", "limb_3")
+    encode = JointStateEncoder(names, "arm_base", lengths=(3, 3, 3))
+    for i, stamp in enumerate([0, 1_000_000, 1_797_444_368_341_592_374, -5]):
+        values = [(0.1 * i + j, -0.2 * i * j, 1e3 * i - j) for j in range(3)]
+        msg = deserialize_message(encode(stamp, *values), JointState)
+        assert (msg.header.stamp.sec, msg.header.stamp.nanosec) == divmod(stamp, 1_000_000_000)
+        assert msg.header.frame_id == "arm_base" and list(msg.name) == list(names)
+        assert [list(msg.position), list(msg.velocity), list(msg.effort)] == [list(v) for v in values]
+
+    positions_only = JointStateEncoder(names, lengths=(3, 0, 0))
+    msg = deserialize_message(positions_only(42, (0.5, 0.25, 0.125)), JointState)
+    assert list(msg.position) == [0.5, 0.25, 0.125] and list(msg.velocity) == [] == list(msg.effort)
+    with pytest.raises(ValueError, match="2 values for an array of 3"):
+        positions_only(42, (0.5, 0.25))

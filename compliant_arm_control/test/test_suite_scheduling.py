@@ -1,6 +1,7 @@
 """The runner's scheduling: the 1 kHz loop real-time; a core where a caller asks for one."""
 import os
 import subprocess
+import sys
 
 import suite_processes
 from suite_processes import Scheduling, scheduling_of, suite_scheduling
@@ -29,3 +30,17 @@ def test_a_child_is_pinned_only_with_its_real_time_priority():
         assert pinned == ("SCHED_FIFO 20, core 0" if os.cpu_count() > 1 else "SCHED_FIFO 20")
     else:
         assert pinned.startswith("nice ") and ", core" not in pinned  # not permitted: as ros2 run starts it
+
+
+def test_pin_threads_moves_every_thread_of_a_process():
+    # a Python child with a second thread, like a node's middleware threads
+    child = subprocess.Popen([sys.executable, "-c", "import threading, time; "
+                              "threading.Thread(target=time.sleep, args=(5,)).start(); time.sleep(5)"])
+    try:
+        assert suite_processes.wait_until(lambda: len(os.listdir(f"/proc/{child.pid}/task")) == 2, 5.0)
+        suite_processes.pin_threads(child.pid, {0})
+        threads = [int(t) for t in os.listdir(f"/proc/{child.pid}/task")]
+        assert [os.sched_getaffinity(t) for t in threads] == [{0}, {0}]
+    finally:
+        child.kill()
+        child.wait()

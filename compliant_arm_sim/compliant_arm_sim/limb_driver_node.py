@@ -42,7 +42,7 @@ from sensor_msgs.msg import JointState
 
 from compliant_arm_control.arm_config import ArmConfigError
 from compliant_arm_control.controller_parameters import declare_parameters
-from compliant_arm_control.joint_state_cdr import JointStateDecodeError, JointStateDecoder
+from compliant_arm_control.joint_state_cdr import JointStateDecodeError, JointStateDecoder, JointStateEncoder
 from compliant_arm_control.polled_subscription import PolledSubscription
 from compliant_arm_control.ros_arm_config import declare_arm_config
 
@@ -97,8 +97,8 @@ class LimbDriver(Node):
         self.create_subscription(WrenchStamped, "sim/external_wrench", self._on_wrench, qos)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
-        self._state_msg = JointState()
-        self._state_msg.name = list(LIMB_NAMES)
+        # published raw (JointStateEncoder): half of rclpy's cost of publishing the message
+        self._encode_state = JointStateEncoder(LIMB_NAMES, lengths=(3, 3, 3))
         self._pose_msg = PoseStamped()
         self._pose_msg.header.frame_id = self.frame_id
         self._start_ros_ns = self.get_clock().now().nanoseconds
@@ -148,12 +148,8 @@ class LimbDriver(Node):
                 reading = self.sim.reading
             self.pacer.done()
             stamp_ns = self._start_ros_ns + round((reading.t + self.pacer.slip) * 1e9)
-            msg = self._state_msg
-            msg.header.stamp = _stamp(stamp_ns)
-            msg.position = list(reading.lengths)
-            msg.velocity = list(reading.velocities)
-            msg.effort = list(reading.forces)
-            self.states_pub.publish(msg)
+            self.states_pub.publish(
+                self._encode_state(stamp_ns, reading.lengths, reading.velocities, reading.forces))
             self.timing.record(time.monotonic(), self.pacer.ideal_time(self.pacer.steps))
             if self.sim.steps % self.pose_every == 0:
                 self._publish_pose(stamp_ns)
