@@ -93,15 +93,6 @@ def load_average() -> float:
     return float(Path("/proc/loadavg").read_text().split()[0])
 
 
-def machine_cpu_ticks() -> tuple[int, int, int]:
-    """(busy, steal, total) clock ticks of all cores so far (/proc/stat 'cpu' line; idle and iowait
-    are not busy; steal is time the hypervisor gave this VM's cores to someone else)."""
-    # user nice system idle iowait irq softirq steal (guest time is already counted in user and nice)
-    values = [int(v) for v in Path("/proc/stat").read_text().splitlines()[0].split()[1:9]]
-    idle, steal = values[3] + values[4], values[7] if len(values) > 7 else 0
-    return sum(values) - idle - steal, steal, sum(values)
-
-
 def children_of(pid: int) -> list[int]:
     """Processes whose parent is `pid`."""
     found = []
@@ -463,7 +454,7 @@ def run_soak(args, out: Path, bag: Path) -> dict:
         k_index = 0
         loads: list[float] = []
         own_cpu = time.process_time()
-        machine_at_start = machine_cpu_ticks()
+        machine_at_start = suite_processes.machine_cpu_ticks()
         say(f"soak for {args.minutes:g} min: operator mode, K switched every {args.k_period:g} s, "
             f"RSS every {args.sample_period:g} s")
         while (now := time.monotonic()) < start + duration:
@@ -496,7 +487,7 @@ def run_soak(args, out: Path, bag: Path) -> dict:
         window = (start_ns, time.time_ns())
         result["monitor_gaps"] = {t: vars(g).copy() for t, g in monitor.gaps.items()}
         result["soak_process_cpu_percent"] = 100.0 * (time.process_time() - own_cpu) / duration
-        busy, steal, total = (b - a for a, b in zip(machine_at_start, machine_cpu_ticks(), strict=True))
+        busy, steal, total = (b - a for a, b in zip(machine_at_start, suite_processes.machine_cpu_ticks(), strict=True))
         result["machine_cpu"] = {"busy_percent": 100.0 * busy / total, "steal_percent": 100.0 * steal / total}
         time.sleep(1.0)  # diagnostics covering the window's last second reach the monitor
         say("stopping the recorder (SIGINT) so the bag is closed properly")

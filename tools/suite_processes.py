@@ -107,6 +107,18 @@ def suite_scheduling(executable: str) -> Scheduling:
     return Scheduling(realtime_priority=REALTIME_PRIORITY.get(executable, 0))
 
 
+# Where measuring tests put the 1 kHz loop: a core each, where the machine has two.
+LOOP_CORES = {"limb_driver": 0, "stiffness_controller": 1}
+
+
+def measured_loop_scheduling(executable: str) -> Scheduling:
+    """For a test that measures what the loop achieves: the runner's real-time priority, limb_driver
+    and stiffness_controller on a core each (the kernel stops real-time tasks that pass 95 % of a core
+    for the rest of the second: two of them on one core can)."""
+    core = LOOP_CORES.get(executable) if (os.cpu_count() or 1) > 1 else None
+    return Scheduling(realtime_priority=suite_scheduling(executable).realtime_priority, cpu=core)
+
+
 def scheduling_of(pid: int) -> str:
     """'SCHED_FIFO 20, core 0' or 'nice 0' of a process's main thread (where its executor runs)."""
     try:
@@ -118,6 +130,17 @@ def scheduling_of(pid: int) -> str:
         return how + (f", core {', '.join(map(str, sorted(cores)))}" if len(cores) < (os.cpu_count() or 1) else "")
     except OSError as exc:
         return f"unknown ({exc.strerror})"
+
+
+def machine_cpu_ticks(core: int | None = None) -> tuple[int, int, int]:
+    """(busy, steal, total) clock ticks so far of all cores, or of `core` (/proc/stat; idle and iowait
+    are not busy; steal is time the hypervisor gave this VM's core to someone else)."""
+    label = "cpu" if core is None else f"cpu{core}"
+    line = next(line for line in Path("/proc/stat").read_text().splitlines() if line.split()[0] == label)
+    # user nice system idle iowait irq softirq steal (guest time is already counted in user and nice)
+    values = [int(v) for v in line.split()[1:9]]
+    idle, steal = values[3] + values[4], values[7] if len(values) > 7 else 0
+    return sum(values) - idle - steal, steal, sum(values)
 
 
 def pin_threads(pid: int, cores: set[int]) -> None:

@@ -3,8 +3,8 @@ standard parameter services, refused updates, an update flood, stale input and a
 
 - A refused update changes nothing: the parameter read back, the status and the setpoints stay as they
   were (the arm is clamped off home, so the setpoints depend on K and are otherwise constant).
-- 100 valid updates per second for 5 s: at most 3 % of the limb states go unanswered (limb_driver's counters;
-  the controller on a core of its own).
+- 100 valid updates per second for 5 s: at most 1 % of the limb states go unanswered (limb_driver's counters;
+  the loop real-time, a core each).
 - limb_driver stopped: the controller holds the last setpoint and reports ERROR on /diagnostics.
 - controller restarted mid-run: it starts from the actuators' present position, so they do not jump.
 """
@@ -101,8 +101,10 @@ class Suite:
             self.driver_counts.extend((_stamp_ns(msg.header), {kv.key: kv.value for kv in s.values})
                                       for s in msg.status if s.name.startswith("limb_driver"))
 
-    def start(self, name: str, **params):
-        self.processes[name] = self.launch(name, param_files=_files(name), params=params or None)
+    def start(self, name: str, scheduling: suite_processes.Scheduling | None = None, **params):
+        """`scheduling`: as `ros2 run` starts a node unless given."""
+        extra = {} if scheduling is None else {"scheduling": scheduling}
+        self.processes[name] = self.launch(name, param_files=_files(name), params=params or None, **extra)
         return self.processes[name]
 
     def stop(self, name: str) -> None:
@@ -211,15 +213,21 @@ IN_FLIGHT = 5
 # What a flood of 100 updates per second may cost the loop. Each update takes the controller's only
 # thread about 2.4 ms of CPU (rclpy's parameter service, its reply and parameter event, and the
 # achievability check), so during the flood the controller needs about 0.65 of a core, limb_driver and
-# this test's client another 0.8. On 2 cores that is most of the machine, and whether the controller's
-# 10-state input queue overflows then depends on the scheduler and the hypervisor: on the 2-core CI
-# machine on 2026-12-16, more than 5 states unanswered in 7 of 10 runs (up to 2.2 % where counted),
-# and 21 % in one CI run before the setpoints were published raw. So the controller gets a core of
-# its own: 0 to 1.6 % in 22 runs (half of them 5 or fewer states). A deeper input queue (20) was
-# worse (0.5 to 4.7 % in 6 runs). The bound fails an update path that costs the loop 4 ms more per
-# update (busy-waiting in the callback: 4.8 % and more; 2 ms more: 3.3 to 4.3 %), not the last
-# percent, which is the machine's.
-FLOOD_MISS_FRACTION = 0.03
+# this test's client another 0.8. Started as `ros2 run` starts them, on 2 cores, whether the
+# controller's 10-state input queue overflows depends on the scheduler and the hypervisor: on the
+# 2-core CI machine on 2026-12-16, more than 5 states unanswered in 7 of 10 runs (up to 2.2 % where
+# counted), and 21 % in one CI run before the setpoints were published raw. The controller alone on a
+# core at normal priority: 0 to 3.6 % in 30 runs; with limb_driver real-time too, 0 to 3.1 % in 8.
+# So the loop runs as on a robot set up for it, real-time, a core each (as the runner's demo does
+# where it can), and this process stays off the controller's core: 0 to 11 states of 6000 in 8 runs,
+# then 105 to 661 in 3 runs in a row. Those come with the hypervisor taking the controller's core
+# (/proc/stat steal, 10 later runs): 26 % of it stolen -> 238 states, 11 % -> 24, at most 6 % -> 10.
+# An update path 4 ms dearer (busy-waiting in the callback) fails: 170 of 6000, none stolen; 2 ms
+# dearer still fits in the core and misses nothing.
+FLOOD_MISS_FRACTION = 0.01
+# Above this share of the controller's core stolen, a miss says more about the host than the update
+# path: the test is then inconclusive (skipped) instead of failed.
+MAX_STOLEN_SHARE = 0.10
 
 
 def test_update_flood_misses_few_control_cycles(launch, ros_node):
@@ -228,14 +236,18 @@ def test_update_flood_misses_few_control_cycles(launch, ros_node):
     from rclpy.parameter import Parameter
 
     suite = Suite(launch, ros_node, record_limbs=False)
-    suite.start("limb_driver")
-    suite.start("stiffness_controller")
+    for name in ("limb_driver", "stiffness_controller"):
+        suite.start(name, scheduling=suite_processes.measured_loop_scheduling(name))
     suite.wait_running()
-    cores = sorted(os.sched_getaffinity(0))
-    if len(cores) > 1:  # the controller on the last core, limb_driver and this process on the others
-        suite_processes.pin_threads(suite.processes["stiffness_controller"].popen.pid, {cores[-1]})
-        suite_processes.pin_threads(suite.processes["limb_driver"].popen.pid, set(cores[:-1]))
-        suite_processes.pin_threads(os.getpid(), set(cores[:-1]))
+    cores = os.sched_getaffinity(0)
+    controller_core = suite_processes.LOOP_CORES["stiffness_controller"]
+    if len(cores) > 1 and controller_core in cores:
+        # there even where real-time is not permitted (the runner then leaves it unpinned)
+        suite_processes.pin_threads(suite.processes["stiffness_controller"].popen.pid, {controller_core})
+        suite_processes.pin_threads(os.getpid(), cores - {controller_core})
+    else:
+        controller_core = None  # steal is then taken over all cores
+    cpu_before = suite_processes.machine_cpu_ticks(controller_core)
     try:
         before = suite.driver_counts_after(time.time_ns())
         futures = []
@@ -247,6 +259,8 @@ def test_update_flood_misses_few_control_cycles(launch, ros_node):
         after = suite.driver_counts_after(time.time_ns())
     finally:
         suite_processes.pin_threads(os.getpid(), set(cores))
+    _, stolen, total = (b - a for a, b in zip(cpu_before, suite_processes.machine_cpu_ticks(controller_core),
+                                               strict=True))
     assert suite.ros.wait_for(lambda: all(f.done() for f in futures), 30.0), (
         f"{sum(not f.done() for f in futures)} of 500 updates unanswered")
     assert all(f.result().results[0].successful for f in futures)
@@ -254,8 +268,11 @@ def test_update_flood_misses_few_control_cycles(launch, ros_node):
     steps = round((float(after["sim_time"]) - float(before["sim_time"])) * 1000.0)  # one limb state each
     answered = int(after["setpoints_received"]) - int(before["setpoints_received"])
     assert steps >= 4500, f"limb_driver published only {steps} limb states over the 5 s flood"
+    missed = f"{steps - answered} of {steps} limb states unanswered in the flood"
+    if abs(steps - answered) > IN_FLIGHT + FLOOD_MISS_FRACTION * steps and stolen > MAX_STOLEN_SHARE * total:
+        pytest.skip(f"inconclusive: {missed}, while the hypervisor took {stolen / total:.0%} of the controller's core")
     assert abs(steps - answered) <= IN_FLIGHT + FLOOD_MISS_FRACTION * steps, (
-        f"{steps - answered} of {steps} limb states unanswered in the flood")
+        f"{missed} ({stolen / max(total, 1):.0%} of the controller's core stolen by the hypervisor)")
     assert suite.status_after(time.time_ns()).dropped_inputs == 0
 
 

@@ -9,7 +9,6 @@ errors. The status must carry that K, the joint stiffness of eq 34 at the pose, 
 from __future__ import annotations
 
 import math
-import os
 import threading
 import time
 
@@ -76,9 +75,7 @@ def _loop_scheduling(name: str):
     this process delayed the answers enough to bias K by up to 16 %. Real-time on any core, 1 run in 4
     stalled the input for 100 ms ("hold"): two real-time processes on one core can pass the kernel's
     real-time share (95 % of each second) and are then stopped for the rest of it."""
-    priority = suite_processes.suite_scheduling(name).realtime_priority
-    core = {"limb_driver": 0, "stiffness_controller": 1}.get(name) if (os.cpu_count() or 1) > 1 else None
-    return suite_processes.Scheduling(realtime_priority=priority, cpu=core)
+    return suite_processes.measured_loop_scheduling(name)
 
 
 @pytest.fixture

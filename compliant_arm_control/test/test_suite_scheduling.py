@@ -2,6 +2,7 @@
 import os
 import subprocess
 import sys
+import time
 
 import suite_processes
 from suite_processes import Scheduling, scheduling_of, suite_scheduling
@@ -44,3 +45,12 @@ def test_pin_threads_moves_every_thread_of_a_process():
     finally:
         child.kill()
         child.wait()
+
+
+def test_cpu_ticks_of_one_core_are_a_part_of_all_cores():
+    before_all, before_one = suite_processes.machine_cpu_ticks(), suite_processes.machine_cpu_ticks(0)
+    time.sleep(0.05)
+    after_all, after_one = suite_processes.machine_cpu_ticks(), suite_processes.machine_cpu_ticks(0)
+    for (busy, steal, total), (busy1, steal1, total1) in ((before_all, before_one), (after_all, after_one)):
+        assert 0 <= busy1 <= busy <= total and 0 <= steal1 <= steal <= total and 0 < total1 <= total
+    assert after_one[2] >= before_one[2] and after_all[2] >= before_all[2]
