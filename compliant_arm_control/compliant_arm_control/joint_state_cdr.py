@@ -2,8 +2,9 @@
 pass it) without rclpy.
 
 A raw take plus this decoder costs a fraction of rclpy's conversion to a Python message, which
-builds a Header, a Time, a list of str and three array objects per sample; a raw publish of this
-encoder's bytes about half of publishing the message (measured at 1 kHz: 49 against 101 us).
+builds a Header, a Time, a list of str and three array objects per sample. A raw publish of this
+encoder's bytes costs about half the publish call of the message (49 against 101 us of thread CPU at
+1 kHz), 0.74-0.91 of the publishing process's CPU (benchmarks/bench_publication_cpu.py).
 Classic CDR (XCDR1): a 4-byte encapsulation header (byte 1: 0x01 little endian, 0x00 big endian),
 then the fields in order, each primitive aligned to its size relative to the end of that header.
 """
@@ -146,7 +147,8 @@ def _decode(buf: memoryview) -> tuple[JointStateSample, _Layout]:
 
 
 def encode_joint_state(stamp_ns: int, frame_id: str, names, position=(), velocity=(), effort=()) -> bytes:
-    """One JointState as little-endian CDR, the bytes rclpy's serializer writes (padding zeroed)."""
+    """One JointState as little-endian CDR: the fields as rclpy's serializer writes them (padding zeroed,
+    none of the spare bytes it may leave at the end)."""
     out = bytearray(b"\x00\x01\x00\x00")
 
     def align(size: int) -> None:
@@ -187,7 +189,6 @@ class JointStateEncoder:
         self._buffer = bytearray(template)
         self._stamp = struct.Struct("<iI")
         self._arrays = [(start, struct.Struct(f"<{n}d")) for start, n in zip(layout.starts, lengths, strict=True)]
-        self.lengths = tuple(lengths)
 
     def __call__(self, stamp_ns: int, position=(), velocity=(), effort=()) -> bytes:
         """The bytes of one message; ValueError if an array's length is not the layout's."""
