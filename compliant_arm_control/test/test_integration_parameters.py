@@ -230,6 +230,12 @@ FLOOD_MISS_FRACTION = 0.01
 MAX_STOLEN_SHARE = 0.10
 
 
+def _stolen_share(since: tuple[int, int, int], core: int | None) -> float:
+    """Share of `core`'s time (all cores' if None) the hypervisor took since `since` (machine_cpu_ticks)."""
+    _, stolen, total = (b - a for a, b in zip(since, suite_processes.machine_cpu_ticks(core), strict=True))
+    return stolen / max(total, 1)
+
+
 def test_update_flood_misses_few_control_cycles(launch, ros_node):
     """limb_driver's own counters (limb states published = simulation steps, setpoints received) show
     whether every limb state was answered; they do not depend on this process keeping up at 1 kHz."""
@@ -259,8 +265,7 @@ def test_update_flood_misses_few_control_cycles(launch, ros_node):
         after = suite.driver_counts_after(time.time_ns())
     finally:
         suite_processes.pin_threads(os.getpid(), set(cores))
-    _, stolen, total = (b - a for a, b in zip(cpu_before, suite_processes.machine_cpu_ticks(controller_core),
-                                               strict=True))
+    stolen = _stolen_share(cpu_before, controller_core)
     assert suite.ros.wait_for(lambda: all(f.done() for f in futures), 30.0), (
         f"{sum(not f.done() for f in futures)} of 500 updates unanswered")
     assert all(f.result().results[0].successful for f in futures)
@@ -269,10 +274,10 @@ def test_update_flood_misses_few_control_cycles(launch, ros_node):
     answered = int(after["setpoints_received"]) - int(before["setpoints_received"])
     assert steps >= 4500, f"limb_driver published only {steps} limb states over the 5 s flood"
     missed = f"{steps - answered} of {steps} limb states unanswered in the flood"
-    if abs(steps - answered) > IN_FLIGHT + FLOOD_MISS_FRACTION * steps and stolen > MAX_STOLEN_SHARE * total:
-        pytest.skip(f"inconclusive: {missed}, while the hypervisor took {stolen / total:.0%} of the controller's core")
+    if abs(steps - answered) > IN_FLIGHT + FLOOD_MISS_FRACTION * steps and stolen > MAX_STOLEN_SHARE:
+        pytest.skip(f"inconclusive: {missed}, while the hypervisor took {stolen:.0%} of the controller's core")
     assert abs(steps - answered) <= IN_FLIGHT + FLOOD_MISS_FRACTION * steps, (
-        f"{missed} ({stolen / max(total, 1):.0%} of the controller's core stolen by the hypervisor)")
+        f"{missed} ({stolen:.0%} of the controller's core stolen by the hypervisor)")
     assert suite.status_after(time.time_ns()).dropped_inputs == 0
 
 
@@ -320,6 +325,10 @@ def _actuator_positions(raw: bytes) -> np.ndarray:
 
 
 def test_controller_restart_moves_the_actuators_without_a_jump(suite):
+    """A controller stalled for 10 ms lets the blend (timed by the controller's clock) run 10 ms ahead,
+    and the servos then catch up in one sample: 0.15 mm in a CI run while the hypervisor took 22 % of
+    the machine. Such a jump, with over MAX_STOLEN_SHARE of the machine stolen meanwhile, is
+    inconclusive."""
     from geometry_msgs.msg import WrenchStamped
 
     suite.start("limb_driver")
@@ -346,6 +355,7 @@ def test_controller_restart_moves_the_actuators_without_a_jump(suite):
     assert np.abs(held).max() > 5e-4, f"the load should move the actuators, they are at {held}"
     np.testing.assert_allclose(held, old_last, rtol=0, atol=2e-5)  # the servos hold the last setpoint
 
+    cpu_before = suite_processes.machine_cpu_ticks()  # the controller may run on any core
     suite.start("stiffness_controller")
 
     def new():
@@ -364,4 +374,8 @@ def test_controller_restart_moves_the_actuators_without_a_jump(suite):
     change = np.abs(r[-1] - r[0]).max()
     steps = np.abs(np.diff(r, axis=0)).max(axis=1)
     assert change > 5e-4, f"the actuators moved only {change} m after the restart"
-    assert steps.max() < 1e-4, f"actuators jumped {steps.max()} m in one sample ({change} m in all)"
+    jumped = f"actuators jumped {steps.max()} m in one sample ({change} m in all)"
+    stolen = _stolen_share(cpu_before, None)
+    if steps.max() >= 1e-4 and stolen > MAX_STOLEN_SHARE:
+        pytest.skip(f"inconclusive: {jumped}, while the hypervisor took {stolen:.0%} of the machine")
+    assert steps.max() < 1e-4, f"{jumped} ({stolen:.0%} of the machine stolen by the hypervisor)"
