@@ -27,6 +27,7 @@ setup(
             "recorder = compliant_arm_analysis.executables:recorder",
             "identify = compliant_arm_analysis.identify:main",
             "stack_stiffness = compliant_arm_analysis.stack_stiffness:main",
+            "player = compliant_arm_analysis.player:main",
         ],
     },
 )

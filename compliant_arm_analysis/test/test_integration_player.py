@@ -1,0 +1,226 @@
+"""`player` as a separate process, over ROS: what it publishes, when, and how it is controlled."""
+from __future__ import annotations
+
+import signal
+import subprocess
+import threading
+import time
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import suite_processes
+from compliant_arm_analysis import player as player_cli
+from compliant_arm_analysis.synthetic_bags import START_NS, write_timed_bag
+
+suite_processes.PACKAGE_OF.setdefault("player", "compliant_arm_analysis")
+
+TOPICS = ("/replay/a", "/replay/b")
+HZ = 200.0
+SECONDS = 2.0
+
+
+@pytest.fixture(scope="module")
+def timed_bag(tmp_path_factory):
+    path = tmp_path_factory.mktemp("bags") / "timed"
+    write_timed_bag(path, SECONDS, HZ, TOPICS)
+    return path
+
+
+class Inbox:
+    """Raw messages of some topics with their arrival times, gathered by the test node."""
+
+    def __init__(self, node, topics, msg_type=None, raw=True):
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+
+        self.lock = threading.Lock()
+        self.items: dict[str, list[tuple[float, object]]] = {t: [] for t in topics}
+        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
+        for t in topics:
+            node.create_subscription(msg_type or JointState, t, self._saver(t), qos, raw=raw)
+
+    def _saver(self, topic):
+        def save(msg):
+            with self.lock:
+                self.items[topic].append((time.monotonic(), msg))
+        return save
+
+    def count(self, topic=None):
+        with self.lock:
+            return sum(len(v) for k, v in self.items.items() if topic in (None, k))
+
+    def ks(self, topic):
+        from compliant_arm_control.joint_state_cdr import decode_joint_state
+
+        with self.lock:
+            return [int(decode_joint_state(m).position[0]) for _, m in self.items[topic]]
+
+
+def _start(launch, bag, *args):
+    return launch("player", str(bag), "--disable-keyboard-controls", *args, ros_args=False)
+
+
+def _play_when_matched(launch, ros_node, bag, topics, *args):
+    """Start paused, resume once the test node sees the player's publishers of `topics` (a --delay
+    long enough for discovery on a loaded machine would be several seconds)."""
+    proc = _start(launch, bag, "--start-paused", *args)
+    node = ros_node.node
+    assert ros_node.wait_for(lambda: all(node.count_publishers(t) for t in topics), 20.0), proc.output()
+    time.sleep(0.5)  # the other direction of the match
+    assert _call(ros_node, "resume").success
+    return proc
+
+
+def _exit_code(proc, timeout):
+    return proc.popen.wait(timeout)
+
+
+def test_plays_every_message_in_order_with_its_bytes_at_the_recorded_pace(launch, ros_node, timed_bag):
+    inbox = Inbox(ros_node.node, TOPICS)
+    proc = _play_when_matched(launch, ros_node, timed_bag, TOPICS)
+    assert _exit_code(proc, 30) == 0, proc.output()
+    n = int(SECONDS * HZ)
+    assert ros_node.wait_for(lambda: inbox.count() == 2 * n, 5.0), (inbox.count(), proc.output())
+    for t in TOPICS:
+        assert inbox.ks(t) == list(range(n))  # none lost, none reordered, none repeated
+    first, last = inbox.items[TOPICS[0]][0][0], inbox.items[TOPICS[0]][-1][0]
+    assert 0.8 * SECONDS < last - first < 1.5 * SECONDS  # paced, not dumped (loose: a loaded machine)
+    assert proc.output() == ""  # quiet when stdout is not a terminal
+
+
+def test_rate_topics_remap_offset_and_duration(launch, ros_node, timed_bag):
+    inbox = Inbox(ros_node.node, ["/renamed", TOPICS[1]])
+    proc = _play_when_matched(launch, ros_node, timed_bag, ["/renamed"], "--rate", "4", "--topics", TOPICS[0],
+                  "--remap", f"{TOPICS[0]}:=/renamed", "--start-offset", "0.5", "--playback-duration", "1.0")
+    assert _exit_code(proc, 30) == 0, proc.output()
+    assert ros_node.wait_for(lambda: inbox.count("/renamed") >= 201, 5.0), proc.output()
+    time.sleep(0.3)
+    assert inbox.ks("/renamed") == list(range(100, 301))  # bag seconds 0.5 .. 1.5 inclusive
+    assert inbox.count(TOPICS[1]) == 0
+    times = [t for t, _ in inbox.items["/renamed"]]
+    assert times[-1] - times[0] < 0.6  # 1 s of bag at rate 4: 0.25 s (loose)
+
+
+def test_exclude_regex_and_playback_until(launch, ros_node, timed_bag):
+    inbox = Inbox(ros_node.node, TOPICS)
+    until = START_NS + 250_000_000
+    proc = _play_when_matched(launch, ros_node, timed_bag, [TOPICS[0]], "-x", ".*/b",
+                              "--playback-until-nsec", str(until))
+    assert _exit_code(proc, 30) == 0, proc.output()
+    assert ros_node.wait_for(lambda: inbox.count() >= 51, 5.0)
+    time.sleep(0.3)
+    assert inbox.ks(TOPICS[0]) == list(range(51)) and inbox.count(TOPICS[1]) == 0
+
+
+def _call(ros_node, name, timeout=10.0):
+    from std_srvs.srv import Trigger
+
+    client = ros_node.node.create_client(Trigger, f"/rosbag2_player/{name}")
+    assert client.wait_for_service(timeout_sec=timeout), f"no service {name}"
+    future = client.call_async(Trigger.Request())
+    assert ros_node.wait_for(future.done, timeout)
+    return future.result()
+
+
+def test_start_paused_play_next_resume_and_is_paused(launch, ros_node, timed_bag):
+    inbox = Inbox(ros_node.node, TOPICS)
+    proc = _start(launch, timed_bag, "--start-paused", "--topics", TOPICS[0])
+    assert _call(ros_node, "is_paused").success
+    time.sleep(1.5)  # discovery; nothing may arrive while paused
+    assert inbox.count() == 0
+    for _ in range(3):
+        assert _call(ros_node, "play_next").success
+    assert ros_node.wait_for(lambda: inbox.count() == 3, 5.0)
+    assert inbox.ks(TOPICS[0]) == [0, 1, 2]
+    assert _call(ros_node, "toggle_paused").message == "resumed"
+    assert not _call(ros_node, "play_next").success  # only while paused, as rosbag2
+    assert _exit_code(proc, 30) == 0, proc.output()
+    assert ros_node.wait_for(lambda: inbox.count() == 400, 5.0)
+    assert inbox.ks(TOPICS[0]) == list(range(400))
+
+
+def test_rate_parameter_changes_the_pace_and_refuses_nonsense(launch, ros_node, timed_bag):
+    from rcl_interfaces.srv import SetParameters
+    from rclpy.parameter import Parameter
+
+    proc = _start(launch, timed_bag, "--start-paused", "--loop")
+    client = ros_node.node.create_client(SetParameters, "/rosbag2_player/set_parameters")
+    assert client.wait_for_service(timeout_sec=10)
+
+    def set_rate(value):
+        f = client.call_async(SetParameters.Request(parameters=[Parameter("rate", value=value).to_parameter_msg()]))
+        assert ros_node.wait_for(f.done, 10)
+        return f.result().results[0]
+
+    refused = set_rate(-2.0)
+    assert not refused.successful and "-2.0" in refused.reason and "positive" in refused.reason
+    assert set_rate(3.0).successful
+    proc.popen.send_signal(signal.SIGINT)
+    assert _exit_code(proc, 10) == 0
+
+
+def test_clock_publishes_bag_time_for_sim_time_nodes(launch, ros_node, timed_bag):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    stamps = []
+    ros_node.node.create_subscription(
+        Clock, "/clock", lambda m: stamps.append(m.clock.sec * 10**9 + m.clock.nanosec),
+        QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    proc = _play_when_matched(launch, ros_node, timed_bag, ["/clock"], "--clock", "50")
+    assert _exit_code(proc, 30) == 0, proc.output()
+    assert len(stamps) > 50, len(stamps)  # 50 Hz over > 2 s
+    assert all(START_NS <= s <= START_NS + int(SECONDS * 1e9) for s in stamps)
+    assert stamps == sorted(stamps)
+    assert stamps[-1] - stamps[0] > 1.5e9
+
+
+def test_ctrl_c_while_looping_exits_zero(launch, timed_bag):
+    proc = _start(launch, timed_bag, "--loop")
+    time.sleep(3.0)
+    assert proc.alive()
+    proc.popen.send_signal(signal.SIGINT)
+    assert _exit_code(proc, 10) == 0, proc.output()
+
+
+@pytest.mark.parametrize("args, says", [
+    (["no/such/bag"], "no such bag"),
+    (["{bag}", "--rate", "0"], "--rate"),
+    (["{bag}", "--rate", "fast"], "--rate"),
+    (["{bag}", "--remap", "a"], "old_topic:=new_topic"),
+    (["{bag}", "-x", "("], "--exclude-regex"),
+    (["{bag}", "--start-offset", "-1"], "--start-offset"),
+    (["{bag}", "--playback-until-sec", "1", "--playback-until-nsec", "2"], "not allowed with"),
+    (["{bag}", "--read-ahead-queue-size", "0"], "--read-ahead-queue-size"),
+    ([], "bag_path"),
+])
+def test_bad_arguments_are_one_line_and_exit_two(timed_bag, args, says):
+    exe = suite_processes.executable_path("player")
+    result = subprocess.run([str(exe), *(a.format(bag=timed_bag) for a in args)],
+                            capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2
+    assert result.stdout == ""
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("player: ") and says in lines[0], result.stderr
+
+
+@settings(max_examples=200, deadline=None)
+@given(st.lists(st.sampled_from(["--rate", "--start-offset", "--playback-duration", "--clock", "-d",
+                                 "--remap", "-x", "-e", "--topics", "--read-ahead-queue-size", "--ros-args"])
+                | st.text(max_size=8), max_size=6).map(lambda xs: ["no_such_bag", *xs]))
+def test_hostile_command_lines_give_one_line_and_exit_two(argv):
+    import contextlib
+    import io
+
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+        try:
+            code = player_cli.main(argv)
+        except SystemExit as exc:  # --help (or an abbreviation of it) prints the help and exits 0
+            assert exc.code == 0
+            return
+    assert code == 2  # the bag does not exist, so a command line that parses is refused too
+    text = err.getvalue()
+    assert text.count("\n") == 1 and text.startswith("player: "), text
