@@ -27,6 +27,8 @@ setup(
             "stiffness_controller = compliant_arm_control.executables:stiffness_controller",
             "stiffness_estimator = compliant_arm_control.executables:stiffness_estimator",
             "param = compliant_arm_control.param_cli:main",
+            "topic = compliant_arm_control.topic_cli:main",
+            "node = compliant_arm_control.node_cli:main",
         ],
     },
 )

@@ -1,0 +1,103 @@
+"""What the `topic` and `node` commands share: one-line usage errors, a hidden node that has looked
+at the graph for a moment (ros2cli's direct node without a daemon: `--spin-time`), and Ctrl-C or
+SIGTERM ending the command with exit code 0.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import time
+from collections.abc import Callable, Sequence
+from contextlib import contextmanager
+from typing import Any
+
+DEFAULT_SPIN_TIME = 1.0  # s of discovery before answering (ros2cli: 0.5 s; a loaded machine needs more)
+NODE_NAME_PREFIX = "_ros2cli"  # a leading underscore hides the node from `node list`, as ros2cli's
+
+
+class UsageError(Exception):
+    """A bad command line or an unknown name: one line on stderr, exit 2."""
+
+
+class OneLineParser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:
+        raise UsageError(message)
+
+
+def add_spin_time(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--spin-time", type=float, default=DEFAULT_SPIN_TIME,
+                        help=f"seconds to wait for discovery [{DEFAULT_SPIN_TIME}]")
+
+
+def run_command(prog: str, parser: argparse.ArgumentParser, argv: Sequence[str] | None,
+                body: Callable[[Any, argparse.Namespace], int]) -> int:
+    """Parse, start rclpy with a hidden node, run body(node, args); errors as one line, exit 2."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    own = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
+    try:
+        args = parser.parse_args(own)
+    except UsageError as exc:
+        return _fail(prog, str(exc))
+    try:
+        with graph_node(prog, argv[len(own):]) as node:
+            return body(node, args)
+    except UsageError as exc:
+        return _fail(prog, str(exc))
+    except KeyboardInterrupt:
+        return 0
+
+
+def _fail(prog: str, message: str) -> int:
+    print(f"{prog}: " + message.replace("\n", "\\n"), file=sys.stderr)
+    return 2
+
+
+@contextmanager
+def graph_node(prog: str, ros_args: Sequence[str] = ()):
+    """A hidden rclpy node in its own context; SIGINT / SIGTERM raise KeyboardInterrupt."""
+    import rclpy
+    from rclpy.signals import SignalHandlerOptions
+
+    previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
+    context = rclpy.Context()
+    rclpy.init(args=[prog, *ros_args], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    node = rclpy.create_node(f"{NODE_NAME_PREFIX}_{prog}_{os.getpid()}", context=context,
+                             start_parameter_services=False)
+    try:
+        yield node
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        signal.signal(signal.SIGTERM, previous)
+
+
+def spin_for(node: Any, seconds: float) -> None:
+    """Let discovery (and any subscription) run for `seconds`."""
+    from rclpy.executors import SingleThreadedExecutor
+
+    executor = SingleThreadedExecutor(context=node.context)
+    executor.add_node(node)
+    end = time.monotonic() + seconds
+    try:
+        while time.monotonic() < end:
+            executor.spin_once(timeout_sec=min(0.05, max(0.0, end - time.monotonic())))
+    finally:
+        executor.remove_node(node)
+        executor.shutdown()
+
+
+def wait_for(node: Any, predicate: Callable[[], bool], seconds: float) -> bool:
+    """Poll the graph until predicate() or `seconds` have passed."""
+    end = time.monotonic() + seconds
+    while True:
+        if predicate():
+            return True
+        if time.monotonic() >= end:
+            return False
+        time.sleep(0.05)
+
+
+def is_hidden(name: str) -> bool:
+    return any(part.startswith("_") for part in name.split("/"))
