@@ -1,0 +1,146 @@
+"""Bag replay for identification, over ROS: `player` replays a sample bag into wrench_estimator and
+stiffness_estimator (sim time, `--clock`) while `recorder` records the replay.
+
+- The live estimate at the end of the replay agrees with `identify` on the same bag within 1 % per
+  entry (relative to sqrt(K_ii K_jj)).
+- `identify` on the re-recorded bag gives the original's K to 0.1 %.
+- Replayed at --rate 2 it gives the same live estimate as at rate 1 (sim time: the estimator's
+  stamps and timer follow the bag's clock).
+"""
+from __future__ import annotations
+
+import json
+import math
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+import suite_processes
+
+suite_processes.PACKAGE_OF.setdefault("player", "compliant_arm_analysis")
+
+ROOT = Path(__file__).resolve().parents[2]
+BAG = ROOT / "bags" / "table1_experiment_2"
+# the whole bag in the window; a queue for 2 kHz of limb states while a 20 000-sample fit runs
+ESTIMATOR_PARAMS = {"window_s": 120.0, "max_samples": 100_000, "input_queue": 20_000, "use_sim_time": True}
+RECORDED = ("/limb_states", "/controller_status", "/ee_pose", "/ee_wrench", "/stiffness_estimate")
+
+
+def identified_stiffness(bag: Path) -> list[list[float]]:
+    out = subprocess.run([str(suite_processes.executable_path("identify")), str(bag), "--json"],
+                         capture_output=True, text=True, timeout=120, env=suite_processes.ros_environment(0))
+    assert out.returncode == 0, out.stderr
+    segments = json.loads(out.stdout)["segments"]
+    assert len(segments) == 1
+    return segments[0]["stiffness"]
+
+
+def worst_relative_difference(a, b) -> float:
+    """max_ij |a_ij - b_ij| / sqrt(b_ii b_jj)."""
+    return max(abs(a[i][j] - b[i][j]) / math.sqrt(b[i][i] * b[j][j]) for i in range(3) for j in range(3))
+
+
+def _call(ros_node, name: str) -> None:
+    from std_srvs.srv import Trigger
+
+    client = ros_node.node.create_client(Trigger, f"/rosbag2_player/{name}")
+    assert client.wait_for_service(timeout_sec=30)
+    future = client.call_async(Trigger.Request())
+    assert ros_node.wait_for(future.done, 10)
+
+
+def replay(launch, ros_node, rate: float, record_to: Path | None = None) -> dict:
+    """Replay BAG at `rate`; returns the last stiffness_estimate and the bag's time span."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from compliant_arm_msgs.msg import StiffnessEstimate
+
+    node, lock, estimates = ros_node.node, threading.Lock(), []
+
+    def keep(msg):
+        with lock:
+            estimates.append(msg)
+
+    node.create_subscription(StiffnessEstimate, "/stiffness_estimate", keep,
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
+    nodes = [launch("wrench_estimator", params={"use_sim_time": True},
+                    param_files=[ROOT / "compliant_arm_control" / "config" / "wrench_estimator.yaml"]),
+             launch("stiffness_estimator", params=ESTIMATOR_PARAMS)]
+    readers = 2
+    recorder = None
+    if record_to is not None:
+        recorder = launch("recorder", "-o", str(record_to), *RECORDED, ros_args=False)
+        readers += 1
+    player = launch("player", str(BAG), "--start-paused", "--clock", "--rate", str(rate),
+                    "--topics", "/limb_states", "/controller_status", "--disable-keyboard-controls",
+                    ros_args=False)
+    assert ros_node.wait_for(lambda: node.count_subscribers("/limb_states") >= readers
+                             and node.count_publishers("/limb_states") >= 1
+                             and node.count_publishers("/stiffness_estimate") >= 1, 60.0)
+    time.sleep(1.0)  # the other direction of each match
+    _call(ros_node, "resume")
+    assert player.popen.wait(120) == 0, player.output()
+    time.sleep(1.0)  # the estimator's last fits
+    if recorder is not None:
+        recorder.popen.send_signal(signal.SIGINT)
+        assert recorder.popen.wait(30) == 0, recorder.output()
+    for proc in nodes:  # so a second replay in the same test starts from fresh nodes
+        proc.popen.send_signal(signal.SIGINT)
+        assert proc.popen.wait(30) == 0, proc.output()
+    with lock:
+        valid = [e for e in estimates if e.valid]
+    assert valid, f"{len(estimates)} estimates, none valid: {estimates[-1].message if estimates else ''}"
+    return [_summary(e) for e in valid]
+
+
+def _summary(estimate) -> dict:
+    def seconds(t):
+        return t.sec + 1e-9 * t.nanosec
+
+    return {"K": [list(estimate.stiffness[3 * i:3 * i + 3]) for i in range(3)], "samples": estimate.samples,
+            "stamp": seconds(estimate.header.stamp), "window_end": seconds(estimate.window_end)}
+
+
+@pytest.fixture(scope="module")
+def original_k():
+    return identified_stiffness(BAG)
+
+
+def test_replay_gives_identify_live_and_the_recording_of_the_replay_identifies_the_same(
+        launch, ros_node, tmp_path, original_k):
+    from compliant_arm_analysis.bag_reader import read_bag
+
+    recorded = tmp_path / "replay"
+    live = replay(launch, ros_node, 1.0, record_to=recorded)[-1]
+    bag = read_bag(BAG, ["limb_states"])["limb_states"]
+    assert live["samples"] >= 0.99 * len(bag)  # the window holds (nearly) the whole bag
+    print(f"live estimate vs identify: {worst_relative_difference(live['K'], original_k):.3%}")
+    assert worst_relative_difference(live["K"], original_k) < 0.01, (live["K"], original_k)
+    # sim time: the estimate is stamped with the bag's clock, not the wall clock
+    t0, t1 = bag.log_time[0] * 1e-9, bag.log_time[-1] * 1e-9
+    assert t0 <= live["stamp"] <= t1 + 1.0, (live["stamp"], t0, t1)
+
+    again = read_bag(recorded, ["limb_states"])["limb_states"]
+    assert len(again) == len(bag)  # nothing lost on the way
+    rerecorded = worst_relative_difference(identified_stiffness(recorded), original_k)
+    print(f"identify(re-recorded) vs identify(original): {rerecorded:.4%}")
+    assert rerecorded < 0.001
+
+
+def test_replay_at_rate_two_gives_the_same_live_estimate_as_at_rate_one(launch, ros_node, original_k):
+    at_one = replay(launch, ros_node, 1.0)
+    at_two = replay(launch, ros_node, 2.0)
+    # compare estimates over the same stretch of the bag: the last one at rate 2 and the one at rate 1
+    # whose window ends closest (each run fits at its own instants of bag time)
+    last = at_two[-1]
+    same = min(at_one, key=lambda e: abs(e["window_end"] - last["window_end"]))
+    assert abs(same["window_end"] - last["window_end"]) < 0.1, (same, last)
+    assert last["samples"] > 0.9 * 19967  # most of the bag, so the comparison means something
+    assert abs(same["samples"] - last["samples"]) <= 0.01 * last["samples"]
+    print(f"rate 2 vs rate 1: {worst_relative_difference(last['K'], same['K']):.4%} "
+          f"({last['samples']} / {same['samples']} samples)")
+    assert worst_relative_difference(last["K"], same["K"]) < 0.002, (last, same)
