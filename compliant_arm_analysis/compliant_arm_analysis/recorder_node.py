@@ -27,6 +27,7 @@ from datetime import datetime
 from typing import Any
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -95,9 +96,10 @@ class Recorder:
         self.flush_interval = flush_interval
         self.subscriptions: dict[str, tuple[PolledSubscription, bool]] = {}
         self.failed: set[str] = set()
-        node.create_timer(DISCOVERY_PERIOD_S, self.discover)
-        node.create_timer(TAKE_PERIOD_S, self.take)
-        node.create_timer(min(flush_interval / 2, 0.25), self.flush_old_chunk)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)  # the recorder's own work, not sim time's
+        node.create_timer(DISCOVERY_PERIOD_S, self.discover, clock=steady)
+        node.create_timer(TAKE_PERIOD_S, self.take, clock=steady)
+        node.create_timer(min(flush_interval / 2, 0.25), self.flush_old_chunk, clock=steady)
         self.discover()
 
     def discover(self) -> None:
@@ -140,9 +142,16 @@ class Recorder:
             reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
             durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE)
 
-    def take(self) -> None:
-        """Write what every queue holds, in receive order across topics."""
+    def take(self, final: bool = False) -> None:
+        """Write what every queue holds, in receive order across topics. Under use_sim_time the
+        receive time is the node's clock, as rosbag2 records it, and nothing is taken before the
+        clock has started (unless final)."""
         batch, now = [], time.time_ns()
+        sim_now = None
+        if self.node.get_clock().ros_time_is_active:
+            sim_now = self.node.get_clock().now().nanoseconds
+            if sim_now == 0 and not final:
+                return  # no /clock yet: leave the messages queued, as rosbag2 waits for the clock
         for topic, (queue, stamped) in self.subscriptions.items():
             for data, info in queue.take_all():
                 received = info.get("received_timestamp") or now  # 0 where the rmw does not tell
@@ -151,11 +160,11 @@ class Recorder:
         batch.sort(key=lambda item: item[0])
         write = self.writer.write
         for received, topic, data, sent in batch:
-            write(topic, data, received, sent)
+            write(topic, data, sim_now or received, sent)
 
     def close(self) -> None:
         """Take what is still queued, then release the subscriptions."""
-        self.take()
+        self.take(final=True)
         for queue, _ in self.subscriptions.values():
             queue.destroy()
         self.subscriptions.clear()

@@ -53,7 +53,8 @@ def _call(ros_node, name: str) -> None:
     assert ros_node.wait_for(future.done, 10)
 
 
-def replay(launch, ros_node, rate: float, record_to: Path | None = None) -> dict:
+def replay(launch, ros_node, rate: float, record_to: Path | None = None, recorder_sim_time: bool = False,
+           recorded=RECORDED) -> list:
     """Replay BAG at `rate`; returns the last stiffness_estimate and the bag's time span."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -73,7 +74,8 @@ def replay(launch, ros_node, rate: float, record_to: Path | None = None) -> dict
     readers = 2
     recorder = None
     if record_to is not None:
-        recorder = launch("recorder", "-o", str(record_to), *RECORDED, ros_args=False)
+        sim = ["--ros-args", "-p", "use_sim_time:=true"] if recorder_sim_time else []
+        recorder = launch("recorder", "-o", str(record_to), *recorded, *sim, ros_args=False)
         readers += 1
     player = launch("player", str(BAG), "--start-paused", "--clock", "--rate", str(rate),
                     "--topics", "/limb_states", "/controller_status", "--disable-keyboard-controls",
@@ -124,16 +126,20 @@ def test_replay_gives_identify_live_and_the_recording_of_the_replay_identifies_t
     t0, t1 = bag.log_time[0] * 1e-9, bag.log_time[-1] * 1e-9
     assert t0 <= live["stamp"] <= t1 + 1.0, (live["stamp"], t0, t1)
 
-    again = read_bag(recorded, ["limb_states"])["limb_states"]
-    assert len(again) == len(bag)  # nothing lost on the way
+    again = read_bag(recorded, ["limb_states", "ee_pose", "ee_wrench"])
+    assert len(again["limb_states"]) == len(bag)  # nothing lost on the way
+    assert len(again["ee_pose"]) == len(again["ee_wrench"]) == len(bag)  # wrench_estimator under sim time
     rerecorded = worst_relative_difference(identified_stiffness(recorded), original_k)
     print(f"identify(re-recorded) vs identify(original): {rerecorded:.4%}")
     assert rerecorded < 0.001
 
 
-def test_replay_at_rate_two_gives_the_same_live_estimate_as_at_rate_one(launch, ros_node, original_k):
+def test_replay_at_rate_two_gives_the_same_live_estimate_as_at_rate_one(launch, ros_node, tmp_path):
+    from compliant_arm_analysis.bag_reader import read_bag
+
     at_one = replay(launch, ros_node, 1.0)
-    at_two = replay(launch, ros_node, 2.0)
+    at_two = replay(launch, ros_node, 2.0, record_to=tmp_path / "replay_x2", recorder_sim_time=True,
+                    recorded=["/limb_states"])  # 2 kHz of one topic: what a loaded test machine records whole
     # compare estimates over the same stretch of the bag: the last one at rate 2 and the one at rate 1
     # whose window ends closest (each run fits at its own instants of bag time)
     last = at_two[-1]
@@ -144,3 +150,13 @@ def test_replay_at_rate_two_gives_the_same_live_estimate_as_at_rate_one(launch, 
     print(f"rate 2 vs rate 1: {worst_relative_difference(last['K'], same['K']):.4%} "
           f"({last['samples']} / {same['samples']} samples)")
     assert worst_relative_difference(last["K"], same["K"]) < 0.002, (last, same)
+
+    # the recorder under sim time stamps receive times with the bag's clock: a replay at rate 2,
+    # played in half the time, is recorded with the original's time span
+    original = read_bag(BAG, ["limb_states"])["limb_states"]
+    recorded = read_bag(tmp_path / "replay_x2", ["limb_states"])
+    assert recorded["limb_states"].log_time[0] - original.log_time[0] < 200_000_000  # from the start
+    assert len(recorded["limb_states"]) == len(original)
+    span = (original.log_time[-1] - original.log_time[0]) * 1e-9
+    recorded_span = (recorded["limb_states"].log_time[-1] - recorded["limb_states"].log_time[0]) * 1e-9
+    assert abs(recorded_span - span) < 0.2, (recorded_span, span)  # /clock at 40 Hz: 50 ms of bag a tick

@@ -17,6 +17,7 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Header
@@ -51,7 +52,8 @@ class WrenchEstimatorNode(Node):
         if values["batch_period"] > 0.0:
             # a second of 1 kHz input: headroom for a late timer on a busy machine
             self._batched = PolledSubscription(self, JointState, "limb_states", limb_qos(BATCH_QUEUE), raw=True)
-            self.create_timer(values["batch_period"], self._on_batch)
+            # on the steady clock: under use_sim_time a paused or ended replay must not hold samples back
+            self.create_timer(values["batch_period"], self._on_batch, clock=Clock(clock_type=ClockType.STEADY_TIME))
         else:
             self.create_subscription(JointState, "limb_states", self._on_limb_states, limb_qos(), raw=True)
         self.create_timer(values["diagnostics_period"], self._publish_diagnostics)
