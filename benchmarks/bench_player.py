@@ -4,8 +4,10 @@
 (inside tools/isolated.sh with the workspace environment; `make bench` runs it with the others).
 
 The bag (synthetic_bags.write_timed_bag): --seconds of 5 JointState topics at 1 kHz, reliable.
-For each player and rate, a receiver process subscribes (raw, polled, reliable, depth 5000) before
-the player starts (the player waits --delay 2 s for discovery), and stores each message's DDS
+For each player and rate, a receiver process subscribes (raw, polled, reliable, depth 5000); each
+player starts publishing once the receiver and it have discovered each other (`player` starts
+paused and the receiver calls its ~/resume; the naive one waits for its subscription counts), so no
+message is lost to discovery. The receiver stores each message's DDS
 source timestamp (when the player's writer sent it) and receive timestamp. Message k of a topic was
 due at (log_time_k - start) / rate after the player's start; the start is not observable from
 outside, so the error of message k is its lateness minus the median lateness (a constant offset is
@@ -33,13 +35,13 @@ from suite_processes import INSTALL, machine_cpu_ticks, ros_environment  # noqa:
 
 TOPICS = tuple(f"/bench_player/js_{i}" for i in range(5))
 RATE_HZ = 1000.0
-DISCOVERY_DELAY_S = 2.0
 
 
 # ---------------------------------------------------------------------- the processes
 
-def run_receiver(out: str, expected: int, idle_s: float) -> None:
-    """Take every message until `expected` arrived or none came for idle_s after the first."""
+def run_receiver(out: str, expected: int, idle_s: float, resume_player: bool) -> None:
+    """Take every message until `expected` arrived or none came for idle_s after the first. With
+    resume_player, resume the (paused) player once its publishers of every topic are seen."""
     import rclpy
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
@@ -51,6 +53,8 @@ def run_receiver(out: str, expected: int, idle_s: float) -> None:
     qos = QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE)
     queues = [PolledSubscription(node, JointState, t, qos, raw=True) for t in TOPICS]
     print("ready", flush=True)
+    if resume_player:
+        _resume_when_matched(node)
     rows: list[tuple[int, bytes, int, int]] = []
     last = time.monotonic() + 60.0
     while len(rows) < expected and time.monotonic() - last < idle_s:
@@ -64,6 +68,24 @@ def run_receiver(out: str, expected: int, idle_s: float) -> None:
     k = [int(decode_joint_state(d).position[0]) for _, d, _, _ in rows]
     np.savez(out, topic=np.array([r[0] for r in rows], np.int64), k=np.array(k, np.int64),
              sent=np.array([r[2] for r in rows], np.int64), received=np.array([r[3] for r in rows], np.int64))
+
+
+def _resume_when_matched(node) -> None:
+    from std_srvs.srv import Trigger
+
+    while not all(node.count_publishers(t) for t in TOPICS):
+        time.sleep(0.05)
+    time.sleep(0.5)  # the other direction of the match
+    client = node.create_client(Trigger, "/rosbag2_player/resume")
+    client.wait_for_service()
+    future = client.call_async(Trigger.Request())
+    rclpy_spin_until(node, future)
+
+
+def rclpy_spin_until(node, future) -> None:
+    import rclpy
+
+    rclpy.spin_until_future_complete(node, future, timeout_sec=30)
 
 
 def run_naive_player(bag: str, rate: float) -> None:
@@ -80,7 +102,9 @@ def run_naive_player(bag: str, rate: float) -> None:
     node = rclpy.create_node("naive_player")
     pubs = {t: node.create_publisher(JointState, t, publisher_qos(source.topics[t].offered_qos))
             for t in source.topics}
-    time.sleep(DISCOVERY_DELAY_S)
+    while not all(p.get_subscription_count() for p in pubs.values()):  # the receiver matched
+        time.sleep(0.05)
+    time.sleep(0.5)
     start = time.monotonic_ns()
     for path in source.files:
         with open(path, "rb") as f:
@@ -100,13 +124,13 @@ def run_naive_player(bag: str, rate: float) -> None:
 def measure(kind: str, bag: Path, rate: float, expected: int, seconds: float, workdir: Path) -> dict:
     env = ros_environment(int(os.environ.get("ROS_DOMAIN_ID", "42")))
     out = workdir / f"{kind}_{rate:g}.npz"
-    receiver = subprocess.Popen([sys.executable, __file__, "--receive", str(out), "--expect", str(expected)],
+    receiver = subprocess.Popen([sys.executable, __file__, "--receive", str(out), "--expect", str(expected),
+                                 *(["--resume-player"] if kind == "player" else [])],
                                 env=env, stdout=subprocess.PIPE, text=True)
     assert receiver.stdout.readline().strip() == "ready"
     if kind == "player":
         exe = INSTALL / "compliant_arm_analysis" / "lib" / "compliant_arm_analysis" / "player"
-        command = [str(exe), str(bag), "--rate", str(rate), "--delay", str(DISCOVERY_DELAY_S),
-                   "--disable-keyboard-controls"]
+        command = [str(exe), str(bag), "--rate", str(rate), "--start-paused", "--disable-keyboard-controls"]
     else:
         command = [sys.executable, __file__, "--naive", str(bag), "--rate", str(rate)]
     busy0, steal0, total0 = machine_cpu_ticks()
@@ -148,11 +172,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print the results as JSON too")
     parser.add_argument("--receive", help=argparse.SUPPRESS)
     parser.add_argument("--expect", type=int, help=argparse.SUPPRESS)
+    parser.add_argument("--resume-player", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--naive", help=argparse.SUPPRESS)
     parser.add_argument("--rate", type=float, default=1.0, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.receive:
-        run_receiver(args.receive, args.expect, idle_s=3.0)
+        run_receiver(args.receive, args.expect, idle_s=3.0, resume_player=args.resume_player)
         return 0
     if args.naive:
         run_naive_player(args.naive, args.rate)

@@ -7,6 +7,7 @@ own bag_reader decodes into numpy columns and has no raw-record path.
 """
 from __future__ import annotations
 
+import heapq
 from collections.abc import Iterator, Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass, field
@@ -19,6 +20,8 @@ from mcap.reader import make_reader
 from .bag_reader import BagError, bag_files
 from .playback_schedule import Window
 from .ros2_schemas import parse_offered_qos
+
+REORDER_WINDOW_NS = 100_000_000  # messages up to 0.1 s out of file order are played in time order
 
 
 @dataclass
@@ -88,15 +91,29 @@ class BagSource:
         return int(self.end_ns - self.start_ns)
 
     def records(self, topics: Sequence[str], window: Window) -> Iterator[Record]:
-        """The messages of `topics` inside `window`, in log_time order, file after file."""
+        """The messages of `topics` inside `window` in log_time order, file after file.
+
+        Read in file order and put in order through a heap REORDER_WINDOW_NS deep: the mcap
+        reader's own time-ordered merge compares records in Python and costs twice as much, and
+        recorders write in receive order (rosbag2) or nearly (ours: batches of 20 ms). A message
+        more than the window out of order comes out late rather than not at all."""
         wanted = list(topics)
         if not wanted:
             return
-        end = None if window.stop_ns is None else window.stop_ns + 1
+        heap: list[tuple[int, int, str, bytes]] = []
+        seq = 0
         with ExitStack() as stack:
             for path in self.files:
                 stream = stack.enter_context(open(path, "rb"))
-                reader = make_reader(stream)
-                for _schema, channel, message in reader.iter_messages(
-                        topics=wanted, start_time=window.start_ns, end_time=end, log_time_order=True):
-                    yield Record(message.log_time, channel.topic, message.data)
+                for _schema, channel, message in make_reader(stream).iter_messages(
+                        topics=wanted, starting_at=window.start_ns, ending_at=window.stop_ns,
+                        log_time_order=False):
+                    t = message.log_time
+                    heapq.heappush(heap, (t, seq, channel.topic, message.data))
+                    seq += 1
+                    while heap[0][0] < t - REORDER_WINDOW_NS:
+                        first = heapq.heappop(heap)
+                        yield Record(first[0], first[2], first[3])
+        while heap:
+            first = heapq.heappop(heap)
+            yield Record(first[0], first[2], first[3])
