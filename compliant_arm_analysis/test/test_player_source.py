@@ -5,8 +5,8 @@ import pytest
 
 from compliant_arm_analysis.bag_reader import BagError
 from compliant_arm_analysis.bag_writer import Ros2BagWriter
-from compliant_arm_analysis.player_source import BagSource
 from compliant_arm_analysis.playback_schedule import Window
+from compliant_arm_analysis.player_source import BagSource
 from compliant_arm_analysis.synthetic_bags import START_NS, write_timed_bag
 from compliant_arm_control.joint_state_cdr import encode_joint_state
 
