@@ -224,3 +224,44 @@ def test_hostile_command_lines_give_one_line_and_exit_two(argv):
     assert code == 2  # the bag does not exist, so a command line that parses is refused too
     text = err.getvalue()
     assert text.count("\n") == 1 and text.startswith("player: "), text
+
+
+def test_terminal_shows_a_status_line_and_space_toggles_pause(timed_bag, ros_domain):
+    import os
+    import pty
+    import select
+
+    master, slave = pty.openpty()
+    exe = suite_processes.executable_path("player")
+    proc = subprocess.Popen([str(exe), str(timed_bag), "--loop"], stdin=slave, stdout=slave, stderr=slave,
+                            env=suite_processes.ros_environment(ros_domain), start_new_session=True)
+    os.close(slave)
+    seen = b""
+
+    def read_for(seconds):
+        nonlocal seen
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            if select.select([master], [], [], 0.1)[0]:
+                try:
+                    seen += os.read(master, 4096)
+                except OSError:
+                    return
+
+    try:
+        read_for(4.0)
+        assert b"[RUNNING]  Bag Time" in seen and b"Rate 1.00" in seen, seen[-500:]
+        assert b"space pause/resume" in seen
+        os.write(master, b" ")
+        read_for(1.0)
+        tail = seen[-300:]
+        assert b"[PAUSED ]" in tail, tail
+        os.write(master, b"\x1b[A")  # up arrow: rate + 0.1
+        read_for(1.0)
+        assert b"Rate 1.10" in seen[-300:], seen[-300:]
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(10) == 0
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        os.close(master)
