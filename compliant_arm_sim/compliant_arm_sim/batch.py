@@ -70,11 +70,3 @@ def run(simulator: Simulator, duration: float, controller: Controller | None = N
     return BatchResult(np.array(t), np.array(lengths), np.array(velocities), np.array(forces),
                        np.array(setpoints), np.array(positions), np.array(poses), np.array(twists),
                        sim.step_size)
-
-
-def simulate(duration: float, controller: Controller | None = None, *, config=None, environment=None,
-             external_wrench: Sequence[float] = (0.0, 0.0, 0.0), **simulator_options) -> BatchResult:
-    """Build a Simulator (options as Simulator's), apply a constant external wrench and run it."""
-    sim = Simulator(config, environment=environment, **simulator_options)
-    sim.set_external_wrench(external_wrench)
-    return run(sim, duration, controller)

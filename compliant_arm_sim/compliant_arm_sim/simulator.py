@@ -147,13 +147,6 @@ class Simulator:
         return r[0], r[1], r[2]
 
     @property
-    def servo_positions(self) -> tuple[float, float, float]:
-        """q_i = r_i + d_i [m] (eq 26)."""
-        d = self.config.limbs.free_length
-        r = self.servos.positions
-        return r[0] + d[0], r[1] + d[1], r[2] + d[2]
-
-    @property
     def limb_lengths(self) -> tuple[float, float, float]:
         """True l_i [m]."""
         return self.mechanism.limb_lengths(*self.pose)
