@@ -25,7 +25,7 @@ test: setup lint
 	  if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests; that is a failure" >&2; exit 1; fi; exit $$rc'
 
 unit: setup
-	@. tools/env.sh && python -m pytest -m "not soak" -k "not integration" $(PYTEST_ARGS)
+	@. tools/env.sh && CA_UNIT_ONLY=1 python -m pytest -m "not soak and not integration" $(PYTEST_ARGS)
 
 demo: setup
 	@$(IN_WORKSPACE) '$(OWN_DOMAIN) && . tools/env.sh && python tools/demo.py $(DEMO_ARGS)'

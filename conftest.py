@@ -8,6 +8,7 @@ from __future__ import annotations
 import itertools
 import os
 import random
+import subprocess
 import sys
 import threading
 from pathlib import Path
@@ -50,6 +51,30 @@ def launch(ros_domain, tmp_path, request):
     group.stop_all()
     if failed is not None and failed.failed:
         print(group.report())
+
+
+# Tests that start processes or talk over ROS are "integration"; `make unit` leaves them out.
+_PROCESS_FIXTURES = {"launch", "ros_node", "ros_domain"}
+
+
+def pytest_collection_modifyitems(items):
+    for item in items:
+        uses_processes = _PROCESS_FIXTURES & set(getattr(item, "fixturenames", ()))
+        if uses_processes or Path(str(item.path)).name.startswith("test_integration_"):
+            item.add_marker(pytest.mark.integration)
+
+
+@pytest.fixture(autouse=True)
+def _unit_tests_start_no_process(request, monkeypatch):
+    """Under `make unit` (CA_UNIT_ONLY=1) a test not marked integration cannot start a process, so the
+    marker, not a name, decides what is a unit test."""
+    if not os.environ.get("CA_UNIT_ONLY") or request.node.get_closest_marker("integration"):
+        return
+
+    def refuse(self, args, *rest, **kwargs):
+        raise RuntimeError(f"{request.node.nodeid} starts a process ({args!r}): mark it @pytest.mark.integration")
+
+    monkeypatch.setattr(subprocess.Popen, "__init__", refuse)
 
 
 @pytest.hookimpl(hookwrapper=True)

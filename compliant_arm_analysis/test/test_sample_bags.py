@@ -13,6 +13,8 @@ import pytest
 from compliant_arm_analysis.bag_reader import read_bag
 from compliant_arm_analysis.paper_table1 import TABLE1
 
+pytestmark = pytest.mark.integration  # starts processes
+
 ROOT = Path(__file__).resolve().parents[2]
 BAGS = ROOT / "bags"
 TABLE1_BAGS = {e.number: BAGS / f"table1_experiment_{e.number}" for e in TABLE1}

@@ -114,6 +114,7 @@ def test_help_documents_format_and_units(capsys):
         assert phrase in text
 
 
+@pytest.mark.integration
 def test_runs_as_a_module_in_a_subprocess():
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(PACKAGE_ROOT), env.get("PYTHONPATH", "")])

@@ -7,6 +7,8 @@ from pathlib import Path
 
 import pytest
 
+pytestmark = pytest.mark.integration  # starts processes
+
 ROOT = Path(__file__).resolve().parents[2]
 NODE_EXECUTABLES = {"compliant_arm_control": {"wrench_estimator", "stiffness_controller", "stiffness_estimator"},
                     "compliant_arm_sim": {"limb_driver"}, "compliant_arm_analysis": {"recorder"}}

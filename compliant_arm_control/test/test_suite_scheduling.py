@@ -4,8 +4,12 @@ import subprocess
 import sys
 import time
 
+import pytest
+
 import suite_processes
 from suite_processes import Scheduling, scheduling_of, suite_scheduling
+
+pytestmark = pytest.mark.integration  # starts processes
 
 
 def _started_with(scheduling: Scheduling) -> str:
