@@ -9,16 +9,13 @@ import itertools
 import os
 import random
 import subprocess
-import sys
 import threading
 from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent
-sys.path.insert(0, str(ROOT / "tools"))
+import suite_processes
 
-import suite_processes  # noqa: E402
 
 # One domain per test, starting from a per-run random base so parallel runs cannot cross-talk
 # even outside a network namespace (Fast DDS domains 0..232 fit the port range).

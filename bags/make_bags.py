@@ -32,14 +32,13 @@ import sys
 import time
 from pathlib import Path
 
+import suite_processes
+from compliant_arm_analysis.paper_table1 import TABLE1
+from compliant_arm_control.suite_layout import simulated_arm_nodes
+from suite_client import SuiteClient
+
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
-sys.path.insert(0, str(ROOT / "tools"))
-
-import suite_processes  # noqa: E402
-from compliant_arm_analysis.paper_table1 import TABLE1  # noqa: E402
-from compliant_arm_control.suite_layout import simulated_arm_nodes  # noqa: E402
-from suite_client import SuiteClient  # noqa: E402
 
 # What identify needs (limb_states; controller_status for the commanded K) and what shows the run
 # (actuator_setpoints, /parameter_events, /diagnostics); the 1 kHz ee_pose / ee_wrench are left out

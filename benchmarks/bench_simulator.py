@@ -33,18 +33,14 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-for package in ("compliant_arm_control", "compliant_arm_sim"):
-    sys.path.insert(0, str(ROOT / package))  # run from a source checkout without the packages installed
-sys.path.insert(0, str(ROOT / "tools"))
+from compliant_arm_control.arm_config import ArmConfig
+from compliant_arm_control.kinematics import inverse_kinematics
+from compliant_arm_control.stiffness import StiffnessLaw, passive_stiffness
+from compliant_arm_control.transmission import force_transmission_matrix
+from compliant_arm_sim.batch import run
+from compliant_arm_sim.environment import EnvironmentSettings
+from compliant_arm_sim.simulator import Simulator
 
-from compliant_arm_control.arm_config import ArmConfig  # noqa: E402
-from compliant_arm_control.kinematics import inverse_kinematics  # noqa: E402
-from compliant_arm_control.stiffness import StiffnessLaw, passive_stiffness  # noqa: E402
-from compliant_arm_control.transmission import force_transmission_matrix  # noqa: E402
-from compliant_arm_sim.batch import run  # noqa: E402
-from compliant_arm_sim.environment import EnvironmentSettings  # noqa: E402
-from compliant_arm_sim.simulator import Simulator  # noqa: E402
 
 STEP = 1e-3
 SIM_SECONDS = 20.0

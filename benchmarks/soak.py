@@ -42,16 +42,15 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "tools"))
+import suite_processes
+from compliant_arm_analysis.bag_reader import read_bag
+from compliant_arm_analysis.cdr import header_stamp_ns
+from compliant_arm_analysis.paper_table1 import TABLE1
+from compliant_arm_control.polled_subscription import PolledSubscription
+from compliant_arm_control.suite_layout import simulated_arm_nodes
+from suite_client import SuiteClient
 
-import suite_processes  # noqa: E402
-from compliant_arm_analysis.bag_reader import read_bag  # noqa: E402
-from compliant_arm_analysis.cdr import header_stamp_ns  # noqa: E402
-from compliant_arm_analysis.paper_table1 import TABLE1  # noqa: E402
-from compliant_arm_control.polled_subscription import PolledSubscription  # noqa: E402
-from compliant_arm_control.suite_layout import simulated_arm_nodes  # noqa: E402
-from suite_client import SuiteClient  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 PERIOD_NS = 1_000_000  # limb_driver's step at rate 1000 Hz (config/limb_driver.yaml)
 # A leak of one pointer (8 B) per 1 kHz message grows 0.46 MB/min, of one Python object (>= 24 B)

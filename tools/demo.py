@@ -18,13 +18,12 @@ from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parent.parent
-sys.path.insert(0, str(ROOT / "tools"))
+import suite_processes
+from compliant_arm_analysis.paper_table1 import TABLE1, to_paper_units
+from compliant_arm_control.suite_layout import simulated_arm_nodes
+from suite_client import SuiteClient
 
-import suite_processes  # noqa: E402
-from compliant_arm_analysis.paper_table1 import TABLE1, to_paper_units  # noqa: E402
-from compliant_arm_control.suite_layout import simulated_arm_nodes  # noqa: E402
-from suite_client import SuiteClient  # noqa: E402
+ROOT = Path(__file__).resolve().parent.parent
 
 TOLERANCE = 0.03
 _T0 = time.monotonic()

@@ -17,4 +17,6 @@ export ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 export ROS_STATIC_PEERS=""
 export ROS_DOMAIN_ID="${ROS_DOMAIN_ID:-42}"
 export PYTHONUNBUFFERED=1
+# The project's own scripts (demo, soak, benchmarks, tests) import the runner modules in tools/.
+export PYTHONPATH="$_ca_root/tools${PYTHONPATH:+:$PYTHONPATH}"
 unset _ca_root _ca_u
