@@ -16,7 +16,6 @@ import pytest
 
 import suite_processes
 
-
 # One domain per test, starting from a per-run random base so parallel runs cannot cross-talk
 # even outside a network namespace (Fast DDS domains 0..232 fit the port range).
 _DOMAIN_BASE = int(os.environ.get("CA_TEST_DOMAIN_BASE", random.randrange(1, 200)))

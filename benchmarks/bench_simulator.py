@@ -29,7 +29,6 @@ import os
 import sys
 import threading
 import time
-from pathlib import Path
 
 import numpy as np
 
@@ -40,7 +39,6 @@ from compliant_arm_control.transmission import force_transmission_matrix
 from compliant_arm_sim.batch import run
 from compliant_arm_sim.environment import EnvironmentSettings
 from compliant_arm_sim.simulator import Simulator
-
 
 STEP = 1e-3
 SIM_SECONDS = 20.0
