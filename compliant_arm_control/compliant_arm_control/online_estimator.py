@@ -2,8 +2,11 @@
 
 Over a sliding window, regress the wrench change on the displacement about the window mean,
 dW = K dX (+ D dXdot), by least squares per wrench component, as the paper's experiments estimate the
-actual stiffness (000_ce02b1a2665016a5.txt sec 3.3, Table 1). Standard errors come from the residual
-variance. A window whose motion does not excite all three directions gives no number but a message
+actual stiffness (000_ce02b1a2665016a5.txt sec 3.3, Table 1). Standard errors are autocorrelation-robust:
+residuals of 1 kHz samples are strongly correlated (the arm moves slowly against them), and the iid formula
+sigma^2 (A^T A)^-1 claimed errors about 6 times smaller than the spread of estimates over disjoint windows.
+They use the Newey-West (Bartlett-kernel) long-run variance with Andrews' AR(1) plug-in bandwidth, the
+same estimator as offline identification. A window whose motion does not excite all three directions gives no number but a message
 naming the direction that is missing.
 """
 
@@ -107,11 +110,9 @@ def fit_stiffness(
     if rank < A.shape[1]:
         return _invalid(n, t0, t1, excitation, f"regressor rank {rank} < {A.shape[1]}: motion too degenerate")
     residual = dW - A @ coef
-    dof = n - A.shape[1] - 1  # the window mean costs one degree of freedom per component
-    sigma2 = np.sum(residual * residual, axis=0) / dof  # (3,) one per wrench component
-    cov_diag = np.diag(np.linalg.inv(A.T @ A))  # (p,)
     K = coef[:3].T
-    stderr = np.sqrt(np.outer(sigma2, cov_diag[:3]))
+    order = np.argsort(t, kind="stable")
+    stderr = newey_west_stderr(A[order], residual[order])[:, :3]
     damping = coef[3:].T if fit_damping else None
     return StiffnessFit(
         stiffness=K,
@@ -125,6 +126,29 @@ def fit_stiffness(
         message="",
         damping=damping,
     )
+
+
+def newey_west_stderr(A: np.ndarray, residual: np.ndarray) -> np.ndarray:
+    """(m, p) standard errors of the least-squares coefficients of each of m residual columns on the
+    regressor A (n, p), samples in time order: sqrt of diag(H^-1 S H^-1), H = A^T A, S the Bartlett-kernel
+    long-run covariance of the scores A_n e_n (Newey & West 1987) at Andrews' (1991) AR(1) bandwidth,
+    computed as overlapping batch means, as offline identification does."""
+    n, p = A.shape
+    # Influence of each sample on each coefficient, u_n = H^-1 A_n e_n: the sandwich's diagonal is then the
+    # long-run variance of each column of u.
+    influence = A @ np.linalg.inv(A.T @ A)  # (n, p)
+    u = (influence[:, None, :] * residual[:, :, None]).reshape(n, -1)  # (n, m*p)
+    u = u - u.mean(axis=0)
+    lag0 = np.einsum("ij,ij->j", u, u)
+    lag1 = np.einsum("ij,ij->j", u[1:], u[:-1])
+    rho = np.clip(np.divide(lag1, lag0, out=np.zeros_like(lag0), where=lag0 > 0), -0.999, 0.999)
+    alpha = float(np.max(4 * rho**2 / (1 - rho**2) ** 2))
+    batch = int(min(np.ceil(1.1447 * (alpha * n) ** (1 / 3)), n // 4)) + 1
+    sums = np.vstack([np.zeros((1, u.shape[1])), np.cumsum(u, axis=0)])
+    moving = sums[batch:] - sums[:-batch]  # sums of u over every window of `batch` samples
+    variance = n * np.einsum("ij,ij->j", moving, moving) / (batch * moving.shape[0])
+    variance *= n / max(n - p - 1, 1)  # small-sample correction; the window mean costs one more
+    return np.sqrt(variance).reshape(residual.shape[1], p)
 
 
 class SampleWindow:

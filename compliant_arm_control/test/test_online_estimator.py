@@ -37,6 +37,26 @@ def test_recovers_known_stiffness_within_its_standard_errors():
     np.testing.assert_allclose(fit.excitation[0], 0.02 / np.sqrt(2), rtol=0.1)
 
 
+def test_standard_errors_match_the_spread_of_estimates_under_correlated_noise():
+    """1 kHz residuals are correlated (AR(1), rho = 0.995, as slow wrench noise is): the claimed errors
+    must match the spread of estimates over independent windows, where the iid formula is ~14x too small."""
+    rng = np.random.default_rng(11)
+    t = np.arange(0.0, 4.0, 1e-3)
+    X = motion(t)
+    rho, estimates, claimed = 0.995, [], []
+    for _ in range(60):
+        shocks = rng.normal(0.0, [0.05, 0.05, 0.005], size=X.shape) * np.sqrt(1 - rho**2)
+        noise = np.empty_like(shocks)
+        noise[0] = shocks[0] / np.sqrt(1 - rho**2)
+        for i in range(1, len(t)):
+            noise[i] = rho * noise[i - 1] + shocks[i]
+        fit = fit_stiffness(t, X, W0 + (X - X0) @ K_TRUE.T + noise)
+        estimates.append(fit.stiffness)
+        claimed.append(fit.stderr)
+    ratio = np.std(estimates, axis=0, ddof=1) / np.sqrt(np.mean(np.square(claimed), axis=0))
+    assert np.all((ratio > 0.6) & (ratio < 1.6)), ratio
+
+
 def test_damping_term_removes_the_velocity_bias():
     t = np.arange(0.0, 3.0, 1e-3)
     X = motion(t)
