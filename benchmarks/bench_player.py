@@ -29,9 +29,11 @@ from pathlib import Path
 
 import numpy as np
 
-HERE = Path(__file__).resolve().parent
-sys.path.insert(0, str(HERE.parent / "tools"))
-from suite_processes import INSTALL, machine_cpu_ticks, ros_environment  # noqa: E402
+from suite_processes import (  # tools/ is on PYTHONPATH (tools/env.sh)
+    INSTALL,
+    machine_cpu_ticks,
+    ros_environment,
+)
 
 TOPICS = tuple(f"/bench_player/js_{i}" for i in range(5))
 RATE_HZ = 1000.0

@@ -160,3 +160,45 @@ def test_replay_at_rate_two_gives_the_same_live_estimate_as_at_rate_one(launch, 
     span = (original.log_time[-1] - original.log_time[0]) * 1e-9
     recorded_span = (recorded["limb_states"].log_time[-1] - recorded["limb_states"].log_time[0]) * 1e-9
     assert abs(recorded_span - span) < 0.2, (recorded_span, span)  # /clock at 40 Hz: 50 ms of bag a tick
+
+
+def test_every_node_of_the_replay_follows_the_bags_clock(launch, ros_node):
+    """use_sim_time:=true on the controller and both estimators: what they stamp with their clock
+    (controller_status, /diagnostics) carries bag time while the player plays with --clock."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    from compliant_arm_analysis.bag_reader import read_bag
+    from compliant_arm_msgs.msg import ControllerStatus
+
+    node, lock, stamps = ros_node.node, threading.Lock(), {}
+
+    def keep(msg):
+        ns = msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec
+        names = [s.name.split(":")[0] for s in msg.status] if hasattr(msg, "status") else ["stiffness_controller"]
+        with lock:
+            for name in names:
+                stamps.setdefault(name, []).append(ns)
+
+    qos = QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(ControllerStatus, "/controller_status", keep, qos)
+    node.create_subscription(DiagnosticArray, "/diagnostics", keep, qos)
+    sim = {"use_sim_time": True}
+    launch("stiffness_controller", params=sim)
+    launch("wrench_estimator", params=sim,
+           param_files=[ROOT / "compliant_arm_control" / "config" / "wrench_estimator.yaml"])
+    launch("stiffness_estimator", params=sim)
+    player = launch("player", str(BAG), "--start-paused", "--clock", "--topics", "/limb_states",
+                    "--playback-duration", "5", "--disable-keyboard-controls", ros_args=False)
+    assert ros_node.wait_for(lambda: node.count_subscribers("/limb_states") >= 3
+                             and node.count_publishers("/limb_states") >= 1, 60.0)
+    time.sleep(1.0)
+    _call(ros_node, "resume")
+    assert player.popen.wait(60) == 0, player.output()
+    time.sleep(0.5)
+    bag = read_bag(BAG, ["limb_states"])["limb_states"]
+    t0, t1 = int(bag.log_time[0]), int(bag.log_time[0]) + 6 * 10**9
+    with lock:
+        seen = {name: [t for t in ts if t0 <= t <= t1] for name, ts in stamps.items()}
+    for name in ("stiffness_controller", "wrench_estimator", "stiffness_estimator"):
+        assert len(seen.get(name, [])) >= 3, (name, {k: len(v) for k, v in stamps.items()})
