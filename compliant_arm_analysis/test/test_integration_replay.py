@@ -5,7 +5,9 @@ stiffness_estimator (sim time, `--clock`) while `recorder` records the replay.
   entry (relative to sqrt(K_ii K_jj)).
 - `identify` on the re-recorded bag gives the original's K to 0.1 %.
 - Replayed at --rate 2 it gives the same live estimate as at rate 1 (sim time: the estimator's
-  stamps and timer follow the bag's clock).
+  stamps and timer follow the bag's clock), and a recorder under sim time records the replay with
+  the original's time span.
+- Under sim time the controller and both estimators stamp with bag time.
 """
 from __future__ import annotations
 
@@ -54,7 +56,7 @@ def _call(ros_node, name: str) -> None:
 
 
 def replay(launch, ros_node, rate: float, record_to: Path | None = None, recorder_sim_time: bool = False,
-           recorded=RECORDED) -> list:
+           recorded=RECORDED, sim_time: bool = True) -> list:
     """Replay BAG at `rate`; returns the last stiffness_estimate and the bag's time span."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
 
@@ -68,9 +70,9 @@ def replay(launch, ros_node, rate: float, record_to: Path | None = None, recorde
 
     node.create_subscription(StiffnessEstimate, "/stiffness_estimate", keep,
                              QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-    nodes = [launch("wrench_estimator", params={"use_sim_time": True},
+    nodes = [launch("wrench_estimator", params={"use_sim_time": sim_time},
                     param_files=[ROOT / "compliant_arm_control" / "config" / "wrench_estimator.yaml"]),
-             launch("stiffness_estimator", params=ESTIMATOR_PARAMS)]
+             launch("stiffness_estimator", params={**ESTIMATOR_PARAMS, "use_sim_time": sim_time})]
     readers = 2
     recorder = None
     if record_to is not None:
@@ -83,7 +85,7 @@ def replay(launch, ros_node, rate: float, record_to: Path | None = None, recorde
     assert ros_node.wait_for(lambda: node.count_subscribers("/limb_states") >= readers
                              and node.count_publishers("/limb_states") >= 1
                              and node.count_publishers("/stiffness_estimate") >= 1, 60.0)
-    time.sleep(1.0)  # the other direction of each match
+    time.sleep(3.0)  # the other direction of each match (the player's writers; seconds on a loaded machine)
     _call(ros_node, "resume")
     assert player.popen.wait(120) == 0, player.output()
     time.sleep(1.0)  # the estimator's last fits
@@ -117,18 +119,17 @@ def test_replay_gives_identify_live_and_the_recording_of_the_replay_identifies_t
     from compliant_arm_analysis.bag_reader import read_bag
 
     recorded = tmp_path / "replay"
-    live = replay(launch, ros_node, 1.0, record_to=recorded)[-1]
+    # wall time: the estimator's timer keeps fitting after the replay, so its last estimate has every
+    # sample (under sim time its timer stops with the bag's clock, whatever the last fit had)
+    live = replay(launch, ros_node, 1.0, record_to=recorded, sim_time=False)[-1]
     bag = read_bag(BAG, ["limb_states"])["limb_states"]
     assert live["samples"] >= 0.99 * len(bag)  # the window holds (nearly) the whole bag
     print(f"live estimate vs identify: {worst_relative_difference(live['K'], original_k):.3%}")
     assert worst_relative_difference(live["K"], original_k) < 0.01, (live["K"], original_k)
-    # sim time: the estimate is stamped with the bag's clock, not the wall clock
-    t0, t1 = bag.log_time[0] * 1e-9, bag.log_time[-1] * 1e-9
-    assert t0 <= live["stamp"] <= t1 + 1.0, (live["stamp"], t0, t1)
 
     again = read_bag(recorded, ["limb_states", "ee_pose", "ee_wrench"])
     assert len(again["limb_states"]) == len(bag)  # nothing lost on the way
-    assert len(again["ee_pose"]) == len(again["ee_wrench"]) == len(bag)  # wrench_estimator under sim time
+    assert len(again["ee_pose"]) == len(again["ee_wrench"]) == len(bag)  # one pose and wrench per sample
     rerecorded = worst_relative_difference(identified_stiffness(recorded), original_k)
     print(f"identify(re-recorded) vs identify(original): {rerecorded:.4%}")
     assert rerecorded < 0.001
@@ -145,6 +146,9 @@ def test_replay_at_rate_two_gives_the_same_live_estimate_as_at_rate_one(launch, 
     last = at_two[-1]
     same = min(at_one, key=lambda e: abs(e["window_end"] - last["window_end"]))
     assert abs(same["window_end"] - last["window_end"]) < 0.1, (same, last)
+    original = read_bag(BAG, ["limb_states"])["limb_states"]
+    t0, t1 = original.log_time[0] * 1e-9, original.log_time[-1] * 1e-9
+    assert t0 <= last["stamp"] <= t1 + 0.5, (last["stamp"], t0, t1)  # stamped with the bag's clock
     assert last["samples"] > 0.9 * 19967  # most of the bag, so the comparison means something
     assert abs(same["samples"] - last["samples"]) <= 0.01 * last["samples"]
     print(f"rate 2 vs rate 1: {worst_relative_difference(last['K'], same['K']):.4%} "
@@ -153,7 +157,6 @@ def test_replay_at_rate_two_gives_the_same_live_estimate_as_at_rate_one(launch, 
 
     # the recorder under sim time stamps receive times with the bag's clock: a replay at rate 2,
     # played in half the time, is recorded with the original's time span
-    original = read_bag(BAG, ["limb_states"])["limb_states"]
     recorded = read_bag(tmp_path / "replay_x2", ["limb_states"])
     assert recorded["limb_states"].log_time[0] - original.log_time[0] < 200_000_000  # from the start
     assert len(recorded["limb_states"]) == len(original)
