@@ -12,7 +12,7 @@ from collections.abc import Iterator, Sequence
 from contextlib import ExitStack
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from mcap.exceptions import McapError
 from mcap.reader import make_reader
@@ -34,9 +34,9 @@ class Topic:
     message_count: int = 0
 
 
-@dataclass(frozen=True)
-class Record:
-    """One message to publish: receive time (ns, the bag's clock), topic, CDR bytes."""
+class Record(NamedTuple):
+    """One message to publish: receive time (ns, the bag's clock), topic, CDR bytes (a tuple: one is
+    made per message)."""
 
     log_time: int
     topic: str

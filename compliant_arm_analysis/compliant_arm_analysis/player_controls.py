@@ -1,0 +1,135 @@
+"""What the `player` node does beside publishing: rosbag2's control services (as std_srvs/Trigger),
+the `rate` parameter, /clock for use_sim_time nodes, and the terminal's keys and status line."""
+from __future__ import annotations
+
+import sys
+import threading
+from typing import Any
+
+from .playback_schedule import NS, format_progress
+
+
+def add_control_services(node: Any, player: Any) -> None:
+    """rosbag2's control services under the node's private namespace, as std_srvs/Trigger."""
+    from std_srvs.srv import Trigger
+
+    def service(name: str, act):
+        def callback(_request, response):
+            response.success, response.message = act()
+            return response
+        node.create_service(Trigger, f"~/{name}", callback)
+
+    def pause():
+        player.set_paused(True)
+        return True, "paused"
+
+    def resume():
+        player.set_paused(False)
+        return True, "resumed"
+
+    def toggle():
+        player.toggle_paused()
+        return True, "paused" if player.clock.paused else "resumed"
+
+    def play_next():
+        ok = player.play_next()
+        return ok, "published the next message" if ok else "not paused, or no message left"
+
+    service("pause", pause)
+    service("resume", resume)
+    service("toggle_paused", toggle)
+    service("play_next", play_next)
+    service("is_paused", lambda: (player.clock.paused, str(player.clock.paused).lower()))
+
+
+def add_rate_parameter(node: Any, player: Any) -> None:
+    """`rate` parameter: rosbag2's ~/get_rate and ~/set_rate as a parameter (refused when not > 0)."""
+    from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
+
+    node.declare_parameter("rate", float(player.clock.rate),
+                           ParameterDescriptor(description="playback rate (> 0); set it to change the rate"))
+
+    def on_set(parameters):
+        for p in parameters:
+            if p.name == "rate":
+                try:
+                    player.set_rate(float(p.value))
+                except (TypeError, ValueError) as exc:
+                    return SetParametersResult(successful=False, reason=f"rate {p.value!r} refused: {exc}")
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)
+
+
+def add_clock_publisher(node: Any, player: Any, hz: float) -> None:
+    """/clock at hz (wall time) carrying the playback's bag time, as rosbag2's --clock."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    publisher = node.create_publisher(Clock, "/clock", QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+    msg = Clock()
+
+    def tick():
+        t = player.now_bag()
+        msg.clock.sec, msg.clock.nanosec = divmod(t, NS)
+        publisher.publish(msg)
+
+    node.create_timer(1.0 / hz, tick)
+
+
+class Terminal:
+    """Keyboard controls and the status line, only when stdin / stdout are terminals."""
+
+    KEYS = {" ": "toggle", "\x1b[C": "next", "\x1b[A": "faster", "\x1b[B": "slower"}
+
+    def __init__(self, player: Any, keyboard: bool):
+        self.player = player
+        self.show = sys.stdout.isatty()
+        self._saved = None
+        if keyboard and sys.stdin.isatty():
+            import termios
+            import tty
+
+            self._saved = termios.tcgetattr(sys.stdin.fileno())
+            tty.setcbreak(sys.stdin.fileno())
+            threading.Thread(target=self._read_keys, daemon=True).start()
+            if self.show:
+                print("player: space pause/resume, right arrow next message, up/down rate ±0.1", flush=True)
+
+    def _read_keys(self) -> None:
+        import os
+        import select
+
+        fd = sys.stdin.fileno()
+        while not self.player.stopped:
+            ready, _, _ = select.select([fd], [], [], 0.2)
+            if not ready:
+                continue
+            key = os.read(fd, 8).decode(errors="replace")
+            action = self.KEYS.get(key)
+            if action == "toggle":
+                self.player.toggle_paused()
+            elif action == "next":
+                threading.Thread(target=self.player.play_next, daemon=True).start()
+            elif action in ("faster", "slower"):
+                rate = self.player.clock.rate + (0.1 if action == "faster" else -0.1)
+                if rate > 0:
+                    self.player.set_rate(rate)
+
+    def progress(self) -> None:
+        if not self.show:
+            return
+        p = self.player
+        position = (p.now_bag() - p.source.start_ns) / NS
+        line = format_progress(position, p.source.duration_ns / NS, p.clock.rate, p.clock.paused)
+        sys.stdout.write("\r" + line + "  ")
+        sys.stdout.flush()
+
+    def close(self) -> None:
+        if self.show:
+            sys.stdout.write("\n")
+            sys.stdout.flush()
+        if self._saved is not None:
+            import termios
+
+            termios.tcsetattr(sys.stdin.fileno(), termios.TCSADRAIN, self._saved)
