@@ -23,6 +23,7 @@ from .controller_parameters import (
     check_value,
     spec_table,
 )
+from .controller_streams import StreamedTargets
 from .kinematics import KinematicsError, inverse_kinematics
 from .transmission import SingularityError, condition_number, force_transmission_matrix
 
@@ -181,7 +182,7 @@ class ControllerSnapshot:
     drops: dict[str, int] = field(default_factory=dict)
 
 
-class StiffnessControllerCore:
+class StiffnessControllerCore(StreamedTargets):
     """The controller of 000_ce02b1a2665016a5.txt sec 3.2 with the safety layer around it."""
 
     def __init__(self, config: ArmConfig, parameters: Mapping[str, Any] | None = None) -> None:
@@ -229,6 +230,7 @@ class StiffnessControllerCore:
         self._k: Rows = ((math.nan,) * 3,) * 3  # type: ignore[assignment]
         self._stroke_hit = [False, False, False]
         self._speed_hit = [False, False, False]
+        self._init_streams()
 
     # ---- parameters -------------------------------------------------------------------------
     def _apply_derived(self, params: Mapping[str, Any], changed: Iterable[str] | None = None) -> None:
@@ -329,6 +331,7 @@ class StiffnessControllerCore:
         )
         self.params = candidate
         self._apply_derived(candidate, changes)
+        self._streams_follow_parameters(changes)  # streamed targets: a parameter set overrides them
         if "cartesian_stiffness" in changes:
             self._ramp.retarget(np.reshape(candidate["cartesian_stiffness"], (3, 3)), now, self._ramp_time)
         if law_changed and self._prev is not None:
@@ -351,6 +354,8 @@ class StiffnessControllerCore:
         if safety.is_out_of_order(stamp_ns, self._last_stamp):
             self.drop("out_of_order")
             return None
+        if self._streams_moving:  # streamed targets: equilibrium and preload ramp toward them
+            self._advance_streams(now)
         try:
             law, pose = self._law(lengths, now)
         except SingularityError:

@@ -118,6 +118,18 @@ STIFFNESS_CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
         "Rate of controller_status and of the stale-input check.",
         units="Hz", min_value=1.0, max_value=1000.0, read_only=True,
     ),
+    # ---- streamed targets (target_pose, target_wrench) ----
+    ParameterSpec(
+        "max_target_speed", "double_array", [0.05, 0.5],
+        "Fastest the equilibrium pose moves toward a target_pose: (translation, rotation). A jump in the "
+        "stream becomes a ramp at this speed.",
+        units="m/s, rad/s", length=2, min_value=1.0e-4, max_value=10.0,
+    ),
+    ParameterSpec(
+        "max_wrench_rate", "double_array", [50.0, 5.0],
+        "Fastest the force-mode wrench changes toward a target_wrench: (force, moment).",
+        units="N/s, N m/s", length=2, min_value=1.0e-3, max_value=1.0e5,
+    ),
 )
 
 WRENCH_ESTIMATOR_PARAMETERS: tuple[ParameterSpec, ...] = (

@@ -1,6 +1,7 @@
 """stiffness_controller: limb_states + Cartesian stiffness K -> actuator_setpoints (eq 47), every input.
 
-Subscribes  limb_states (sensor_msgs/JointState: l [m], F [N]).
+Subscribes  limb_states (sensor_msgs/JointState: l [m], F [N]); target_pose, target_wrench,
+            stiffness_command (target_stream_inputs: streamed equilibrium, wrench and K).
 Publishes   actuator_setpoints (JointState, position = r_des [m], stamped with the input's stamp),
             controller_status (compliant_arm_msgs/ControllerStatus, status_rate), /diagnostics.
 Parameters  controller_parameters.STIFFNESS_CONTROLLER_PARAMETERS and arm.* (config/arm.yaml);
@@ -32,6 +33,7 @@ from .safety import (
     ordered_limb_state,
     plausible_actuator_range,
 )
+from .target_stream_inputs import TargetStreamInputs
 
 DIAGNOSTICS_PERIOD = 1.0  # [s] between /diagnostics reports unless the level changes
 
@@ -105,6 +107,7 @@ class StiffnessControllerNode(Node):
         self._decode = JointStateDecoder()
         self._update_log = UpdateLog(self.get_logger())
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        self._streams = TargetStreamInputs(self, self.core)  # target_pose, target_wrench, stiffness_command
         self.create_timer(1.0 / float(values["status_rate"]), self._on_timer)
         self._last_level = -1
         self._last_diag = 0.0
@@ -162,6 +165,7 @@ class StiffnessControllerNode(Node):
             "input_stale", "cycles", "dropped_inputs", "fault",
         ):
             setattr(msg, name, getattr(snap, name))
+        self._streams.fill_status(msg)
         self._status_pub.publish(msg)
         if snap.level != self._last_level or now - self._last_diag >= DIAGNOSTICS_PERIOD:
             self._publish_diagnostics(snap, stamp)
@@ -177,6 +181,7 @@ class StiffnessControllerNode(Node):
             KeyValue(key="speed_saturated", value=str(snap.speed_saturated)),
             KeyValue(key="last_drop", value=self._last_drop),
         ] + [KeyValue(key=f"dropped.{kind}", value=str(n)) for kind, n in snap.drops.items()]
+        values += self._streams.diagnostic_values()
         status = DiagnosticStatus(
             level=bytes([snap.level]),
             name=f"{self.get_name()}: stiffness control",

@@ -152,10 +152,11 @@ class RateLimitedTarget:
         self.moving = False
         self._last = None
 
-    def retarget(self, target: Sequence[float], now: float) -> None:
-        """Head for `target` from where the value is at `now`."""
+    def retarget(self, target: Sequence[float]) -> None:
+        """Head for `target` from where the value is; from rest the first advance() only starts the clock
+        (the caller's clock, whatever it is, need not be the one this message arrived on)."""
         if not self.moving:
-            self._last = now
+            self._last = None
         self.target = (float(target[0]), float(target[1]), float(target[2]))
         self.moving = self.target != self.value
 

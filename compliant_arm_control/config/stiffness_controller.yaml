@@ -13,3 +13,5 @@
     symmetry_tolerance: 1.0e-6         # accepted |K_ij - K_ji| relative to max |K|
     max_limb_force: 2000.0             # limb_states with a larger |F_i| are dropped [N]
     status_rate: 50.0                  # controller_status and the stale-input check [Hz]
+    max_target_speed: [0.05, 0.5]      # target_pose: equilibrium moves at most this fast [m/s, rad/s]
+    max_wrench_rate: [50.0, 5.0]       # target_wrench: force-mode wrench changes at most this fast [N/s, N m/s]

@@ -85,8 +85,8 @@ def test_step_toward_limits_the_planar_distance_along_the_line():
 def test_rate_limited_target_follows_the_analytic_ramp():
     # 0.05 m at 0.05 m/s takes 1 s; 0.1 rad at 0.25 rad/s takes 0.4 s; stepped at 1 kHz
     target = RateLimitedTarget((0.0, 0.0, 0.0), (0.05, 0.25))
+    target.retarget((0.03, 0.04, 0.1))
     target.advance(0.0)
-    target.retarget((0.03, 0.04, 0.1), 0.0)
     history = {}
     for i in range(1, 1201):
         history[i] = target.advance(i * 1e-3)
@@ -99,16 +99,18 @@ def test_rate_limited_target_follows_the_analytic_ramp():
 def test_a_stalled_input_does_not_turn_into_a_jump():
     target = RateLimitedTarget((0.0, 0.0, 0.0), (1.0, 1.0))
     target.advance(0.0)
-    target.retarget((10.0, 0.0, 0.0), 0.0)
+    target.retarget((10.0, 0.0, 0.0))
+    target.advance(0.0)
     assert target.advance(5.0)[0] == pytest.approx(MAX_STEP_TIME)
 
 
 def test_retarget_mid_ramp_continues_from_where_it_is():
     target = RateLimitedTarget((0.0, 0.0, 0.0), (1.0, 1.0))
     target.advance(0.0)
-    target.retarget((1.0, 0.0, 0.0), 0.0)
+    target.retarget((1.0, 0.0, 0.0))
+    target.advance(0.0)
     target.advance(0.05)
-    target.retarget((0.0, 0.0, 0.0), 0.05)  # the stream turns back: no jump, back at the same rate
+    target.retarget((0.0, 0.0, 0.0))  # the stream turns back: no jump, back at the same rate
     assert target.advance(0.08)[0] == pytest.approx(0.02)
     assert target.advance(0.2) == (0.0, 0.0, 0.0) and not target.moving
 
@@ -117,7 +119,8 @@ def test_reset_jumps_and_a_first_retarget_does_not_count_idle_time():
     target = RateLimitedTarget((0.0, 0.0, 0.0), (1.0, 1.0))
     target.advance(0.0)
     target.advance(10.0)  # idle: nothing to do
-    target.retarget((1.0, 0.0, 0.0), 10.0)
-    assert target.advance(10.01)[0] == pytest.approx(0.01)
+    target.retarget((1.0, 0.0, 0.0))
+    assert target.advance(20.0) == (0.0, 0.0, 0.0)  # the first cycle after a message starts the clock
+    assert target.advance(20.01)[0] == pytest.approx(0.01)
     target.reset((0.5, 0.5, 0.5))
     assert target.value == target.target == (0.5, 0.5, 0.5) and not target.moving

@@ -36,3 +36,24 @@ uint64 dropped_inputs
 
 # Empty when healthy; otherwise a sentence saying what is wrong.
 string fault
+
+# Streamed targets (topics target_pose, target_wrench). The equilibrium pose X_o the stiffness acts
+# about in this cycle (l_o of eq 47; x [m], y [m], theta [rad]) moves toward target_pose at
+# max_target_speed; the force-mode wrench in effect [N, N, N*m] moves toward target_wrench at
+# max_wrench_rate. Without streams they are home_pose and preload_wrench.
+float64[3] equilibrium_pose
+float64[3] target_pose
+float64[3] preload_wrench
+float64[3] target_wrench
+
+# Per streamed topic: messages accepted and refused since start, and the last refusal's reason
+# (empty if none): a topic cannot answer its publisher, so this is where a refusal is seen.
+uint64 target_pose_accepted
+uint64 target_pose_refused
+string target_pose_last_refusal
+uint64 target_wrench_accepted
+uint64 target_wrench_refused
+string target_wrench_last_refusal
+uint64 stiffness_command_accepted
+uint64 stiffness_command_refused
+string stiffness_command_last_refusal

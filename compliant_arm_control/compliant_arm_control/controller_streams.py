@@ -1,0 +1,146 @@
+"""Streamed targets of the stiffness controller core: target_pose and target_wrench, checked and ramped.
+
+A mixin of controller_core.StiffnessControllerCore (it uses the core's parameters, validation and
+kinematics): each accepted target_pose moves the equilibrium pose X_o (l_o of Sugar & Kumar 2002, eq 47)
+toward it at max_target_speed, each accepted target_wrench moves the force-mode wrench toward it at
+max_wrench_rate; a set home_pose / preload_wrench parameter replaces the streamed value. Pure: no ROS.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from . import safety, target_streams
+from .kinematics import KinematicsError, inverse_3x3
+from .transmission import condition_number
+
+
+@dataclass
+class StreamResult:
+    """Outcome of one streamed message: a refused one carries the reason (also counted per stream)."""
+
+    successful: bool
+    reason: str = ""
+
+
+class StreamedTargets:
+    """target_pose / target_wrench handling of the controller core (see the module docstring)."""
+
+    # provided by StiffnessControllerCore
+    params: dict[str, Any]
+    _fk: Any
+    _d: tuple[float, ...]
+    _k_act: tuple[float, ...]
+    _stroke: tuple[float, float]
+    _home_lengths: tuple[float, ...]
+    _joint_preload: tuple[float, ...]
+    # and _validate(candidate, changes) -> UpdateResult, the parameters' validation
+
+    def _init_streams(self) -> None:
+        """Rate-limited equilibrium X_o and preload wrench, starting at the parameters' values."""
+        self._equilibrium = target_streams.RateLimitedTarget(self.params["home_pose"], self.params["max_target_speed"])
+        self._wrench = target_streams.RateLimitedTarget(self.params["preload_wrench"], self.params["max_wrench_rate"])
+        self._streams_moving = False
+        self.streams = {name: target_streams.StreamCounters() for name in target_streams.STREAMS}
+
+    def _streams_follow_parameters(self, changes: Mapping[str, Any]) -> None:
+        """A set home_pose / preload_wrench replaces the streamed target (the parameter's blend applies)."""
+        if "home_pose" in changes:
+            self._equilibrium.reset(self.params["home_pose"])
+        if "preload_wrench" in changes:
+            self._wrench.reset(self.params["preload_wrench"])
+        if "home_pose" in changes or "preload_wrench" in changes:  # l_o, f_des of the values now in effect
+            self._home_lengths = self._fk.lengths(*self._equilibrium.value)
+            self._joint_preload = self._preload_at(self._equilibrium.value, self._wrench.value)
+        if "max_target_speed" in changes:
+            self._equilibrium.rates = tuple(self.params["max_target_speed"])
+        if "max_wrench_rate" in changes:
+            self._wrench.rates = tuple(self.params["max_wrench_rate"])
+        self._streams_moving = self._equilibrium.moving or self._wrench.moving
+
+    def _advance_streams(self, now: float) -> None:
+        """One cycle of the ramps: l_o = IK(X_o) and f_des = B(X_o)^-1 w for the law (eq 47)."""
+        pose = self._equilibrium.advance(now)
+        wrench = self._wrench.advance(now)
+        self._home_lengths = self._fk.lengths(*pose)
+        self._joint_preload = self._preload_at(pose, wrench)
+        self._streams_moving = self._equilibrium.moving or self._wrench.moving
+
+    def _preload_at(self, pose: Sequence[float], wrench: Sequence[float]) -> tuple[float, float, float]:
+        """Limb preload f_des = B^-1 w with B at the equilibrium pose (Sugar & Kumar 2002, eq 41 inverted)."""
+        inv = inverse_3x3(self._fk.transmission_rows(*pose))
+        return tuple(row[0] * wrench[0] + row[1] * wrench[1] + row[2] * wrench[2] for row in inv)  # type: ignore[return-value]
+
+    def request_target_pose(
+        self, frame_id: str, position: Sequence[float], orientation: Sequence[float], stamp_ns: int, now: float
+    ) -> StreamResult:
+        """A target_pose message: validated like home_pose, then the equilibrium heads for it."""
+        counters = self.streams["target_pose"]
+        try:
+            target_streams.check_frame(frame_id)
+            pose = target_streams.planar_pose(position, orientation)
+            counters.check_stamp(stamp_ns)
+            self._check_equilibrium(pose, self._wrench.target, {"home_pose": list(pose)})
+        except target_streams.StreamRefused as exc:
+            counters.refuse(str(exc))
+            return StreamResult(False, str(exc))
+        counters.accept(stamp_ns)
+        self._equilibrium.retarget(pose)
+        self._streams_moving = self._equilibrium.moving or self._wrench.moving
+        return StreamResult(True)
+
+    def request_target_wrench(
+        self, frame_id: str, force: Sequence[float], torque: Sequence[float], stamp_ns: int, now: float
+    ) -> StreamResult:
+        """A target_wrench message: validated like preload_wrench at the equilibrium target, then ramped to."""
+        counters = self.streams["target_wrench"]
+        try:
+            target_streams.check_frame(frame_id)
+            wrench = target_streams.planar_wrench(force, torque)
+            counters.check_stamp(stamp_ns)
+            self._check_equilibrium(self._equilibrium.target, wrench, {"preload_wrench": list(wrench)})
+        except target_streams.StreamRefused as exc:
+            counters.refuse(str(exc))
+            return StreamResult(False, str(exc))
+        counters.accept(stamp_ns)
+        self._wrench.retarget(wrench)
+        self._streams_moving = self._equilibrium.moving or self._wrench.moving
+        return StreamResult(True)
+
+    def _check_equilibrium(self, pose: Sequence[float], wrench: Sequence[float], changes: dict[str, Any]) -> None:
+        """Raise StreamRefused unless X_o = pose with preload wrench `wrench` passes the parameters' own
+        validation (_validate, as home_pose / preload_wrench would), is not near-singular and keeps the
+        actuators within their stroke at the equilibrium."""
+        candidate = dict(self.params, home_pose=list(pose), preload_wrench=list(wrench))
+        result = self._validate(candidate, changes)
+        if not result.successful:
+            raise target_streams.StreamRefused("invalid", result.reason)
+        try:
+            B = self._fk.transmission_rows(*pose)
+            cond = condition_number(np.array(B))
+            lengths = self._fk.lengths(*pose)
+        except (KinematicsError, ZeroDivisionError) as exc:
+            raise target_streams.StreamRefused("unreachable", f"pose {list(pose)} is not a pose of this arm: {exc}") from exc
+        preload = self._preload_at(pose, wrench) if self.params["mode"] == "force" else (0.0, 0.0, 0.0)
+        reason = target_streams.stroke_reason(lengths, self._d, preload, self._k_act, self._stroke)
+        if reason:
+            raise target_streams.StreamRefused("stroke", f"pose {list(pose)}, wrench {list(wrench)}: {reason}")
+        limit = float(self.params["max_condition_number"])
+        if safety.is_near_singular(cond, limit):
+            raise target_streams.StreamRefused(
+                "near_singular", f"pose {list(pose)} is near-singular: cond(B) = {cond:.4g} > max_condition_number {limit:.4g}"
+            )
+
+    def stream_status(self) -> dict[str, Any]:
+        """Equilibrium and wrench in effect and their targets, and each stream's counters."""
+        return {
+            "equilibrium_pose": list(self._equilibrium.value),
+            "target_pose": list(self._equilibrium.target),
+            "preload_wrench": list(self._wrench.value),
+            "target_wrench": list(self._wrench.target),
+            "streams": {name: (c.accepted, c.refused, c.last_refusal) for name, c in self.streams.items()},
+        }

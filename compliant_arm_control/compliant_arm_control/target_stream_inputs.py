@@ -1,0 +1,121 @@
+"""The stiffness controller's streamed inputs over ROS: target_pose, target_wrench, stiffness_command.
+
+ROS glue of the controller node (the checks and ramps are in controller_streams / target_streams):
+- `target_pose` (geometry_msgs/PoseStamped, arm_base): the equilibrium pose X_o, validated like home_pose;
+- `target_wrench` (geometry_msgs/WrenchStamped, arm_base): the force-mode wrench, like preload_wrench;
+- `stiffness_command` (compliant_arm_msgs/CartesianStiffness, arm_base): set as the node's own
+  parameters in one atomic update, so it is validated once, by the same callback as `ros2 param set`,
+  and `param get cartesian_stiffness` shows what the topic set. Its home_pose, when all zero (not a
+  pose of the arm: the ground pivot of limb 3), and its preload_wrench, when equal to the parameter,
+  are left as they are, so a K-only command does not disturb a streamed pose or wrench.
+Each refusal is counted per topic and its reason kept for controller_status and /diagnostics.
+"""
+
+from __future__ import annotations
+
+import time
+
+from diagnostic_msgs.msg import KeyValue
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from rclpy.parameter import Parameter
+
+from compliant_arm_msgs.msg import CartesianStiffness
+
+from .target_streams import STREAMS, StreamRefused, check_frame
+
+QUEUE_DEPTH = 10
+LOG_PERIOD = 1.0  # [s] between log lines about refused stream messages
+
+
+def _stamp_ns(header) -> int:
+    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+
+
+class TargetStreamInputs:
+    """Subscriptions of `node` that feed its controller core `core`."""
+
+    def __init__(self, node, core) -> None:
+        self._node = node
+        self._core = core
+        self._last_log = -float("inf")
+        node.create_subscription(PoseStamped, "target_pose", self._on_target_pose, QUEUE_DEPTH)
+        node.create_subscription(WrenchStamped, "target_wrench", self._on_target_wrench, QUEUE_DEPTH)
+        node.create_subscription(CartesianStiffness, "stiffness_command", self._on_stiffness_command, QUEUE_DEPTH)
+
+    def _on_target_pose(self, msg: PoseStamped) -> None:
+        p, q = msg.pose.position, msg.pose.orientation
+        result = self._core.request_target_pose(
+            msg.header.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w), _stamp_ns(msg.header), time.monotonic()
+        )
+        self._log_refusal("target_pose", result)
+
+    def _on_target_wrench(self, msg: WrenchStamped) -> None:
+        f, m = msg.wrench.force, msg.wrench.torque
+        result = self._core.request_target_wrench(
+            msg.header.frame_id, (f.x, f.y, f.z), (m.x, m.y, m.z), _stamp_ns(msg.header), time.monotonic()
+        )
+        self._log_refusal("target_wrench", result)
+
+    def _on_stiffness_command(self, msg: CartesianStiffness) -> None:
+        counters = self._core.streams["stiffness_command"]
+        stamp = _stamp_ns(msg.header)
+        try:
+            check_frame(msg.header.frame_id)
+            counters.check_stamp(stamp)
+        except StreamRefused as exc:
+            counters.refuse(str(exc))
+            self._log_refusal("stiffness_command", exc)
+            return
+        # the node's on-set-parameters callback validates (core.request_update) and applies, once
+        result = self._node.set_parameters_atomically(self._command_parameters(msg))
+        if result.successful:
+            counters.accept(stamp)
+        else:
+            counters.refuse(result.reason)
+            self._log_refusal("stiffness_command", result)
+
+    def _command_parameters(self, msg: CartesianStiffness) -> list[Parameter]:
+        params = self._core.params
+        out = [Parameter("cartesian_stiffness", value=[float(v) for v in msg.stiffness])]
+        preload = [float(v) for v in msg.preload_wrench]
+        if preload != list(params["preload_wrench"]):
+            out.append(Parameter("preload_wrench", value=preload))
+        home = [float(v) for v in msg.home_pose]
+        if any(home) and home != list(params["home_pose"]):
+            out.append(Parameter("home_pose", value=home))
+        return out
+
+    def _log_refusal(self, topic: str, result) -> None:
+        """At most one log line per LOG_PERIOD (an rclpy log call costs about 1 ms of the loop's thread)."""
+        if getattr(result, "successful", False):
+            return
+        now = time.monotonic()
+        if now - self._last_log < LOG_PERIOD:
+            return
+        self._last_log = now
+        counters = self._core.streams[topic]
+        self._node.get_logger().warning(
+            f"{topic}: refused {counters.refused} message(s) so far; last: {counters.last_refusal}"
+        )
+
+    def fill_status(self, msg) -> None:
+        """The stream fields of a ControllerStatus."""
+        status = self._core.stream_status()
+        for name in ("equilibrium_pose", "target_pose", "preload_wrench", "target_wrench"):
+            setattr(msg, name, [float(v) for v in status[name]])
+        for topic, (accepted, refused, reason) in status["streams"].items():
+            setattr(msg, f"{topic}_accepted", accepted)
+            setattr(msg, f"{topic}_refused", refused)
+            setattr(msg, f"{topic}_last_refusal", reason)
+
+    def diagnostic_values(self) -> list[KeyValue]:
+        """Per topic: accepted, refused, last refusal."""
+        values = []
+        for topic in STREAMS:
+            c = self._core.streams[topic]
+            values += [
+                KeyValue(key=f"{topic}.accepted", value=str(c.accepted)),
+                KeyValue(key=f"{topic}.refused", value=str(c.refused)),
+                KeyValue(key=f"{topic}.last_refusal", value=c.last_refusal),
+            ]
+        return values
