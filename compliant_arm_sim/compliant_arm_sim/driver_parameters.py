@@ -92,6 +92,13 @@ def limb_driver_parameter_specs(config: ArmConfig) -> tuple[ParameterSpec, ...]:
         ParameterSpec("base_error.coupling_damping", "double_array", env["base_error.coupling_damping"],
                       "base_error mode: damping of that grasp per axis.", units="N s/m, N s/m, N m s/rad",
                       length=3),
+        # ---- base_error that moves over time (the mobile-base scenario) ----
+        ParameterSpec("base_error.amplitude", "double_array", env["base_error.amplitude"],
+                      "base_error mode: amplitude of a sinusoidal motion of the base error about base_error.pose, "
+                      "per axis (a base that drives and sways); ramped in with it.", units=_AXES, length=3),
+        ParameterSpec("base_error.frequency", "double_array", env["base_error.frequency"],
+                      "base_error mode: frequency of that motion per axis.", units="Hz", length=3,
+                      min_value=0.0, max_value=50.0),
         ParameterSpec("sensor.noise_length", "double", sensors.noise_length,
                       "Standard deviation of the limb-length encoder noise (before quantisation).", units="m",
                       min_value=0.0, max_value=0.01, read_only=True),

@@ -15,7 +15,9 @@ and ramps begin from the pose the end effector has at that moment:
   blends in from the entry pose over fade_in seconds (smoothstep).
 - base_error: the end effector holds a fixture fixed in the world (grasped where it is on entry) while
   the mobile base has a pose error that ramps in over ramp_time; seen from arm_base the fixture moves
-  by the inverse of that error, and the compliant arm must accommodate it (sec 4).
+  by the inverse of that error, and the compliant arm must accommodate it (sec 4). The error can also
+  move: a sinusoid per axis (base_error.amplitude, base_error.frequency) about the static error, ramped
+  in with it, as a base that drives and sways while the arm holds on.
 Wrenches are in arm_base at the reference point, like the external wrench input.
 """
 
@@ -88,6 +90,8 @@ PARAMETER_FIELDS = {
     "base_error.ramp_time": "base_error_ramp_time",
     "base_error.coupling_stiffness": "base_error_coupling_stiffness",
     "base_error.coupling_damping": "base_error_coupling_damping",
+    "base_error.amplitude": "base_error_amplitude",
+    "base_error.frequency": "base_error_frequency",
 }
 
 
@@ -115,6 +119,8 @@ class EnvironmentSettings:
     base_error_ramp_time: float = 1.0  # [s]
     base_error_coupling_stiffness: tuple[float, ...] = (1.0e5, 1.0e5, 5.0e3)  # grasp [N/m, N/m, N m/rad]
     base_error_coupling_damping: tuple[float, ...] = (600.0, 600.0, 30.0)  # [N s/m, N s/m, N m s/rad]
+    base_error_amplitude: tuple[float, ...] = (0.0, 0.0, 0.0)  # moving error about base_error.pose [m, m, rad]
+    base_error_frequency: tuple[float, ...] = (0.2, 0.3, 0.25)  # of that motion per axis [Hz]
 
     def __post_init__(self) -> None:
         if self.mode not in ENVIRONMENT_MODES:
@@ -155,6 +161,9 @@ class EnvironmentSettings:
                 getattr(self, f"{prefix}_coupling_damping"), 3, f"{prefix}.coupling_damping", min_value=0.0))
         set_(self, "operator_fade_in", _number(self.operator_fade_in, "operator.fade_in", non_negative=True))
         set_(self, "base_error_pose", _vector(self.base_error_pose, 3, "base_error.pose"))
+        set_(self, "base_error_amplitude", _vector(self.base_error_amplitude, 3, "base_error.amplitude"))
+        set_(self, "base_error_frequency", _vector(self.base_error_frequency, 3, "base_error.frequency",
+                                                   min_value=0.0))
         set_(self, "base_error_ramp_time", _number(self.base_error_ramp_time, "base_error.ramp_time",
                                                    non_negative=True))
 
@@ -408,29 +417,43 @@ class Operator(_Coupling):
 
 
 class BaseError(_Coupling):
-    """Grasped world-fixed fixture seen from a base whose pose error e ramps in: target = e^-1 * fixture."""
+    """Grasped world-fixed fixture seen from a base whose pose error e ramps in: target = e^-1 * fixture.
+
+    e(tau) = s(tau) (E + A sin(2 pi f tau)) per axis, s the smoothstep over ramp_time: a static error E
+    and a moving one of amplitude A and frequency f (zero A: the static error alone).
+    """
 
     mode = "base_error"
 
-    def __init__(self, error_pose, ramp_time, stiffness, damping):
+    def __init__(self, error_pose, ramp_time, stiffness, damping, amplitude=(0.0, 0.0, 0.0),
+                 frequency=(0.0, 0.0, 0.0)):
         super().__init__(stiffness, damping, rigid=False)
         self.error = tuple(float(v) for v in error_pose)
         self.ramp_time = float(ramp_time)
+        self.amplitude = tuple(float(v) for v in amplitude)
+        self.omega = tuple(2.0 * math.pi * float(f) for f in frequency)
         self.fixture = (0.0, 0.0, 0.0)
 
     def enter(self, t, pose):
         super().enter(t, pose)
         self.fixture = (float(pose[0]), float(pose[1]), float(pose[2]))
 
+    def error_and_rate(self, tau: float) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        """e(tau) and de/dtau."""
+        s, sd, _ = smoothstep(tau, self.ramp_time)
+        e, de = [], []
+        for static, amplitude, omega in zip(self.error, self.amplitude, self.omega, strict=True):
+            raw = static + amplitude * math.sin(omega * tau)
+            e.append(s * raw)
+            de.append(sd * raw + s * amplitude * omega * math.cos(omega * tau))
+        return (e[0], e[1], e[2]), (de[0], de[1], de[2])
+
     def base_pose_error(self, tau: float) -> tuple[float, float, float]:
         """Pose of arm_base relative to its nominal place in the world at tau after entry."""
-        s, _, _ = smoothstep(tau, self.ramp_time)
-        return self.error[0] * s, self.error[1] * s, self.error[2] * s
+        return self.error_and_rate(tau)[0]
 
     def target(self, tau):
-        s, sd, _ = smoothstep(tau, self.ramp_time)
-        ex, ey, phi = (e * s for e in self.error)
-        dex, dey, dphi = (e * sd for e in self.error)
+        (ex, ey, phi), (dex, dey, dphi) = self.error_and_rate(tau)
         c, sn = math.cos(phi), math.sin(phi)
         qx, qy = self.fixture[0] - ex, self.fixture[1] - ey
         tx = c * qx + sn * qy
@@ -457,7 +480,8 @@ def build_environment(settings: EnvironmentSettings) -> Environment:
                         settings.operator_coupling_damping, settings.operator_fade_in, settings.operator_rigid)
     if mode == "base_error":
         return BaseError(settings.base_error_pose, settings.base_error_ramp_time,
-                         settings.base_error_coupling_stiffness, settings.base_error_coupling_damping)
+                         settings.base_error_coupling_stiffness, settings.base_error_coupling_damping,
+                         settings.base_error_amplitude, settings.base_error_frequency)
     raise EnvironmentConfigError(f"environment.mode {mode!r} is unknown; choose one of {', '.join(ENVIRONMENT_MODES)}")
 
 

@@ -34,6 +34,8 @@
       ramp_time: 1.0                           # [s]
       coupling_stiffness: [100000.0, 100000.0, 5000.0]  # grasp [N/m, N/m, N m/rad]
       coupling_damping: [600.0, 600.0, 30.0]            # [N s/m, N s/m, N m s/rad]
+      amplitude: [0.0, 0.0, 0.0]               # moving error about `pose`, per axis [m, m, rad]
+      frequency: [0.2, 0.3, 0.25]              # of that motion [Hz]
     sensor:
       noise_length: 0.0          # std of the length encoder noise [m]
       noise_deflection: 0.0      # std of the spring-deflection encoder noise [m]

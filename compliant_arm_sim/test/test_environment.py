@@ -147,3 +147,22 @@ def test_clamp_holds_the_entry_pose_or_the_configured_one():
     fixed = Clamp(HOME)
     fixed.enter(1.0, (0.3, 0.5, 0.01))
     assert fixed.motion(2.0)[0] == HOME
+
+
+def test_moving_base_error_is_the_static_error_plus_a_sinusoid_ramped_in():
+    error, amplitude, frequency = (0.002, -0.001, 0.01), (0.003, 0.002, 0.02), (0.25, 0.5, 1.0)
+    env = BaseError(error, 1.0, (1e5, 1e5, 5e3), (600, 600, 30), amplitude, frequency)
+    env.enter(2.0, (0.26, 0.51, 0.02))
+    assert env.base_pose_error(0.0) == (0.0, 0.0, 0.0)
+    # after the ramp: e = E + A sin(2 pi f tau); at tau = 3 s: sin(1.5 pi) = -1, sin(3 pi) = 0, sin(6 pi) = 0
+    assert env.base_pose_error(3.0) == pytest.approx((0.002 - 0.003, -0.001, 0.01), abs=1e-12)
+    for tau in (0.3, 0.7, 2.2):  # the velocity is the derivative of the pose, through the ramp too
+        ahead, behind = np.array(env.target(tau + 1e-6)[0]), np.array(env.target(tau - 1e-6)[0])
+        np.testing.assert_allclose((ahead - behind) / 2e-6, env.target(tau)[1], atol=1e-7)
+
+
+def test_moving_base_error_parameters_are_validated():
+    settings = EnvironmentSettings.from_parameters({"base_error.amplitude": [0.001, 0.0, 0.0]})
+    assert settings.base_error_amplitude == (0.001, 0.0, 0.0)
+    with pytest.raises(EnvironmentConfigError, match=r"base_error.frequency\[2\]"):
+        EnvironmentSettings.from_parameters({"base_error.frequency": [0.1, 0.1, -1.0]})
