@@ -7,7 +7,7 @@ IN_WORKSPACE := tools/isolated.sh bash -c
 OWN_DOMAIN := export ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$((RANDOM % 200 + 1))}
 PYTEST_ARGS ?=
 
-.PHONY: all setup build test unit lint demo bench soak bags clean
+.PHONY: all setup build test unit lint demo demo-mobile bench soak bags clean
 
 all: test
 
@@ -29,6 +29,9 @@ unit: setup
 
 demo: setup
 	@$(IN_WORKSPACE) '$(OWN_DOMAIN) && . tools/env.sh && python tools/demo.py $(DEMO_ARGS)'
+
+demo-mobile: setup
+	@$(IN_WORKSPACE) '$(OWN_DOMAIN) && . tools/env.sh && python tools/demo_mobile.py $(DEMO_ARGS)'
 
 bench: setup
 	@$(IN_WORKSPACE) '$(OWN_DOMAIN) && . tools/env.sh && python benchmarks/run_all.py $(BENCH_ARGS)'

@@ -47,7 +47,8 @@ VERDICT_TIMEOUT = 1.0  # [s] to wait for controller_status to count a streamed m
 class ArmState:
     """What the controller reports (SI, arm_base): the measured pose X and external wrench W on the end
     effector, the stiffness applied and its target (3x3), mode, fault (empty when healthy), the clamps hit
-    in the last cycle, the equilibrium X_o and the force-mode wrench in effect."""
+    in the last cycle, the equilibrium X_o and the force-mode wrench in effect, the actuator setpoints,
+    and the status' stamp (s, the controller's clock)."""
 
     pose: np.ndarray
     wrench: np.ndarray
@@ -60,6 +61,8 @@ class ArmState:
     equilibrium_pose: np.ndarray
     preload_wrench: np.ndarray
     input_stale: bool
+    actuator_setpoints: np.ndarray
+    stamp: float
 
 
 @dataclass
@@ -231,7 +234,8 @@ class ArmClient:
             mode=s.mode, fault=s.fault,
             stroke_saturated=list(s.stroke_saturated), speed_saturated=list(s.speed_saturated),
             equilibrium_pose=np.array(s.equilibrium_pose), preload_wrench=np.array(s.preload_wrench),
-            input_stale=bool(s.input_stale),
+            input_stale=bool(s.input_stale), actuator_setpoints=np.array(s.actuator_setpoints),
+            stamp=s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec,
         )
 
     def live_estimate(self) -> LiveEstimate | None:
