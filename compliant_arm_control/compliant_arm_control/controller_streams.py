@@ -112,28 +112,32 @@ class StreamedTargets:
         return StreamResult(True)
 
     def _check_equilibrium(self, pose: Sequence[float], wrench: Sequence[float], changes: dict[str, Any]) -> None:
-        """Raise StreamRefused unless X_o = pose with preload wrench `wrench` passes the parameters' own
-        validation (_validate, as home_pose / preload_wrench would), is not near-singular and keeps the
-        actuators within their stroke at the equilibrium."""
-        candidate = dict(self.params, home_pose=list(pose), preload_wrench=list(wrench))
-        result = self._validate(candidate, changes)
-        if not result.successful:
-            raise target_streams.StreamRefused("invalid", result.reason)
+        """Raise StreamRefused unless the actuators can hold X_o = pose with preload wrench `wrench` within
+        their stroke, B there is not near-singular, and the parameters' own validation (_validate, as for
+        home_pose / preload_wrench) accepts it. The plain-float geometric checks come first: they are
+        cheap, and they keep absurd poses away from the numpy path."""
         try:
-            B = self._fk.transmission_rows(*pose)
-            cond = condition_number(np.array(B))
             lengths = self._fk.lengths(*pose)
-        except (KinematicsError, ZeroDivisionError) as exc:
+            B = self._fk.transmission_rows(*pose)
+            preload = self._preload_at(pose, wrench) if self.params["mode"] == "force" else (0.0, 0.0, 0.0)
+        except (KinematicsError, ZeroDivisionError, OverflowError) as exc:
             raise target_streams.StreamRefused("unreachable", f"pose {list(pose)} is not a pose of this arm: {exc}") from exc
-        preload = self._preload_at(pose, wrench) if self.params["mode"] == "force" else (0.0, 0.0, 0.0)
         reason = target_streams.stroke_reason(lengths, self._d, preload, self._k_act, self._stroke)
         if reason:
             raise target_streams.StreamRefused("stroke", f"pose {list(pose)}, wrench {list(wrench)}: {reason}")
+        cond = condition_number(np.array(B))
         limit = float(self.params["max_condition_number"])
         if safety.is_near_singular(cond, limit):
             raise target_streams.StreamRefused(
                 "near_singular", f"pose {list(pose)} is near-singular: cond(B) = {cond:.4g} > max_condition_number {limit:.4g}"
             )
+        candidate = dict(self.params, home_pose=list(pose), preload_wrench=list(wrench))
+        try:
+            result = self._validate(candidate, changes)
+        except (ValueError, ArithmeticError) as exc:  # numpy's LinAlgError is a ValueError
+            raise target_streams.StreamRefused("invalid", f"could not be validated: {exc}") from exc
+        if not result.successful:
+            raise target_streams.StreamRefused("invalid", result.reason)
 
     def stream_status(self) -> dict[str, Any]:
         """Equilibrium and wrench in effect and their targets, and each stream's counters."""
