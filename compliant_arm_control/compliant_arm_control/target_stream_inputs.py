@@ -67,7 +67,12 @@ class TargetStreamInputs:
             self._log_refusal("stiffness_command", exc)
             return
         # the node's on-set-parameters callback validates (core.request_update) and applies, once
-        result = self._node.set_parameters_atomically(self._command_parameters(msg))
+        try:
+            result = self._node.set_parameters_atomically(self._command_parameters(msg))
+        except (ValueError, ArithmeticError, TypeError) as exc:  # a message must never take the node down
+            counters.refuse(f"could not be validated: {exc}")
+            self._log_refusal("stiffness_command", exc)
+            return
         if result.successful:
             counters.accept(stamp)
         else:

@@ -13,6 +13,8 @@ from collections import deque
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from compliant_arm_analysis.paper_table1 import TABLE1
 from compliant_arm_control.arm_config import ArmConfig
@@ -292,3 +294,57 @@ def test_target_wrench_in_force_mode_moves_the_free_arm_and_loads_the_clamp(prob
     print(f"clamped: ee_wrench {measured}, -W {-W}")
     assert np.all(np.abs(measured + W) <= 0.03 * np.abs(W)), f"ee_wrench {measured}, expected {-W} within 3 %"
     assert probe.status.target_wrench_accepted == 3 and probe.status.target_wrench_refused == 0
+
+
+_hostile = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-0.01, 0.01),
+                     st.sampled_from([0.0, 1e308, -1e308, math.nan, math.inf]))
+_frames = st.sampled_from(["arm_base", "arm_base", "", "world", "arm_base/"])
+_stamps = st.tuples(st.integers(-(2**31), 2**31 - 1), st.integers(0, 999_999_999))
+_messages = st.tuples(st.sampled_from(["pose", "wrench", "stiffness"]), _frames, _stamps,
+                      st.lists(_hostile, min_size=9, max_size=9), st.lists(_hostile, min_size=7, max_size=7))
+
+
+def _publish_hostile(probe, kind, frame, stamp, a, b) -> None:
+    from geometry_msgs.msg import PoseStamped, WrenchStamped
+
+    from compliant_arm_msgs.msg import CartesianStiffness
+
+    msg = {"pose": PoseStamped, "wrench": WrenchStamped, "stiffness": CartesianStiffness}[kind]()
+    msg.header.frame_id = frame
+    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
+    if kind == "pose":
+        p, q = msg.pose.position, msg.pose.orientation
+        p.x, p.y, p.z = HOME[0] + a[0], HOME[1] + a[1], a[2]
+        q.x, q.y, q.z, q.w = a[3], a[4], a[5], 1.0 + a[6]
+        probe.pose_pub.publish(msg)
+    elif kind == "wrench":
+        f, m = msg.wrench.force, msg.wrench.torque
+        f.x, f.y, f.z, m.x, m.y, m.z = (100.0 * v for v in a[:6])
+        probe.wrench_pub.publish(msg)
+    else:
+        K = START_K.reshape(3, 3) * (1.0 + np.reshape(a, (3, 3)))
+        msg.stiffness = [float(v) for v in K.ravel()]
+        msg.preload_wrench = [float(v) for v in b[:3]]
+        msg.home_pose = [0.0, 0.0, 0.0] if b[6] >= 0 else [float(HOME[i] + b[3 + i]) for i in range(3)]
+        probe.command_pub.publish(msg)
+
+
+def _counted(status) -> int:
+    return sum(getattr(status, f"{t}_{k}") for t in ("target_pose", "target_wrench", "stiffness_command")
+               for k in ("accepted", "refused"))
+
+
+@settings(max_examples=25, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(batch=st.lists(_messages, min_size=1, max_size=8))
+def test_hostile_streamed_messages_are_each_counted_and_nothing_dies(probe, batch):
+    before = _counted(probe.status)
+    for message in batch:
+        _publish_hostile(probe, *message)
+    probe.wait(lambda: _counted(probe.status) >= before + len(batch), 10.0,
+               f"{len(batch)} messages to be counted (from {before}); {probe.streams()}")
+    assert _counted(probe.status) == before + len(batch)
+    assert all(p.alive() for p in probe.processes), "a node died"
+    shown = probe.get(probe.controller, "cartesian_stiffness").double_array_value
+    assert list(shown) == pytest.approx(list(probe.status.target_stiffness), rel=1e-12)
+    assert np.all(np.isfinite(probe.status.equilibrium_pose)) and np.all(np.isfinite(probe.status.target_wrench))
