@@ -289,8 +289,11 @@ def test_target_wrench_in_force_mode_moves_the_free_arm_and_loads_the_clamp(prob
                                "environment.mode": "clamped"})
     time.sleep(0.5)
     probe.send_wrench(W)
-    time.sleep(1.0)  # the 50 N/s ramp and the estimator's settling
+    probe.wait(lambda: np.allclose(probe.status.preload_wrench, W), 5.0, "the 50 N/s ramp to W")
+    deadline = time.monotonic() + SETTLE_TIMEOUT  # then the servos and the estimator settle (slower under load)
     measured = probe.mean_wrench()
+    while not np.all(np.abs(measured + W) <= 0.03 * np.abs(W)) and time.monotonic() < deadline:
+        measured = probe.mean_wrench()
     print(f"clamped: ee_wrench {measured}, -W {-W}")
     assert np.all(np.abs(measured + W) <= 0.03 * np.abs(W)), f"ee_wrench {measured}, expected {-W} within 3 %"
     assert probe.status.target_wrench_accepted == 3 and probe.status.target_wrench_refused == 0
