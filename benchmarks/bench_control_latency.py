@@ -13,8 +13,9 @@ relay's round trip is the floor (DDS, two executors, two Python callbacks); the 
 over it is the latency the controller adds. Also reports the fraction of limb states answered.
 
 `--stream TOPIC`: the controller alone, blocks alternating between quiet and TOPIC (stiffness_command,
-target_pose or target_wrench) streamed at 100 Hz with two valid messages in turn: the p50/p99 the stream
-adds to the loop's round trip, from one run, and how many of its messages the controller accepted.
+target_pose or target_wrench) streamed at 100 Hz with two valid messages in turn (`--steady`: one
+repeated, as a steady stream sends it): the p50/p99 the stream adds to the loop's round trip, from one
+run, and how many of its messages the controller accepted.
 """
 from __future__ import annotations
 
@@ -160,9 +161,10 @@ def _stream_messages(topic: str, config):
     return out
 
 
-def run_stream_probe(samples: int, block: int, topic: str) -> None:
+def run_stream_probe(samples: int, block: int, topic: str, steady: bool) -> None:
     """Limb states at 1 kHz to the controller in alternating blocks, `topic` streamed at 100 Hz during
-    every other block; print JSON round trips [us] per block kind and what the controller accepted."""
+    every other block (two messages in turn, or one repeated if `steady`); print JSON round trips [us]
+    per block kind and what the controller accepted."""
     import rclpy
     from geometry_msgs.msg import PoseStamped, WrenchStamped
     from rclpy.experimental import EventsExecutor
@@ -210,7 +212,7 @@ def run_stream_probe(samples: int, block: int, topic: str) -> None:
         sent[stamp] = path
         pub.publish(msg)
         if path == "streaming" and count % every == 0:
-            command = messages[(count // every) % 2]
+            command = messages[0 if steady else (count // every) % 2]
             command.header.stamp = msg.header.stamp
             stream_pub.publish(command)
         count += 1
@@ -259,7 +261,8 @@ def stream_benchmark(args, suite_processes) -> None:
             params={"cartesian_stiffness": _start_stiffness()},
             scheduling=suite_processes.Scheduling())
         probe = subprocess.run([sys.executable, __file__, "--role", "stream_probe", "--samples", str(args.samples),
-                                "--block", str(args.block), "--stream", args.stream],
+                                "--block", str(args.block), "--stream", args.stream]
+                               + (["--steady"] if args.steady else []),
                                env=env, capture_output=True, text=True, timeout=300)
         if probe.returncode != 0:
             raise RuntimeError(f"probe failed: {probe.stderr[-2000:]}\n{group.report()}")
@@ -267,7 +270,8 @@ def stream_benchmark(args, suite_processes) -> None:
     finally:
         group.stop_all()
     print(f"{args.samples} limb states per block kind at {result['rate_hz']:.0f} Hz, alternating blocks of "
-          f"{args.block}, {args.stream} at {STREAM_RATE_HZ:.0f} Hz in every other block; load average "
+          f"{args.block}, {args.stream} at {STREAM_RATE_HZ:.0f} Hz in every other block "
+          f"({'one message repeated' if args.steady else 'two messages in turn'}); load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     stats = {}
     for path in STREAM_PATHS:
@@ -295,6 +299,8 @@ def main(argv: list[str] | None = None) -> None:
                         help="extra parameter file for stiffness_controller (after its own)")
     parser.add_argument("--stream", choices=STREAMS, default=None,
                         help="instead: the controller alone, this topic streamed at 100 Hz in every other block")
+    parser.add_argument("--steady", action="store_true",
+                        help="with --stream: one message repeated (a steady stream) instead of two in turn")
     parser.add_argument("--role", choices=("bench", "relay", "probe", "stream_probe"), default="bench",
                         help=argparse.SUPPRESS)
     args = parser.parse_args([] if argv is None else argv)
@@ -303,7 +309,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.role == "probe":
         return run_probe(args.samples, args.block)
     if args.role == "stream_probe":
-        return run_stream_probe(args.samples, args.block, args.stream)
+        return run_stream_probe(args.samples, args.block, args.stream, args.steady)
 
     sys.path.insert(0, str(ROOT / "tools"))
     import suite_processes

@@ -58,11 +58,16 @@ def main(argv: list[str] | None = None) -> None:
     def stiffness(i):
         core.request_update({"cartesian_stiffness": (K0 * (1.0 - 0.1 * (i % 2))).tolist()}, 0.0)
 
+    def steady_pose(i):  # a steady stream: the target in force, repeated
+        core.request_target_pose("arm_base", (home[0], home[1], 0.0), (0.0, 0.0, 0.0, 1.0), next(stamps), 0.0)
+
     base = _best_per_call(cycle)
-    print(f"one control cycle (core.step)              {base:7.1f} us")
-    for name, run in (("target_pose", target_pose), ("target_wrench", target_wrench), ("stiffness_command", stiffness)):
+    print(f"one control cycle (core.step)   {base:7.1f} us")
+    core.request_target_pose("arm_base", (home[0], home[1], 0.0), (0.0, 0.0, 0.0, 1.0), next(stamps), 0.0)
+    for name, run in (("target_pose", target_pose), ("target_wrench", target_wrench), ("stiffness_command", stiffness),
+                      ("repeated target_pose", steady_pose)):
         cost = _best_per_call(run)
-        print(f"one {name:18s} message validated  {cost:7.1f} us  ({cost / base:.1f} control cycles)")
+        print(f"one {name:21s} message  {cost:7.1f} us  ({cost / base:.1f} control cycles)")
     refused = sum(c.refused for c in core.streams.values())
     assert refused == 0, f"{refused} benchmark messages were refused: {[c.last_refusal for c in core.streams.values()]}"
 

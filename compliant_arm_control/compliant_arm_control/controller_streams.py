@@ -84,7 +84,8 @@ class StreamedTargets:
             target_streams.check_frame(frame_id)
             pose = target_streams.planar_pose(position, orientation)
             counters.check_stamp(stamp_ns)
-            self._check_equilibrium(pose, self._wrench.target, {"home_pose": list(pose)})
+            if pose != self._equilibrium.target:  # a steady stream repeats the target in force: validated already
+                self._check_equilibrium(pose, self._wrench.target, {"home_pose": list(pose)})
         except target_streams.StreamRefused as exc:
             counters.refuse(str(exc))
             return StreamResult(False, str(exc))
@@ -102,7 +103,8 @@ class StreamedTargets:
             target_streams.check_frame(frame_id)
             wrench = target_streams.planar_wrench(force, torque)
             counters.check_stamp(stamp_ns)
-            self._check_equilibrium(self._equilibrium.target, wrench, {"preload_wrench": list(wrench)})
+            if wrench != self._wrench.target:
+                self._check_equilibrium(self._equilibrium.target, wrench, {"preload_wrench": list(wrench)})
         except target_streams.StreamRefused as exc:
             counters.refuse(str(exc))
             return StreamResult(False, str(exc))

@@ -66,9 +66,13 @@ class TargetStreamInputs:
             counters.refuse(str(exc))
             self._log_refusal("stiffness_command", exc)
             return
+        parameters = self._command_parameters(msg)
+        if len(parameters) == 1 and parameters[0].value == list(self._core.params["cartesian_stiffness"]):
+            counters.accept(stamp)  # a steady stream repeats the K in force: nothing to validate or set
+            return
         # the node's on-set-parameters callback validates (core.request_update) and applies, once
         try:
-            result = self._node.set_parameters_atomically(self._command_parameters(msg))
+            result = self._node.set_parameters_atomically(parameters)
         except (ValueError, ArithmeticError, TypeError) as exc:  # a message must never take the node down
             counters.refuse(f"could not be validated: {exc}")
             self._log_refusal("stiffness_command", exc)

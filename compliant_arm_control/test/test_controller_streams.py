@@ -120,3 +120,13 @@ def test_max_target_speed_changes_at_runtime(core):
     t = _run(core, 0.01, 0.001)
     _run(core, t, 0.1)
     assert core.stream_status()["equilibrium_pose"][0] == pytest.approx(HOME[0] + 0.001, rel=1e-6)
+
+
+def test_a_steady_stream_repeating_the_target_in_force_is_not_revalidated(core):
+    target = (HOME[0] + 0.002, HOME[1], 0.0)
+    assert core.request_target_pose("arm_base", target, IDENTITY, 1, 0.01).successful
+    assert core.request_update({"max_condition_number": 1.5}, 0.01).successful  # any new target is refused now
+    assert core.request_target_pose("arm_base", target, IDENTITY, 2, 0.02).successful
+    moved = core.request_target_pose("arm_base", (HOME[0] + 0.003, HOME[1], 0.0), IDENTITY, 3, 0.03)
+    assert not moved.successful and "near-singular" in moved.reason
+    assert (core.streams["target_pose"].accepted, core.streams["target_pose"].refused) == (2, 1)
