@@ -50,20 +50,20 @@ def main(argv: list[str] | None = None) -> None:
         core.step(lengths, (0.0, 0.0, 0.0), int(t * 1e9), t)
 
     def target_pose(i):
-        core.request_target_pose("arm_base", (home[0] + 1e-3 * (i % 2), home[1], 0.0), (0.0, 0.0, 0.0, 1.0), next(stamps), 0.0)
+        core.request_target_pose("arm_base", (home[0] + 1e-3 * (i % 2), home[1], 0.0), (0.0, 0.0, 0.0, 1.0), next(stamps))
 
     def target_wrench(i):
-        core.request_target_wrench("arm_base", (1.0 * (i % 2), 0.0, 0.0), (0.0, 0.0, 0.0), next(stamps), 0.0)
+        core.request_target_wrench("arm_base", (1.0 * (i % 2), 0.0, 0.0), (0.0, 0.0, 0.0), next(stamps))
 
     def stiffness(i):
         core.request_update({"cartesian_stiffness": (K0 * (1.0 - 0.1 * (i % 2))).tolist()}, 0.0)
 
     def steady_pose(i):  # a steady stream: the target in force, repeated
-        core.request_target_pose("arm_base", (home[0], home[1], 0.0), (0.0, 0.0, 0.0, 1.0), next(stamps), 0.0)
+        core.request_target_pose("arm_base", (home[0], home[1], 0.0), (0.0, 0.0, 0.0, 1.0), next(stamps))
 
     base = _best_per_call(cycle)
     print(f"one control cycle (core.step)   {base:7.1f} us")
-    core.request_target_pose("arm_base", (home[0], home[1], 0.0), (0.0, 0.0, 0.0, 1.0), next(stamps), 0.0)
+    core.request_target_pose("arm_base", (home[0], home[1], 0.0), (0.0, 0.0, 0.0, 1.0), next(stamps))
     for name, run in (("target_pose", target_pose), ("target_wrench", target_wrench), ("stiffness_command", stiffness),
                       ("repeated target_pose", steady_pose)):
         cost = _best_per_call(run)

@@ -40,7 +40,7 @@ from .target_streams import FRAME
 
 CONTROLLER = "stiffness_controller"
 STREAM_RATE = 100.0  # [Hz] of move_equilibrium's target_pose stream
-VERDICT_TIMEOUT = 1.0  # [s] to wait for controller_status to count a streamed message
+VERDICT_TIMEOUT = 2.0  # [s] to wait for controller_status to show a streamed target or its refusal
 
 
 @dataclass
@@ -169,18 +169,24 @@ class ArmClient:
         msg.header.frame_id = FRAME
         msg.header.stamp = self.node.get_clock().now().to_msg()
 
-    def _counts(self, topic: str) -> tuple[int, int]:
-        s = self._status
-        return (getattr(s, f"{topic}_accepted"), getattr(s, f"{topic}_refused")) if s else (0, 0)
+    def _refused(self, topic: str) -> int:
+        return getattr(self._status, f"{topic}_refused") if self._status else 0
 
-    def _verdict(self, topic: str, before: tuple[int, int], sent: int) -> str | None:
-        """None when the controller accepted the `sent` messages counted from `before`, else the last refusal."""
-        self._wait(lambda: sum(self._counts(topic)) >= sum(before) + sent, VERDICT_TIMEOUT)
-        accepted, refused = self._counts(topic)
-        if refused > before[1]:
+    def _verdict(self, topic: str, refused_before: int, target: Sequence[float]) -> str | None:
+        """None once controller_status shows `target` as the topic's target, the last refusal if the
+        refusal count rose instead (a stream may lose messages to a busy controller: the target decides)."""
+        field = "target_pose" if topic == "target_pose" else "target_wrench"
+
+        def decided():
+            s = self._status
+            return self._refused(topic) > refused_before or (
+                s is not None and np.allclose(getattr(s, field), target, rtol=0.0, atol=1e-12))
+
+        self._wait(decided, VERDICT_TIMEOUT)
+        if self._refused(topic) > refused_before:
             return getattr(self._status, f"{topic}_last_refusal")
-        if accepted < before[0] + sent:
-            return f"the controller counted no verdict on {topic} within {VERDICT_TIMEOUT} s"
+        if not decided():
+            return f"controller_status did not show {field} {list(target)} within {VERDICT_TIMEOUT} s"
         return None
 
     def _send_pose(self, pose: Sequence[float]) -> None:
@@ -193,19 +199,19 @@ class ArmClient:
     def move_equilibrium(self, X: Sequence[float], duration: float = 0.0) -> str | None:
         """Move the equilibrium pose X_o = (x, y, theta) to X, streaming target_pose along a straight line
         over `duration` seconds (0: one message; the controller still limits the speed to
-        max_target_speed). Blocks for `duration`; None when every message was accepted, else the reason."""
+        max_target_speed). Blocks for `duration`; None once the controller shows X as its target, else the
+        last refusal (of this or another publisher's target_pose message)."""
         target = np.asarray(X, dtype=float)
         start = np.asarray(self.state().equilibrium_pose if self._status else target, dtype=float)
-        before = self._counts("target_pose")
-        sent, t0 = 0, time.monotonic()
+        before = self._refused("target_pose")
+        t0 = time.monotonic()
         while True:
             s = 1.0 if duration <= 0.0 else min((time.monotonic() - t0) / duration, 1.0)
             self._send_pose(start + s * (target - start))
-            sent += 1
             if s >= 1.0:
                 break
             time.sleep(1.0 / STREAM_RATE)
-        return self._verdict("target_pose", before, sent)
+        return self._verdict("target_pose", before, target)
 
     def apply_wrench(self, W: Sequence[float]) -> str | None:
         """The wrench (fx, fy, mz) the limbs exert on the end effector about X_o in force mode (the
@@ -213,9 +219,9 @@ class ArmClient:
         msg = WrenchStamped()
         self._header(msg)
         msg.wrench.force.x, msg.wrench.force.y, msg.wrench.torque.z = (float(v) for v in W)
-        before = self._counts("target_wrench")
+        before = self._refused("target_wrench")
         self._wrench_pub.publish(msg)
-        return self._verdict("target_wrench", before, 1)
+        return self._verdict("target_wrench", before, [float(v) for v in W])
 
     # ---- state ---------------------------------------------------------------------------------
     def state(self) -> ArmState:

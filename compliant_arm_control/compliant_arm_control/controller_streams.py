@@ -76,7 +76,7 @@ class StreamedTargets:
         return tuple(row[0] * wrench[0] + row[1] * wrench[1] + row[2] * wrench[2] for row in inv)  # type: ignore[return-value]
 
     def request_target_pose(
-        self, frame_id: str, position: Sequence[float], orientation: Sequence[float], stamp_ns: int, now: float
+        self, frame_id: str, position: Sequence[float], orientation: Sequence[float], stamp_ns: int
     ) -> StreamResult:
         """A target_pose message: validated like home_pose, then the equilibrium heads for it."""
         counters = self.streams["target_pose"]
@@ -95,7 +95,7 @@ class StreamedTargets:
         return StreamResult(True)
 
     def request_target_wrench(
-        self, frame_id: str, force: Sequence[float], torque: Sequence[float], stamp_ns: int, now: float
+        self, frame_id: str, force: Sequence[float], torque: Sequence[float], stamp_ns: int
     ) -> StreamResult:
         """A target_wrench message: validated like preload_wrench at the equilibrium target, then ramped to."""
         counters = self.streams["target_wrench"]

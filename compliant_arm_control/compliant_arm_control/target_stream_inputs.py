@@ -45,14 +45,14 @@ class TargetStreamInputs:
     def _on_target_pose(self, msg: PoseStamped) -> None:
         p, q = msg.pose.position, msg.pose.orientation
         result = self._core.request_target_pose(
-            msg.header.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w), _stamp_ns(msg.header), time.monotonic()
+            msg.header.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w), _stamp_ns(msg.header)
         )
         self._log_refusal("target_pose", result)
 
     def _on_target_wrench(self, msg: WrenchStamped) -> None:
         f, m = msg.wrench.force, msg.wrench.torque
         result = self._core.request_target_wrench(
-            msg.header.frame_id, (f.x, f.y, f.z), (m.x, m.y, m.z), _stamp_ns(msg.header), time.monotonic()
+            msg.header.frame_id, (f.x, f.y, f.z), (m.x, m.y, m.z), _stamp_ns(msg.header)
         )
         self._log_refusal("target_wrench", result)
 

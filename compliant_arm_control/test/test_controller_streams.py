@@ -36,7 +36,7 @@ def core():
 
 def test_target_pose_moves_the_equilibrium_at_max_target_speed(core):
     target = (HOME[0] + 0.01, HOME[1] - 0.005, 0.02)  # 11.18 mm: 0.2236 s at 0.05 m/s; 0.04 s at 0.5 rad/s
-    assert core.request_target_pose("arm_base", (target[0], target[1], 0.0), _quaternion_z(0.02), 1, 0.01).successful
+    assert core.request_target_pose("arm_base", (target[0], target[1], 0.0), _quaternion_z(0.02), 1).successful
     t = _run(core, 0.01, 0.001)  # the first cycle starts the ramp's clock
     t = _run(core, t, 0.1)
     x = np.array(core.stream_status()["equilibrium_pose"])
@@ -59,7 +59,7 @@ def test_target_pose_moves_the_equilibrium_at_max_target_speed(core):
 ])
 def test_refused_target_pose_changes_nothing_and_says_why(core, frame, position, orientation, words):
     before = core.stream_status()
-    result = core.request_target_pose(frame, position, orientation, 1, 0.01)
+    result = core.request_target_pose(frame, position, orientation, 1)
     assert not result.successful and words in result.reason
     _run(core, 0.01, 0.05)
     status = core.stream_status()
@@ -69,14 +69,14 @@ def test_refused_target_pose_changes_nothing_and_says_why(core, frame, position,
 
 def test_near_singular_target_pose_is_refused(core):
     assert core.request_update({"max_condition_number": 1.5}, 0.01).successful  # cond(B) at home is above
-    result = core.request_target_pose("arm_base", (HOME[0] + 0.001, HOME[1], 0.0), IDENTITY, 1, 0.01)
+    result = core.request_target_pose("arm_base", (HOME[0] + 0.001, HOME[1], 0.0), IDENTITY, 1)
     assert not result.successful and "near-singular" in result.reason
 
 
 def test_a_stamp_going_back_is_dropped_and_the_last_target_stays(core):
     first = (HOME[0] + 0.002, HOME[1], 0.0)
-    assert core.request_target_pose("arm_base", first, IDENTITY, 2_000, 0.01).successful
-    late = core.request_target_pose("arm_base", (HOME[0] - 0.002, HOME[1], 0.0), IDENTITY, 1_000, 0.01)
+    assert core.request_target_pose("arm_base", first, IDENTITY, 2_000).successful
+    late = core.request_target_pose("arm_base", (HOME[0] - 0.002, HOME[1], 0.0), IDENTITY, 1_000)
     assert not late.successful and "older" in late.reason
     _run(core, 0.01, 0.2)  # the stream stopped: the last accepted target holds
     assert core.stream_status()["equilibrium_pose"] == pytest.approx(list(first), abs=1e-12)
@@ -85,7 +85,7 @@ def test_a_stamp_going_back_is_dropped_and_the_last_target_stays(core):
 def test_force_mode_wrench_ramps_to_the_preload_of_eq47(core):
     assert core.request_update({"mode": "force"}, 0.01).successful
     w = (3.0, -4.0, 0.2)  # |f| = 5 N at 50 N/s: 0.1 s; 0.2 N m at 5 N m/s: 0.04 s
-    assert core.request_target_wrench("arm_base", (w[0], w[1], 7.0), (1.0, 1.0, w[2]), 1, 0.01).successful
+    assert core.request_target_wrench("arm_base", (w[0], w[1], 7.0), (1.0, 1.0, w[2]), 1).successful
     t = _run(core, 0.01, 0.001)
     t = _run(core, t, 0.05)
     assert core.stream_status()["preload_wrench"] == pytest.approx([1.5, -2.0, 0.2], abs=1e-9)
@@ -95,17 +95,17 @@ def test_force_mode_wrench_ramps_to_the_preload_of_eq47(core):
 
 
 def test_target_wrench_validated_like_preload_wrench(core):
-    result = core.request_target_wrench("arm_base", (2000.0, 0.0, 0.0), (0.0, 0.0, 0.0), 1, 0.01)
+    result = core.request_target_wrench("arm_base", (2000.0, 0.0, 0.0), (0.0, 0.0, 0.0), 1)
     assert not result.successful and "preload_wrench[0] = 2000.0 is above the maximum" in result.reason
     assert core.request_update({"mode": "force"}, 0.01).successful
     # 200 N along y: limbs 1 and 3 (vertical at home) take 100 N each, 100/1751 = 57 mm > the 50 mm stroke
-    result = core.request_target_wrench("arm_base", (0.0, 200.0, 0.0), (0.0, 0.0, 0.0), 2, 0.01)
+    result = core.request_target_wrench("arm_base", (0.0, 200.0, 0.0), (0.0, 0.0, 0.0), 2)
     assert not result.successful and "stroke" in result.reason
     assert core.streams["target_wrench"].refused == 2
 
 
 def test_a_home_pose_parameter_replaces_the_streamed_target(core):
-    assert core.request_target_pose("arm_base", (HOME[0] + 0.01, HOME[1], 0.0), IDENTITY, 1, 0.01).successful
+    assert core.request_target_pose("arm_base", (HOME[0] + 0.01, HOME[1], 0.0), IDENTITY, 1).successful
     _run(core, 0.01, 0.05)
     new_home = [HOME[0], HOME[1] + 0.002, 0.0]
     assert core.request_update({"home_pose": new_home}, 0.06).successful
@@ -116,7 +116,7 @@ def test_a_home_pose_parameter_replaces_the_streamed_target(core):
 
 def test_max_target_speed_changes_at_runtime(core):
     assert core.request_update({"max_target_speed": [0.01, 0.1]}, 0.01).successful
-    assert core.request_target_pose("arm_base", (HOME[0] + 0.01, HOME[1], 0.0), IDENTITY, 1, 0.01).successful
+    assert core.request_target_pose("arm_base", (HOME[0] + 0.01, HOME[1], 0.0), IDENTITY, 1).successful
     t = _run(core, 0.01, 0.001)
     _run(core, t, 0.1)
     assert core.stream_status()["equilibrium_pose"][0] == pytest.approx(HOME[0] + 0.001, rel=1e-6)
@@ -124,9 +124,9 @@ def test_max_target_speed_changes_at_runtime(core):
 
 def test_a_steady_stream_repeating_the_target_in_force_is_not_revalidated(core):
     target = (HOME[0] + 0.002, HOME[1], 0.0)
-    assert core.request_target_pose("arm_base", target, IDENTITY, 1, 0.01).successful
+    assert core.request_target_pose("arm_base", target, IDENTITY, 1).successful
     assert core.request_update({"max_condition_number": 1.5}, 0.01).successful  # any new target is refused now
-    assert core.request_target_pose("arm_base", target, IDENTITY, 2, 0.02).successful
-    moved = core.request_target_pose("arm_base", (HOME[0] + 0.003, HOME[1], 0.0), IDENTITY, 3, 0.03)
+    assert core.request_target_pose("arm_base", target, IDENTITY, 2).successful
+    moved = core.request_target_pose("arm_base", (HOME[0] + 0.003, HOME[1], 0.0), IDENTITY, 3)
     assert not moved.successful and "near-singular" in moved.reason
     assert (core.streams["target_pose"].accepted, core.streams["target_pose"].refused) == (2, 1)

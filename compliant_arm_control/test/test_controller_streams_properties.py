@@ -45,9 +45,9 @@ def test_hostile_streams_never_break_the_core(messages, mode):
             position = _offset(a, HOME)
             orientation = (b[0] * 1e-6 if abs(b[0]) <= 0.05 else b[0], b[1] * 1e-6 if abs(b[1]) <= 0.05 else b[1],
                            b[2], b[3] + 1.0 if abs(b[3]) <= 0.05 else b[3])
-            result = core.request_target_pose(frame, position, orientation, stamp, t)
+            result = core.request_target_pose(frame, position, orientation, stamp)
         else:
-            result = core.request_target_wrench(frame, tuple(200.0 * v for v in a), b, stamp, t)
+            result = core.request_target_wrench(frame, tuple(200.0 * v for v in a), b, stamp)
         assert result.successful or result.reason
         for _ in range(20):  # the ramps run: the law must stay finite
             t += 1e-3
