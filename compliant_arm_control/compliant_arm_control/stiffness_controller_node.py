@@ -149,6 +149,7 @@ class StiffnessControllerNode(Node):
     def _on_timer(self) -> None:
         now = time.monotonic()
         self._update_log.flush(now)
+        self._streams.flush()  # streamed messages held back by the per-topic validation rate
         stale = self.core.check_input(now)
         hold = self.core.hold_setpoints() if stale else None
         clock = self.get_clock().now()

@@ -9,6 +9,8 @@ ROS glue of the controller node (the checks and ramps are in controller_streams 
   pose of the arm: the ground pivot of limb 3), and its preload_wrench, when equal to the parameter,
   are left as they are, so a K-only command does not disturb a streamed pose or wrench.
 Each refusal is counted per topic and its reason kept for controller_status and /diagnostics.
+A topic is validated at most every MIN_INTERVAL: a faster stream is coalesced to its latest message
+(the replaced ones counted as superseded), so no stream rate can take the control thread over.
 """
 
 from __future__ import annotations
@@ -21,10 +23,12 @@ from rclpy.parameter import Parameter
 
 from compliant_arm_msgs.msg import CartesianStiffness
 
-from .target_streams import STREAMS, StreamRefused, check_frame
+from .target_streams import STREAMS, Coalescer, StreamRefused, check_frame
 
 QUEUE_DEPTH = 10
 LOG_PERIOD = 1.0  # [s] between log lines about refused stream messages
+# [s] between two validations of one topic: 100 Hz, each a parameter check (0.3-0.9 ms measured)
+MIN_INTERVAL = 0.01
 
 
 def _stamp_ns(header) -> int:
@@ -38,9 +42,22 @@ class TargetStreamInputs:
         self._node = node
         self._core = core
         self._last_log = -float("inf")
-        node.create_subscription(PoseStamped, "target_pose", self._on_target_pose, QUEUE_DEPTH)
-        node.create_subscription(WrenchStamped, "target_wrench", self._on_target_wrench, QUEUE_DEPTH)
-        node.create_subscription(CartesianStiffness, "stiffness_command", self._on_stiffness_command, QUEUE_DEPTH)
+        self._coalescer = Coalescer(STREAMS, MIN_INTERVAL)
+        self._handlers = {"target_pose": self._on_target_pose, "target_wrench": self._on_target_wrench,
+                          "stiffness_command": self._on_stiffness_command}
+        for topic, kind in (("target_pose", PoseStamped), ("target_wrench", WrenchStamped),
+                            ("stiffness_command", CartesianStiffness)):
+            node.create_subscription(kind, topic, lambda msg, topic=topic: self._offer(topic, msg), QUEUE_DEPTH)
+
+    def _offer(self, topic: str, msg) -> None:
+        msg = self._coalescer.offer(topic, msg, time.monotonic())
+        if msg is not None:
+            self._handlers[topic](msg)
+
+    def flush(self) -> None:
+        """Handle the held messages whose turn has come (call from a timer)."""
+        for topic, msg in self._coalescer.due(time.monotonic()):
+            self._handlers[topic](msg)
 
     def _on_target_pose(self, msg: PoseStamped) -> None:
         p, q = msg.pose.position, msg.pose.orientation
@@ -115,16 +132,18 @@ class TargetStreamInputs:
         for topic, (accepted, refused, reason) in status["streams"].items():
             setattr(msg, f"{topic}_accepted", accepted)
             setattr(msg, f"{topic}_refused", refused)
+            setattr(msg, f"{topic}_superseded", self._coalescer.superseded[topic])
             setattr(msg, f"{topic}_last_refusal", reason)
 
     def diagnostic_values(self) -> list[KeyValue]:
-        """Per topic: accepted, refused, last refusal."""
+        """Per topic: accepted, refused, superseded, last refusal."""
         values = []
         for topic in STREAMS:
             c = self._core.streams[topic]
             values += [
                 KeyValue(key=f"{topic}.accepted", value=str(c.accepted)),
                 KeyValue(key=f"{topic}.refused", value=str(c.refused)),
+                KeyValue(key=f"{topic}.superseded", value=str(self._coalescer.superseded[topic])),
                 KeyValue(key=f"{topic}.last_refusal", value=c.last_refusal),
             ]
         return values

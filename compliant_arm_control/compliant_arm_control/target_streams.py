@@ -167,3 +167,36 @@ class RateLimitedTarget:
             self.value = step_toward(self.value, self.target, self.rates[0] * dt, self.rates[1] * dt)
             self.moving = self.value != self.target
         return self.value
+
+
+class Coalescer:
+    """At most one validation per topic every `interval` seconds: a faster stream is coalesced to its latest
+    message, the ones it replaces are counted as superseded (each validation holds the control thread for
+    a parameter check's time, so a 1 kHz stream must not run one per message).
+
+    `offer(topic, msg, now)` returns the message to handle now, or None when it is held; `due(now)` returns
+    the held messages whose turn has come (call it from a timer).
+    """
+
+    def __init__(self, topics: Sequence[str], interval: float) -> None:
+        self.interval = float(interval)
+        self._held: dict[str, object] = {}
+        self._last = dict.fromkeys(topics, -math.inf)
+        self.superseded = dict.fromkeys(topics, 0)
+
+    def offer(self, topic: str, msg, now: float):
+        if topic in self._held:
+            self.superseded[topic] += 1
+            del self._held[topic]
+        if now - self._last[topic] >= self.interval:
+            self._last[topic] = now
+            return msg
+        self._held[topic] = msg
+        return None
+
+    def due(self, now: float) -> list[tuple[str, object]]:
+        ready = [(t, m) for t, m in self._held.items() if now - self._last[t] >= self.interval]
+        for topic, _ in ready:
+            del self._held[topic]
+            self._last[topic] = now
+        return ready

@@ -224,8 +224,23 @@ def test_a_stream_of_target_poses_moves_the_arm_to_each_target(probe):
         report.append(f"target {target}: at rest {reached}, off by {reached - target}")
     print("\n".join(report))
     s = probe.status
-    assert s.target_pose_refused == 0 and s.target_pose_accepted >= 3 * 40
+    assert s.target_pose_refused == 0 and s.target_pose_accepted >= 3 * 20
     assert list(s.equilibrium_pose) == pytest.approx(list(targets[-1]), abs=1e-12)
+
+
+def test_a_1khz_stream_is_validated_at_most_at_100hz_and_ends_at_its_last_target(probe):
+    n, t0 = 500, time.monotonic()
+    for i in range(n):  # a 2 mm sweep in x, one message a millisecond
+        probe.send_pose(HOME + [0.002 * i / (n - 1), 0.0, 0.0])
+        time.sleep(max(0.0, t0 + (i + 1) * 1e-3 - time.monotonic()))
+    elapsed = time.monotonic() - t0
+    probe.wait(lambda: _counted(probe.status) == n, 5.0, f"all {n} messages to be counted; {probe.streams()}")
+    s = probe.status
+    assert s.target_pose_refused == 0 and s.target_pose_superseded > 0
+    assert s.target_pose_accepted <= elapsed / 0.01 + 3, f"{s.target_pose_accepted} validations in {elapsed:.2f} s"
+    last = HOME + [0.002, 0.0, 0.0]
+    assert list(s.target_pose) == pytest.approx(list(last), abs=1e-12)
+    probe.rest_pose(near=last, tol=POSE_TOLERANCE)
 
 
 def test_a_target_in_another_frame_or_out_of_reach_moves_nothing_and_is_reported(probe):
@@ -334,7 +349,7 @@ def _publish_hostile(probe, kind, frame, stamp, a, b) -> None:
 
 def _counted(status) -> int:
     return sum(getattr(status, f"{t}_{k}") for t in ("target_pose", "target_wrench", "stiffness_command")
-               for k in ("accepted", "refused"))
+               for k in ("accepted", "refused", "superseded"))
 
 
 @settings(max_examples=25, deadline=None,

@@ -48,12 +48,17 @@ float64[3] target_wrench
 
 # Per streamed topic: messages accepted and refused since start, and the last refusal's reason
 # (empty if none): a topic cannot answer its publisher, so this is where a refusal is seen.
+# A topic is validated at most every 10 ms; the messages a faster stream sends in between are
+# superseded by the latest one, not validated.
 uint64 target_pose_accepted
 uint64 target_pose_refused
+uint64 target_pose_superseded
 string target_pose_last_refusal
 uint64 target_wrench_accepted
 uint64 target_wrench_refused
+uint64 target_wrench_superseded
 string target_wrench_last_refusal
 uint64 stiffness_command_accepted
 uint64 stiffness_command_refused
+uint64 stiffness_command_superseded
 string stiffness_command_last_refusal
