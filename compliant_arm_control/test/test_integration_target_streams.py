@@ -234,12 +234,14 @@ def test_a_1khz_stream_is_validated_at_most_at_100hz_and_ends_at_its_last_target
         probe.send_pose(HOME + [0.002 * i / (n - 1), 0.0, 0.0])
         time.sleep(max(0.0, t0 + (i + 1) * 1e-3 - time.monotonic()))
     elapsed = time.monotonic() - t0
-    probe.wait(lambda: _counted(probe.status) == n, 5.0, f"all {n} messages to be counted; {probe.streams()}")
-    s = probe.status
-    assert s.target_pose_refused == 0 and s.target_pose_superseded > 0
-    assert s.target_pose_accepted <= elapsed / 0.01 + 3, f"{s.target_pose_accepted} validations in {elapsed:.2f} s"
     last = HOME + [0.002, 0.0, 0.0]
-    assert list(s.target_pose) == pytest.approx(list(last), abs=1e-12)
+    # the newest message always arrives (a busy reader's queue, depth 10, drops the oldest), so the stream
+    # ends at its last target; every message that arrived is validated or counted as superseded
+    probe.wait(lambda: np.allclose(probe.status.target_pose, last, rtol=0.0, atol=1e-12), 5.0,
+               f"the last target {last}; {probe.streams()}")
+    s = probe.status
+    assert s.target_pose_refused == 0 and s.target_pose_superseded > 0 and _counted(s) <= n
+    assert s.target_pose_accepted <= elapsed / 0.01 + 3, f"{s.target_pose_accepted} validations in {elapsed:.2f} s"
     probe.rest_pose(near=last, tol=POSE_TOLERANCE)
 
 
