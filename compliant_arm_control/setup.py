@@ -27,6 +27,7 @@ setup(
             "stiffness_controller = compliant_arm_control.executables:stiffness_controller",
             "stiffness_estimator = compliant_arm_control.executables:stiffness_estimator",
             "param = compliant_arm_control.param_cli:main",
+            "arm_markers = compliant_arm_control.executables:arm_markers",
         ],
     },
 )

@@ -28,6 +28,7 @@ PACKAGE_OF = {
     "wrench_estimator": "compliant_arm_control",
     "stiffness_controller": "compliant_arm_control",
     "stiffness_estimator": "compliant_arm_control",
+    "arm_markers": "compliant_arm_control",
     "param": "compliant_arm_control",
     "recorder": "compliant_arm_analysis",
     "identify": "compliant_arm_analysis",

@@ -21,3 +21,9 @@ def stiffness_estimator() -> int | None:
     use_one_blas_thread()
     from .stiffness_estimator_node import main
     return main()
+
+
+def arm_markers() -> int | None:
+    use_one_blas_thread()
+    from .arm_markers_node import main
+    return main()

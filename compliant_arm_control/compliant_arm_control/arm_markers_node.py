@@ -1,0 +1,161 @@
+"""arm_markers: limb_states (+ controller_status, stiffness_estimate) -> arm_markers (MarkerArray, frame arm_base).
+
+Subscribes  limb_states (sensor_msgs/JointState), controller_status (compliant_arm_msgs/ControllerStatus: applied
+            K, saturation flags), stiffness_estimate (compliant_arm_msgs/StiffnessEstimate: K-hat). All three
+            are polled with a history of one (PolledSubscription): at publish_rate the newest sample is taken,
+            so the 1 kHz input costs no executor wake-up and no Python work per message.
+Publishes   arm_markers (visualization_msgs/MarkerArray) at publish_rate, stamped with the limb state's stamp;
+            one DELETEALL when limb_states stop for input_timeout.
+The geometry is the wrench estimator's (arm_drawing -> controller_core.PoseWrenchEstimator).
+
+`ArmMarkerPublisher(node, config, values)` is the whole feature and can be hosted by another node (e.g.
+wrench_estimator): it only adds its subscriptions, publisher and timer to `node`.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from rclpy.node import Node
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Header
+from visualization_msgs.msg import MarkerArray
+
+from compliant_arm_msgs.msg import ControllerStatus, StiffnessEstimate
+
+from .arm_config import ArmConfig
+from .arm_drawing import ArmDrawer, DrawingScales, workspace_outline
+from .arm_markers import MarkerStyle, arm_markers, clear_markers
+from .controller_parameters import ParameterSpec, declare_parameters
+from .joint_state_cdr import JointStateDecodeError, JointStateDecoder
+from .kinematics import KinematicsError
+from .polled_subscription import PolledSubscription
+from .ros_arm_config import declare_arm_config, limb_qos, set_stamp, spin_node
+from .safety import InvalidLimbState, ordered_limb_state
+
+ARM_MARKERS_PARAMETERS: tuple[ParameterSpec, ...] = (
+    ParameterSpec("frame_id", "string", "arm_base", "Frame of the markers.", read_only=True),
+    ParameterSpec("publish_rate", "double", 30.0, "Rate of arm_markers.", units="Hz", min_value=1.0,
+                  max_value=200.0, read_only=True),
+    ParameterSpec("input_timeout", "double", 0.5,
+                  "No limb_states for this long: one DELETEALL, the arm disappears from the viewer.",
+                  units="s", min_value=0.05, max_value=60.0, read_only=True),
+    ParameterSpec("status_timeout", "double", 1.0,
+                  "controller_status / stiffness_estimate older than this are no longer drawn.",
+                  units="s", min_value=0.05, max_value=60.0, read_only=True),
+    ParameterSpec("force_range", "double", 0.0,
+                  "Limb force drawn in the full compression (red) / extension (blue) colour; 0: K_act x half "
+                  "the stroke.", units="N", min_value=0.0, max_value=1.0e5, read_only=True),
+    ParameterSpec("force_scale", "double", 0.005, "Length of the external force arrow per newton.",
+                  units="m/N", min_value=0.0, max_value=10.0, read_only=True),
+    ParameterSpec("moment_scale", "double", 0.5, "Angle of the moment arc per newton metre (at most 1.9 pi).",
+                  units="rad/(N m)", min_value=0.0, max_value=100.0, read_only=True),
+    ParameterSpec("stiffness_scale", "double", 3.0e-5,
+                  "Semi-axis of the force ellipse {K_tt u : |u| = 1} per N/m of eigenvalue.",
+                  units="m/(N/m)", min_value=0.0, max_value=1.0, read_only=True),
+    ParameterSpec("deflection_scale", "double", 5.0, "Drawn spring shortening per metre of spring compression.",
+                  units="1", min_value=0.0, max_value=1000.0, read_only=True),
+    ParameterSpec("line_width", "double", 0.006, "Width of the limb lines (others in proportion).",
+                  units="m", min_value=1.0e-4, max_value=0.1, read_only=True),
+)
+
+
+def _latest(subscription: PolledSubscription):
+    taken = subscription.take_all()
+    return taken[-1][0] if taken else None
+
+
+class ArmMarkerPublisher:
+    """Adds the arm_markers publisher, its three polled inputs and its timer to `node`."""
+
+    def __init__(self, node: Node, config: ArmConfig, values: dict) -> None:
+        self._node = node
+        self._values = values
+        scales = DrawingScales.for_arm(config, force_range=values["force_range"],
+                                       deflection_scale=values["deflection_scale"])
+        self._drawer = ArmDrawer(config, scales)
+        self._style = MarkerStyle(line_width=values["line_width"], force_scale=values["force_scale"],
+                                  moment_scale=values["moment_scale"], stiffness_scale=values["stiffness_scale"])
+        self._workspace = workspace_outline(config)
+        one = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
+        self._limb_states = PolledSubscription(node, JointState, "limb_states", limb_qos(1), raw=True)
+        self._status_sub = PolledSubscription(node, ControllerStatus, "controller_status", one)
+        self._estimate_sub = PolledSubscription(node, StiffnessEstimate, "stiffness_estimate", one)
+        self._pub = node.create_publisher(MarkerArray, "arm_markers", 10)
+        self._decode = JointStateDecoder()
+        self._header = Header(frame_id=values["frame_id"])
+        self._status = self._estimate = None
+        self._status_time = self._estimate_time = self._input_time = -float("inf")
+        self._shown = False
+        self.published = 0
+        self.dropped = 0
+        node.create_timer(1.0 / values["publish_rate"], self._on_timer)
+
+    def destroy(self) -> None:
+        for sub in (self._limb_states, self._status_sub, self._estimate_sub):
+            sub.destroy()
+
+    def _take_inputs(self, now: float):
+        """The newest limb state (bytes or None); controller_status / stiffness_estimate kept while fresh."""
+        if (status := _latest(self._status_sub)) is not None:
+            self._status, self._status_time = status, now
+        if (estimate := _latest(self._estimate_sub)) is not None:
+            self._estimate, self._estimate_time = estimate, now
+        timeout = self._values["status_timeout"]
+        status = self._status if now - self._status_time <= timeout else None
+        estimate = self._estimate if now - self._estimate_time <= timeout else None
+        return _latest(self._limb_states), status, estimate
+
+    def _on_timer(self) -> None:
+        now = time.monotonic()
+        data, status, estimate = self._take_inputs(now)
+        if data is None:
+            if self._shown and now - self._input_time > self._values["input_timeout"]:
+                self._header.stamp = self._node.get_clock().now().to_msg()
+                self._pub.publish(clear_markers(self._header))
+                self._shown = False
+            return
+        try:
+            sample = self._decode(data)
+            lengths, forces = ordered_limb_state(sample.name, sample.position, sample.effort)
+            picture = self._drawer.picture(lengths, forces)
+        except (JointStateDecodeError, InvalidLimbState, KinematicsError):
+            self.dropped += 1
+            return
+        self._input_time = now
+        set_stamp(self._header, sample.stamp_ns)
+        saturated = (False, False, False)
+        commanded = None
+        if status is not None:
+            saturated = tuple(a or b for a, b in zip(status.stroke_saturated, status.speed_saturated, strict=True))
+            commanded = status.applied_stiffness
+        k_hat = estimate.stiffness if estimate is not None and estimate.valid else None
+        self._pub.publish(arm_markers(self._header, picture, force_range=self._drawer.scales.force_range,
+                                      saturated=saturated, commanded=commanded, estimate=k_hat,
+                                      workspace=self._workspace, style=self._style))
+        self._shown = True
+        self.published += 1
+
+
+class ArmMarkersNode(Node):
+    """The marker publisher as a node of its own."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("arm_markers", **kwargs)
+        config = declare_arm_config(self)
+        values = declare_parameters(self, ARM_MARKERS_PARAMETERS)
+        self._markers = ArmMarkerPublisher(self, config, values)
+
+    def destroy_node(self) -> None:
+        self._markers.destroy()
+        super().destroy_node()
+
+
+def main(args=None) -> None:
+    sys.exit(spin_node(ArmMarkersNode, args))
+
+
+if __name__ == "__main__":
+    main()
