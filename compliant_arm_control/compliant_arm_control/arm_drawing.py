@@ -112,7 +112,18 @@ class ArmDrawer:
     def picture(self, lengths: Sequence[float], forces: Sequence[float]) -> ArmPicture:
         """The arm at limb lengths l [m] and forces F [N]; KinematicsError when no assembly has these lengths."""
         # Sugar & Kumar 2002, eqs 1-5 (pose) and eq 41 (wrench), exactly as wrench_estimator computes them
-        pose, wrench = self._estimator.estimate([float(v) for v in lengths], [float(v) for v in forces])
+        forces = [float(v) for v in forces]
+        pose, wrench = self._estimator.estimate([float(v) for v in lengths], forces)
+        return self._compose(pose, wrench, forces)
+
+    def picture_of_state(self, names: Sequence[str], positions: Sequence[float],
+                         efforts: Sequence[float]) -> ArmPicture:
+        """The arm at one limb_states sample, checked as wrench_estimator checks it (safety.InvalidLimbState)."""
+        pose, wrench = self._estimator.from_limb_state(names, positions, efforts)
+        order = [list(names).index(n) for n in ("limb_1", "limb_2", "limb_3")]
+        return self._compose(pose, wrench, [float(efforts[i]) for i in order])
+
+    def _compose(self, pose: Sequence[float], wrench: Sequence[float], forces: Sequence[float]) -> ArmPicture:
         geometry = self.config.geometry
         moving = moving_pivot_positions(geometry, pose)
         ground = np.asarray(geometry.ground_pivots, float)

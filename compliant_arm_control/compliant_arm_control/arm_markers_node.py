@@ -30,10 +30,9 @@ from .arm_drawing import ArmDrawer, DrawingScales, workspace_outline
 from .arm_markers import MarkerStyle, arm_markers, clear_markers
 from .controller_parameters import ParameterSpec, declare_parameters
 from .joint_state_cdr import JointStateDecodeError, JointStateDecoder
-from .kinematics import KinematicsError
 from .polled_subscription import PolledSubscription
 from .ros_arm_config import declare_arm_config, limb_qos, set_stamp, spin_node
-from .safety import InvalidLimbState, ordered_limb_state
+from .safety import InvalidLimbState
 
 ARM_MARKERS_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("frame_id", "string", "arm_base", "Frame of the markers.", read_only=True),
@@ -119,9 +118,8 @@ class ArmMarkerPublisher:
             return
         try:
             sample = self._decode(data)
-            lengths, forces = ordered_limb_state(sample.name, sample.position, sample.effort)
-            picture = self._drawer.picture(lengths, forces)
-        except (JointStateDecodeError, InvalidLimbState, KinematicsError):
+            picture = self._drawer.picture_of_state(sample.name, sample.position, sample.effort)
+        except (JointStateDecodeError, InvalidLimbState):
             self.dropped += 1
             return
         self._input_time = now

@@ -210,3 +210,33 @@ def _mcap_decoder(factory, schema_text: str):
 
     schema = Schema(id=1, name="visualization_msgs/msg/MarkerArray", encoding="ros2msg", data=schema_text.encode())
     return factory.decoder_for("cdr", schema)
+
+
+hostile = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-1e6, 1e6), st.just(0.0))
+
+
+HOME_LENGTHS = [float(v) for v in inverse_kinematics(CONFIG.geometry, CONFIG.geometry.home_pose)]
+near_home = st.lists(st.floats(-0.004, 0.004), min_size=3, max_size=3).map(
+    lambda d: [h + e for h, e in zip(HOME_LENGTHS, d, strict=True)])
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.one_of(near_home, st.lists(st.one_of(hostile, st.floats(0.45, 0.75)), min_size=3, max_size=3)),
+       st.one_of(st.lists(st.floats(-50.0, 50.0), min_size=3, max_size=3), st.lists(hostile, min_size=3, max_size=3)),
+       st.permutations(["limb_1", "limb_2", "limb_3"]))
+def test_hostile_limb_states_are_refused_as_the_wrench_estimator_refuses_them_or_drawn_finite(l, f, names):
+    from compliant_arm_control.controller_core import PoseWrenchEstimator
+    from compliant_arm_control.safety import InvalidLimbState
+
+    try:
+        expected = PoseWrenchEstimator(CONFIG).from_limb_state(names, l, f)
+    except InvalidLimbState:
+        with pytest.raises(InvalidLimbState):
+            DRAWER.picture_of_state(names, l, f)
+        return
+    picture = DRAWER.picture_of_state(names, l, f)
+    assert picture.pose == expected[0] and picture.wrench == expected[1]
+    arrays = [picture.link] + [a for limb in picture.limbs for a in (limb.spring, limb.stroke_ends)]
+    assert all(np.all(np.isfinite(a)) for a in arrays)
+    by_name = dict(zip(names, f, strict=True))
+    assert [limb.force for limb in picture.limbs] == [by_name[n] for n in ("limb_1", "limb_2", "limb_3")]

@@ -1,0 +1,101 @@
+"""arm_markers as a process beside limb_driver: MarkerArrays at about 30 Hz in arm_base whose limbs join the
+square arm's pivots at the limb lengths limb_driver published (closed form written here), and one DELETEALL
+when the limb states stop."""
+import math
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+
+import suite_processes
+from compliant_arm_control.arm_config import SQUARE_SIDE, load_arm_config
+
+ROOT = Path(__file__).resolve().parents[2]
+DRIVER_PARAMS = ROOT / "compliant_arm_sim" / "config" / "limb_driver.yaml"
+MARKER_PARAMS = ROOT / "compliant_arm_control" / "config" / "arm_markers.yaml"
+A = SQUARE_SIDE
+
+
+def _circles(c0, r0, c1, r1):
+    """Both intersections of the circle about c0 of radius r0 with the circle about c1 of radius r1."""
+    d = math.dist(c0, c1)
+    t = (r0 * r0 - r1 * r1 + d * d) / (2 * d)
+    h = math.sqrt(max(r0 * r0 - t * t, 0.0))
+    ex, ey = (c1[0] - c0[0]) / d, (c1[1] - c0[1]) / d
+    base = np.array([c0[0] + t * ex, c0[1] + t * ey])
+    return base + h * np.array([-ey, ex]), base - h * np.array([-ey, ex])
+
+
+def square_arm_pivots(lengths):
+    """Forward kinematics of the square arm, independently: P2 = P3 from limbs 2 (from G1) and 3 (from G3),
+    above the base; P1 at distance a from P2 and l1 from G1, to the right of P2 (the home assembly)."""
+    g1, g3 = (A, 0.0), (0.0, 0.0)
+    l1, l2, l3 = lengths
+    p2 = max(_circles(g3, l3, g1, l2), key=lambda p: p[1])
+    p1 = max(_circles(tuple(p2), A, g1, l1), key=lambda p: p[0])
+    return np.array([g1, g1, g3]), np.array([p1, p2, p2])
+
+
+def test_markers_follow_the_limb_states_at_30_hz_and_vanish_when_they_stop(launch, ros_node):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from visualization_msgs.msg import Marker, MarkerArray
+
+    config = load_arm_config(suite_processes.SHARED_ARM_PARAMS)
+    assert np.allclose(config.geometry.ground_pivots, [[A, 0], [A, 0], [0, 0]])  # the arm this test solves
+    driver = launch("limb_driver", param_files=[DRIVER_PARAMS], params={"environment": {"mode": "operator"}})
+    markers_proc = launch("arm_markers", param_files=[MARKER_PARAMS])
+    node, lock = ros_node.node, threading.Lock()
+    states, arrays = {}, []
+
+    def on_state(msg):
+        with lock:
+            states[msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec] = list(msg.position)
+
+    def on_markers(msg):
+        with lock:
+            arrays.append((time.monotonic(), msg))
+
+    qos = QoSProfile(depth=2000, reliability=ReliabilityPolicy.RELIABLE)
+    node.create_subscription(JointState, "limb_states", on_state, qos)
+    node.create_subscription(MarkerArray, "arm_markers", on_markers, 100)
+    assert ros_node.wait_for(lambda: len(arrays) > 5 or not markers_proc.alive(), 40.0), markers_proc.output()
+    time.sleep(1.0)  # past start-up
+    with lock:
+        arrays.clear()
+    time.sleep(3.0)
+    with lock:
+        window = [m for _, m in arrays]
+        received = {k: v for k, v in states.items()}
+    rate = len(window) / 3.0
+    assert 20.0 <= rate <= 36.0, f"{rate:.1f} MarkerArrays/s, expected about 30"
+    checked = 0
+    for msg in window:
+        assert all(m.header.frame_id == "arm_base" and m.action == Marker.ADD
+                   for m in msg.markers if m.ns in ("limbs", "springs", "moving_link"))
+        stamp = msg.markers[0].header.stamp.sec * 1_000_000_000 + msg.markers[0].header.stamp.nanosec
+        if stamp not in received:
+            continue  # the test node joined that sample's delivery late
+        ground, moving = square_arm_pivots(received[stamp])
+        limbs = {m.id: m for m in msg.markers if m.ns == "limbs"}
+        springs = {m.id: m for m in msg.markers if m.ns == "springs"}
+        for i in range(3):
+            start, end = limbs[i].points[0], springs[i].points[-1]
+            assert math.hypot(start.x - ground[i][0], start.y - ground[i][1]) < 1e-6
+            assert math.hypot(end.x - moving[i][0], end.y - moving[i][1]) < 1e-6
+        checked += 1
+    assert checked >= 0.8 * len(window), f"only {checked} of {len(window)} marker stamps were limb_states stamps"
+
+    # the arm disappears: limb_states stop, one DELETEALL follows within input_timeout (0.5 s) + a tick
+    with lock:
+        arrays.clear()
+    launch_stop = time.monotonic()
+    driver.popen.send_signal(2)
+    driver.popen.wait(10)
+    assert ros_node.wait_for(lambda: any(m.markers and m.markers[0].action == Marker.DELETEALL
+                                         for _, m in list(arrays)), 5.0)
+    with lock:
+        cleared = next(t for t, m in arrays if m.markers and m.markers[0].action == Marker.DELETEALL)
+    assert cleared - launch_stop < 3.0
+    assert markers_proc.alive()
