@@ -38,6 +38,11 @@ class SegmentResult:
     poses: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     wrenches: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     velocities: np.ndarray | None = None
+    # The segment's recorded samples behind poses/wrenches, when the caller has them (snapshot figure):
+    # times [s], limb lengths [m] and forces [N], (N,) and (N, 3).
+    times: np.ndarray | None = None
+    lengths: np.ndarray | None = None
+    forces: np.ndarray | None = None
 
     @property
     def samples(self) -> int:
@@ -191,11 +196,12 @@ def plot_force_displacement(path: str | Path, r: SegmentResult) -> Path:
     w = r.wrenches - fit.offset_wrench
     if fit.damping is not None and r.velocities is not None:
         w = w - r.velocities @ fit.damping.T
+    damped = fit.damping is not None and r.velocities is not None
     pick = np.linspace(0, len(dx) - 1, min(len(dx), _MAX_PLOT_POINTS)).astype(int)
     scale = (1e3, 1e3, 1e3)  # m -> mm, rad -> mrad
     xlabels = ("Δx [mm]", "Δy [mm]", "Δθ [mrad]")
-    ylabels = ("Fx share [N]", "Fy share [N]", "M share [N·m]")
-    fig, axes = plt.subplots(1, 3, figsize=(13, 4))
+    ylabels = [share_label(a, damped) for a in range(3)]
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.6))
     for a, ax in enumerate(axes):
         others = [c for c in range(3) if c != a]
         share = w[:, a] - dx[:, others] @ fit.stiffness[a, others]
@@ -214,16 +220,27 @@ def plot_force_displacement(path: str | Path, r: SegmentResult) -> Path:
         ax.legend(fontsize=7)
     fig.suptitle(f"segment {r.index}: t = {r.segment.t_start:.2f} … {r.segment.t_end:.2f} s"
                  + (f" — Table 1 experiment {r.table1.number} (cf. Figs 13–15)" if r.table1 else ""))
-    fig.tight_layout()
+    fig.text(0.5, 0.01, "y axis: the external wrench on that axis less its preload and less what the identified "
+             "couplings" + (" and damping" if damped else "") + " attribute to the other axes' motion, so the "
+             "points lie on a line of slope K_aa", ha="center", fontsize=8, color="0.3")
+    fig.tight_layout(rect=(0, 0.04, 1, 1))
     path = Path(path)
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
 
 
+def share_label(a: int, damped: bool) -> str:
+    """y label of the force plot of axis a: the wrench less the other axes' coupling terms, e.g. Fx − Kxy·Δy − Kxθ·Δθ."""
+    wrench = ("ΔFx", "ΔFy", "ΔM")[a]
+    terms = "".join(f" − K{AXES[a]}{AXES[c]}·Δ{AXES[c]}" for c in range(3) if c != a)
+    damping = f" − (D·Ẋ){AXES[a]}" if damped else ""
+    return f"{wrench}{terms}{damping} [{'N·m' if a == 2 else 'N'}]"
+
+
 # ----------------------------------------------------------------------------------------- report
 
-def segment_markdown(r: SegmentResult, plot_name: str | None) -> str:
+def segment_markdown(r: SegmentResult, plot_name: str | None, figures: Sequence[tuple[str, str]] = ()) -> str:
     """The report section of one segment."""
     title = f"## Segment {r.index}: t = {r.segment.t_start:.3f} … {r.segment.t_end:.3f} s, {r.samples} samples"
     if r.table1:
@@ -261,6 +278,8 @@ def segment_markdown(r: SegmentResult, plot_name: str | None) -> str:
     lines.append("")
     if plot_name:
         lines += [f"![force versus displacement, segment {r.index}]({plot_name})", ""]
+    for caption, name in figures:
+        lines += [caption, "", f"![{caption.rstrip('.:')}, segment {r.index}]({name})", ""]
     return "\n".join(lines)
 
 
@@ -304,10 +323,36 @@ def markdown_to_html(text: str, title: str) -> str:
             f"<style>{style}</style></head><body>\n" + "\n".join(out) + "\n</body></html>\n")
 
 
+ELLIPSE_CAPTION = ("Stiffness ellipses: the translational force ellipse {K_tt u : |u| = 1} (θ held) of the desired, "
+                   "identified and (Table 1) 2002-hardware K, semi-axes = |eigenvalues| of the 2×2 block; bars: "
+                   "the rotational and coupling entries.")
+SNAPSHOT_CAPTION = ("The arm at four instants of the segment, drawn from its limb states with the geometry of the "
+                    "arm_markers topic; below, the end-effector path they lie on.")
+
+
+def _segment_figures(out: Path, r: SegmentResult, config: Any) -> list[tuple[str, Path]]:
+    """Stiffness-ellipse and snapshot figures of one identified segment (arm_figures)."""
+    from .arm_figures import plot_arm_snapshots, plot_stiffness_ellipses
+
+    ellipses = plot_stiffness_ellipses(out / f"segment_{r.index}_stiffness_ellipses.png", r)
+    snapshots = plot_arm_snapshots(out / f"segment_{r.index}_snapshots.png", r, config, r.times)
+    return [(ELLIPSE_CAPTION, ellipses), (SNAPSHOT_CAPTION, snapshots)]
+
+
+def _default_config() -> Any:
+    from compliant_arm_control.arm_config import ArmConfig, default_arm_config_path, load_arm_config
+
+    try:
+        return load_arm_config(default_arm_config_path())
+    except (FileNotFoundError, ValueError):
+        return ArmConfig.default()
+
+
 def write_report(out_dir: str | Path, results: Sequence[SegmentResult], *, title: str = "Stiffness identification",
                  preamble: Sequence[str] = (), extra_sections: Sequence[str] = (), json_doc: dict[str, Any] | None = None,
-                 html_report: bool = True) -> list[Path]:
-    """report.md (+ report.html), identification.json and one force plot per identified segment."""
+                 html_report: bool = True, config: Any = None) -> list[Path]:
+    """report.md (+ report.html), identification.json and per identified segment a force plot, a stiffness-
+    ellipse figure and a snapshot figure of the arm (`config`: the arm; default config/arm.yaml)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written: list[Path] = []
@@ -317,11 +362,14 @@ def write_report(out_dir: str | Path, results: Sequence[SegmentResult], *, title
                   "length), N·m/rad. Paper (000_ce02b1a2665016a5.txt Table 1): N/cm, N/rad, N·cm/rad. "
                   "Relative error = (K − K_des)ij / sqrt(K_des,ii K_des,jj).", ""]
     for r in results:
-        plot_name = None
+        plot_name, figures = None, []
         if r.identification is not None and r.samples:
             plot_name = f"segment_{r.index}_force_displacement.png"
             written.append(plot_force_displacement(out / plot_name, r))
-        parts.append(segment_markdown(r, plot_name))
+            config = _default_config() if config is None else config
+            figures = _segment_figures(out, r, config)
+            written += [p for _, p in figures]
+        parts.append(segment_markdown(r, plot_name, [(c, p.name) for c, p in figures]))
     parts += list(extra_sections)
     text = "\n".join(parts) + "\n"
     md = out / "report.md"

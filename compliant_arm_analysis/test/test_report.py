@@ -130,7 +130,8 @@ def test_write_report_files(identified, tmp_path):
     r, _ = identified
     paths = write_report(tmp_path / "out", [r])
     names = sorted(p.name for p in paths)
-    assert names == ["identification.json", "report.html", "report.md", "segment_1_force_displacement.png"]
+    assert names == ["identification.json", "report.html", "report.md", "segment_1_force_displacement.png",
+                     "segment_1_snapshots.png", "segment_1_stiffness_ellipses.png"]
     png = tmp_path / "out" / "segment_1_force_displacement.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
     md = (tmp_path / "out" / "report.md").read_text()
@@ -138,6 +139,10 @@ def test_write_report_files(identified, tmp_path):
     assert "4.938" in md  # the 2002 hardware's Kxx in N/cm
     page = (tmp_path / "out" / "report.html").read_text()
     assert page.count("<table>") == 3 and "<img src=\"segment_1_force_displacement.png\"" in page
+    assert "![Stiffness ellipses" in md and "(segment_1_stiffness_ellipses.png)" in md
+    assert "(segment_1_snapshots.png)" in md
+    for name in ("segment_1_snapshots.png", "segment_1_stiffness_ellipses.png"):
+        assert (tmp_path / "out" / name).stat().st_size > 20_000
 
 
 def test_markdown_subset_to_html():
@@ -163,7 +168,7 @@ def test_workspace_map_plot(tmp_path):
 
 
 def test_workspace_section_maps_the_recorded_motion_and_gives_det_b_at_its_mean_pose(identified, tmp_path):
-    from compliant_arm_analysis.design_plots import workspace_section
+    from compliant_arm_analysis.design_plots import angle_text, workspace_section
     from compliant_arm_control.transmission import condition_number
 
     r, _ = identified
@@ -175,6 +180,6 @@ def test_workspace_section_maps_the_recorded_motion_and_gives_det_b_at_its_mean_
     row = next(line for line in text.splitlines() if line.startswith("| 1 |"))
     cells = [c.strip() for c in row.strip("|").split("|")]
     assert cells[2] == f"{np.linalg.det(b):.4g}" and cells[3] == f"{condition_number(b):.4g}"
-    assert f"θ = {mean[2]:.4f} rad (the recorded mean)" in text and "![det B and condition number map]" in text
+    assert f"θ = {angle_text(mean[2])} (the recorded mean)" in text and "![det B and condition number map]" in text
     _, home_only = workspace_section(tmp_path / "sweep", config, [])
     assert "(home)" in home_only and "| segment |" not in home_only
