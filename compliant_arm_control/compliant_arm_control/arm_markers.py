@@ -49,72 +49,95 @@ class MarkerStyle:
     axis_length: float = 0.06  # end-effector frame axes [m]
 
 
-def _point(xy: Sequence[float]) -> Point:
-    return Point(x=float(xy[0]), y=float(xy[1]), z=0.0)
-
-
 def _colour(rgb: Sequence[float], alpha: float = 1.0) -> ColorRGBA:
     return ColorRGBA(r=float(rgb[0]), g=float(rgb[1]), b=float(rgb[2]), a=float(alpha))
 
 
-def _marker(header: Header, ns: str, marker_id: int, kind: int, rgb: Sequence[float], width: float) -> Marker:
-    m = Marker(header=header, ns=ns, id=marker_id, type=kind, action=Marker.ADD)
-    m.pose.orientation.w = 1.0
-    m.scale.x = m.scale.y = m.scale.z = float(width)
-    m.color = _colour(rgb)
+class MarkerPool:
+    """One Marker per (namespace, id), reused from message to message with its Points updated in place.
+
+    Building a Marker costs about 90 µs of Python and a Point 3 µs; reusing them makes a 30 Hz publisher a
+    fraction of that (benchmarks/bench_marker_cpu.py). rclpy serializes on publish, so reuse is safe.
+    """
+
+    def __init__(self) -> None:
+        self._markers: dict[tuple[str, int], Marker] = {}
+
+    def get(self, header: Header, ns: str, marker_id: int, kind: int, rgb: Sequence[float], width: float,
+            alpha: float = 1.0) -> Marker:
+        m = self._markers.get((ns, marker_id))
+        if m is None:
+            m = self._markers[(ns, marker_id)] = Marker(ns=ns, id=marker_id)
+            m.pose.orientation.w = 1.0
+        m.header, m.type, m.action = header, kind, Marker.ADD
+        m.scale.x = m.scale.y = m.scale.z = float(width)
+        c = m.color
+        c.r, c.g, c.b, c.a = float(rgb[0]), float(rgb[1]), float(rgb[2]), float(alpha)
+        return m
+
+
+def set_points(marker: Marker, xy: np.ndarray | Sequence[Sequence[float]]) -> None:
+    """marker.points = xy (z = 0), reusing the Point objects when the count is unchanged."""
+    rows = xy.tolist() if isinstance(xy, np.ndarray) else [[float(v) for v in p] for p in xy]
+    points = marker.points
+    if len(points) != len(rows):
+        marker.points = points = [Point() for _ in rows]
+    for p, (x, y) in zip(points, rows, strict=True):
+        p.x, p.y = x, y
+
+
+def line(pool: MarkerPool, header: Header, ns: str, marker_id: int, points: np.ndarray, rgb: Sequence[float],
+         width: float, kind: int = Marker.LINE_STRIP, alpha: float = 1.0) -> Marker:
+    m = pool.get(header, ns, marker_id, kind, rgb, width, alpha)
+    set_points(m, points)
     return m
 
 
-def line(header: Header, ns: str, marker_id: int, points: np.ndarray, rgb: Sequence[float], width: float,
-         kind: int = Marker.LINE_STRIP) -> Marker:
-    m = _marker(header, ns, marker_id, kind, rgb, width)
-    m.points = [_point(p) for p in points]
-    return m
-
-
-def arrow(header: Header, ns: str, marker_id: int, start: Sequence[float], end: Sequence[float],
+def arrow(pool: MarkerPool, header: Header, ns: str, marker_id: int, start: Sequence[float], end: Sequence[float],
           rgb: Sequence[float], width: float) -> Marker:
     """ARROW from start to end (points form): shaft `width`, head twice as wide, 3 widths long."""
-    m = _marker(header, ns, marker_id, Marker.ARROW, rgb, width)
+    m = line(pool, header, ns, marker_id, np.array([start, end], float), rgb, width, Marker.ARROW)
     m.scale.y, m.scale.z = 2.0 * width, 3.0 * width
-    m.points = [_point(start), _point(end)]
     return m
 
 
-def text(header: Header, ns: str, marker_id: int, where: Sequence[float], words: str, size: float,
+def text(pool: MarkerPool, header: Header, ns: str, marker_id: int, where: Sequence[float], words: str, size: float,
          rgb: Sequence[float] = (0.1, 0.1, 0.1)) -> Marker:
-    m = _marker(header, ns, marker_id, Marker.TEXT_VIEW_FACING, rgb, size)
-    m.pose.position = _point(where)
+    m = pool.get(header, ns, marker_id, Marker.TEXT_VIEW_FACING, rgb, size)
+    m.pose.position.x, m.pose.position.y = float(where[0]), float(where[1])
     m.text = words
     return m
 
 
-def delete(header: Header, ns: str, marker_id: int) -> Marker:
-    return Marker(header=header, ns=ns, id=marker_id, action=Marker.DELETE)
+def delete(pool: MarkerPool, header: Header, ns: str, marker_id: int) -> Marker:
+    m = pool.get(header, ns, marker_id, Marker.LINE_STRIP, (0.0, 0.0, 0.0), 0.0)
+    m.action = Marker.DELETE
+    m.points = []
+    return m
 
 
-def limb_markers(header: Header, picture: ArmPicture, force_range: float, saturated: Sequence[bool],
-                 style: MarkerStyle) -> list[Marker]:
+def limb_markers(pool: MarkerPool, header: Header, picture: ArmPicture, force_range: float,
+                 saturated: Sequence[bool], style: MarkerStyle) -> list[Marker]:
     """Per limb: actuator line, spring zig-zag, force text; then the stroke limits and the pivots."""
     out, stroke, pivots = [], [], []
     for i, limb in enumerate(picture.limbs):
         rgb = force_colour(limb.force, force_range, bool(saturated[i]))
-        out.append(line(header, "limbs", i, np.array([limb.ground, limb.spring[0]]), rgb, 1.6 * style.line_width))
-        out.append(line(header, "springs", i, limb.spring, rgb, 0.6 * style.line_width))
+        out.append(line(pool, header, "limbs", i, np.array([limb.ground, limb.spring[0]]), rgb,
+                        1.6 * style.line_width))
+        out.append(line(pool, header, "springs", i, limb.spring, rgb, 0.6 * style.line_width))
         middle = 0.5 * (limb.ground + limb.moving)
         label = f"F{i + 1} {limb.force:+.1f} N" + (" SAT" if saturated[i] else "")
-        out.append(text(header, "limb_forces", i, middle, label, style.text_size))
+        out.append(text(pool, header, "limb_forces", i, middle, label, style.text_size))
         stroke += [limb.stroke_ends[0], limb.stroke_ends[1]]
         pivots += [limb.ground, limb.moving]
-    out.append(line(header, "stroke_limits", 0, np.array(stroke), (0.2, 0.7, 0.3), 3.0 * style.line_width,
-                    Marker.LINE_LIST))
-    out[-1].color.a = 0.45
-    dots = line(header, "pivots", 0, np.array(pivots), (0.15, 0.15, 0.15), 2.5 * style.line_width, Marker.SPHERE_LIST)
-    out.append(dots)
+    out.append(line(pool, header, "stroke_limits", 0, np.array(stroke), (0.2, 0.7, 0.3), 3.0 * style.line_width,
+                    Marker.LINE_LIST, alpha=0.45))
+    out.append(line(pool, header, "pivots", 0, np.array(pivots), (0.15, 0.15, 0.15), 2.5 * style.line_width,
+                    Marker.SPHERE_LIST))
     return out
 
 
-def effector_markers(header: Header, picture: ArmPicture, style: MarkerStyle) -> list[Marker]:
+def effector_markers(pool: MarkerPool, header: Header, picture: ArmPicture, style: MarkerStyle) -> list[Marker]:
     """Moving link, end-effector frame, external force arrow, moment arc and wrench text."""
     x, y, theta = picture.pose
     c, s = math.cos(theta), math.sin(theta)
@@ -122,49 +145,54 @@ def effector_markers(header: Header, picture: ArmPicture, style: MarkerStyle) ->
     centre = (x, y)
     a = style.axis_length
     out = [
-        line(header, "moving_link", 0, picture.link, (0.25, 0.25, 0.25), 2.0 * style.line_width),
-        arrow(header, "effector_frame", 0, centre, (x + a * c, y + a * s), (0.9, 0.1, 0.1), 0.5 * style.line_width),
-        arrow(header, "effector_frame", 1, centre, (x - a * s, y + a * c), (0.1, 0.75, 0.1), 0.5 * style.line_width),
+        line(pool, header, "moving_link", 0, picture.link, (0.25, 0.25, 0.25), 2.0 * style.line_width),
+        arrow(pool, header, "effector_frame", 0, centre, (x + a * c, y + a * s), (0.9, 0.1, 0.1),
+              0.5 * style.line_width),
+        arrow(pool, header, "effector_frame", 1, centre, (x - a * s, y + a * c), (0.1, 0.75, 0.1),
+              0.5 * style.line_width),
     ]
     force_end = (x + style.force_scale * fx, y + style.force_scale * fy)
-    out.append(arrow(header, "wrench", 0, centre, force_end, (0.55, 0.1, 0.65), style.line_width))
+    out.append(arrow(pool, header, "wrench", 0, centre, force_end, (0.55, 0.1, 0.65), style.line_width))
     arc = moment_arc(centre, mz, style.moment_radius, style.moment_scale)
-    out.append(line(header, "wrench", 1, arc, (0.55, 0.1, 0.65), 0.6 * style.line_width))
+    out.append(line(pool, header, "wrench", 1, arc, (0.55, 0.1, 0.65), 0.6 * style.line_width))
     words = f"F ({fx:+.2f}, {fy:+.2f}) N  M {mz:+.3f} N·m"
-    out.append(text(header, "wrench", 2, (x, y - 0.05), words, style.text_size, (0.45, 0.05, 0.55)))
+    out.append(text(pool, header, "wrench", 2, (x, y - 0.05), words, style.text_size, (0.45, 0.05, 0.55)))
     return out
 
 
-def stiffness_markers(header: Header, ns: str, centre: Sequence[float], stiffness: Sequence[float] | None,
+def stiffness_markers(pool: MarkerPool, header: Header, ns: str, centre: Sequence[float], stiffness: Sequence[float] | None,
                       label: str, rgb: Sequence[float], style: MarkerStyle, offset: float) -> list[Marker]:
     """Force ellipse of K_tt (arm_drawing.stiffness_ellipse) and a text; DELETEs when there is no K."""
     if stiffness is None:
-        return [delete(header, ns, 0), delete(header, ns, 1)]
+        return [delete(pool, header, ns, 0), delete(pool, header, ns, 1)]
     try:
-        ellipse = stiffness_ellipse(stiffness, centre, style.stiffness_scale)
+        ellipse = stiffness_ellipse(stiffness, centre, style.stiffness_scale, points=36)
     except ValueError:
-        return [delete(header, ns, 0), text(header, ns, 1, (centre[0], centre[1] + offset), f"{label}: not finite",
-                                            style.text_size, rgb)]
+        return [delete(pool, header, ns, 0), text(pool, header, ns, 1, (centre[0], centre[1] + offset),
+                                                  f"{label}: not finite", style.text_size, rgb)]
     k = np.asarray(stiffness, float).reshape(3, 3)
     note = "" if ellipse.definite else " (indefinite: |λ| drawn)"
     words = (f"{label}: Kxx {k[0, 0]:.0f} Kxy {k[0, 1]:.0f} Kyy {k[1, 1]:.0f} N/m, "
              f"Kθθ {k[2, 2]:.1f} N·m/rad{note}")
-    return [line(header, ns, 0, ellipse.outline, rgb, 0.8 * style.line_width),
-            text(header, ns, 1, (centre[0], centre[1] + offset), words, style.text_size, rgb)]
+    return [line(pool, header, ns, 0, ellipse.outline, rgb, 0.8 * style.line_width),
+            text(pool, header, ns, 1, (centre[0], centre[1] + offset), words, style.text_size, rgb)]
 
 
 def arm_markers(header: Header, picture: ArmPicture, *, force_range: float, saturated: Sequence[bool],
-                commanded: Sequence[float] | None, estimate: Sequence[float] | None, workspace: np.ndarray,
-                style: MarkerStyle) -> MarkerArray:
-    """The whole picture as one MarkerArray (every namespace of MARKER_IDS, action ADD or DELETE)."""
+                commanded: Sequence[float] | None, estimate: Sequence[float] | None, workspace: np.ndarray | None,
+                style: MarkerStyle, pool: MarkerPool | None = None) -> MarkerArray:
+    """The whole picture as one MarkerArray (every namespace of MARKER_IDS, action ADD or DELETE); a publisher
+    passes its own `pool` so the messages' objects are reused."""
+    pool = MarkerPool() if pool is None else pool
     centre = picture.pose[:2]
-    markers = limb_markers(header, picture, force_range, saturated, style)
-    markers += effector_markers(header, picture, style)
-    markers += stiffness_markers(header, "stiffness_commanded", centre, commanded, "K applied", COMMANDED_COLOUR,
+    markers = limb_markers(pool, header, picture, force_range, saturated, style)
+    markers += effector_markers(pool, header, picture, style)
+    markers += stiffness_markers(pool, header, "stiffness_commanded", centre, commanded, "K applied", COMMANDED_COLOUR,
                                  style, 0.16)
-    markers += stiffness_markers(header, "stiffness_estimate", centre, estimate, "K̂ estimate", ESTIMATE_COLOUR,
+    markers += stiffness_markers(pool, header, "stiffness_estimate", centre, estimate, "K̂ estimate", ESTIMATE_COLOUR,
                                  style, 0.135)
-    markers.append(line(header, "workspace", 0, workspace, (0.4, 0.4, 0.4), 0.5 * style.line_width))
+    if workspace is not None:  # static: a publisher may send it now and then only (it persists in viewers)
+        markers.append(line(pool, header, "workspace", 0, workspace, (0.4, 0.4, 0.4), 0.5 * style.line_width))
     return MarkerArray(markers=markers)
 
 

@@ -4,18 +4,20 @@ Subscribes  limb_states (sensor_msgs/JointState), controller_status (compliant_a
             K, saturation flags), stiffness_estimate (compliant_arm_msgs/StiffnessEstimate: K-hat). All three
             are polled with a history of one (PolledSubscription): at publish_rate the newest sample is taken,
             so the 1 kHz input costs no executor wake-up and no Python work per message.
-Publishes   arm_markers (visualization_msgs/MarkerArray) at publish_rate, stamped with the limb state's stamp;
-            one DELETEALL when limb_states stop for input_timeout.
+Publishes   arm_markers (visualization_msgs/MarkerArray) at publish_rate, stamped with the limb state's stamp
+            (the static workspace outline once a second); one DELETEALL when limb_states stop for input_timeout.
 The geometry is the wrench estimator's (arm_drawing -> controller_core.PoseWrenchEstimator).
 
 `ArmMarkerPublisher(node, config, values)` is the whole feature and can be hosted by another node (e.g.
-wrench_estimator): it only adds its subscriptions, publisher and timer to `node`.
+wrench_estimator): it only adds its subscriptions, publisher and timer to `node`; the host declares the
+parameters with `declare_marker_parameters(node, prefix="markers.")`.
 """
 
 from __future__ import annotations
 
 import sys
 import time
+from dataclasses import replace
 
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
@@ -27,7 +29,7 @@ from compliant_arm_msgs.msg import ControllerStatus, StiffnessEstimate
 
 from .arm_config import ArmConfig
 from .arm_drawing import ArmDrawer, DrawingScales, workspace_outline
-from .arm_markers import MarkerStyle, arm_markers, clear_markers
+from .arm_markers import MarkerPool, MarkerStyle, arm_markers, clear_markers
 from .controller_parameters import ParameterSpec, declare_parameters
 from .joint_state_cdr import JointStateDecodeError, JointStateDecoder
 from .polled_subscription import PolledSubscription
@@ -61,6 +63,13 @@ ARM_MARKERS_PARAMETERS: tuple[ParameterSpec, ...] = (
 )
 
 
+def declare_marker_parameters(node: Node, prefix: str = "") -> dict:
+    """Declare ARM_MARKERS_PARAMETERS on `node` (named prefix + name, e.g. "markers." in a host node whose own
+    parameters would clash) and return their values by unprefixed name."""
+    specs = [replace(spec, name=prefix + spec.name) for spec in ARM_MARKERS_PARAMETERS]
+    return {name[len(prefix):]: value for name, value in declare_parameters(node, specs).items()}
+
+
 def _latest(subscription: PolledSubscription):
     taken = subscription.take_all()
     return taken[-1][0] if taken else None
@@ -78,6 +87,8 @@ class ArmMarkerPublisher:
         self._style = MarkerStyle(line_width=values["line_width"], force_scale=values["force_scale"],
                                   moment_scale=values["moment_scale"], stiffness_scale=values["stiffness_scale"])
         self._workspace = workspace_outline(config)
+        self._pool = MarkerPool()
+        self._static_every = max(1, round(values["publish_rate"]))
         one = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE)
         self._limb_states = PolledSubscription(node, JointState, "limb_states", limb_qos(1), raw=True)
         self._status_sub = PolledSubscription(node, ControllerStatus, "controller_status", one)
@@ -130,9 +141,11 @@ class ArmMarkerPublisher:
             saturated = tuple(a or b for a, b in zip(status.stroke_saturated, status.speed_saturated, strict=True))
             commanded = status.applied_stiffness
         k_hat = estimate.stiffness if estimate is not None and estimate.valid else None
+        # the workspace outline never changes: with the first picture and then once a second (a quarter of the cost)
+        workspace = self._workspace if not self._shown or self.published % self._static_every == 0 else None
         self._pub.publish(arm_markers(self._header, picture, force_range=self._drawer.scales.force_range,
                                       saturated=saturated, commanded=commanded, estimate=k_hat,
-                                      workspace=self._workspace, style=self._style))
+                                      workspace=workspace, style=self._style, pool=self._pool))
         self._shown = True
         self.published += 1
 
@@ -143,7 +156,7 @@ class ArmMarkersNode(Node):
     def __init__(self, **kwargs) -> None:
         super().__init__("arm_markers", **kwargs)
         config = declare_arm_config(self)
-        values = declare_parameters(self, ARM_MARKERS_PARAMETERS)
+        values = declare_marker_parameters(self)
         self._markers = ArmMarkerPublisher(self, config, values)
 
     def destroy_node(self) -> None:
