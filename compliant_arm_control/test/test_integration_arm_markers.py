@@ -99,3 +99,63 @@ def test_markers_follow_the_limb_states_at_30_hz_and_vanish_when_they_stop(launc
         cleared = next(t for t, m in arrays if m.markers and m.markers[0].action == Marker.DELETEALL)
     assert cleared - launch_stop < 3.0
     assert markers_proc.alive()
+
+
+def test_hostile_inputs_leave_the_node_running_and_drawing(launch, ros_node):
+    """Malformed limb states are skipped, a non-finite K is reported in the text instead of drawn, and the node
+    goes on drawing the next good state."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from sensor_msgs.msg import JointState
+    from visualization_msgs.msg import MarkerArray
+
+    from compliant_arm_msgs.msg import ControllerStatus, StiffnessEstimate
+
+    config = load_arm_config(suite_processes.SHARED_ARM_PARAMS)
+    proc = launch("arm_markers", param_files=[MARKER_PARAMS])
+    node, lock, arrays = ros_node.node, threading.Lock(), []
+
+    def on_markers(msg):
+        with lock:
+            arrays.append(msg)
+
+    node.create_subscription(MarkerArray, "arm_markers", on_markers, 100)
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    states = node.create_publisher(JointState, "limb_states", qos)
+    status = node.create_publisher(ControllerStatus, "controller_status", qos)
+    estimate = node.create_publisher(StiffnessEstimate, "stiffness_estimate", qos)
+    assert ros_node.wait_for(lambda: states.get_subscription_count() and status.get_subscription_count()
+                             and estimate.get_subscription_count() or not proc.alive(), 40.0), proc.output()
+    names = ["limb_1", "limb_2", "limb_3"]
+    home = [float(v) for v in np.linalg.norm(square_arm_pivots_at_home()[1] - square_arm_pivots_at_home()[0], axis=1)]
+    hostile = [JointState(name=names, position=[math.nan] * 3, effort=[0.0] * 3),
+               JointState(name=["a", "b", "c"], position=home, effort=[0.0] * 3),
+               JointState(name=names, position=[1e30] * 3, effort=[1e30] * 3),
+               JointState(name=names[:2], position=home[:2], effort=[0.0] * 2)]
+    for msg in hostile:
+        states.publish(msg)
+        time.sleep(0.05)
+    status.publish(ControllerStatus(applied_stiffness=[math.inf] * 9, stroke_saturated=[True, False, False]))
+    estimate.publish(StiffnessEstimate(valid=True, stiffness=[math.nan] * 9))
+    time.sleep(0.1)
+    good = JointState(name=names, position=home, effort=[5.0, -5.0, 0.0])
+    good.header.stamp.sec = 7
+    end = time.monotonic() + 10.0
+    while time.monotonic() < end and not any(m.markers and m.markers[0].header.stamp.sec == 7 for m in list(arrays)):
+        states.publish(good)
+        time.sleep(0.05)
+    assert proc.alive(), proc.output()
+    with lock:
+        drawn = next(m for m in arrays if m.markers and m.markers[0].header.stamp.sec == 7)
+    texts = {(m.ns, m.id): m.text for m in drawn.markers if m.type == 9}
+    assert "not finite" in texts[("stiffness_commanded", 1)] and "not finite" in texts[("stiffness_estimate", 1)]
+    assert "SAT" in texts[("limb_forces", 0)]
+    limbs = {m.id: m for m in drawn.markers if m.ns == "limbs"}
+    ground, _ = square_arm_pivots(home)
+    assert math.hypot(limbs[2].points[0].x - ground[2][0], limbs[2].points[0].y - ground[2][1]) < 1e-6
+    assert config.geometry.home_pose[1] == A
+
+
+def square_arm_pivots_at_home():
+    half = np.array([A / 2, 0.0])
+    centre = np.array([A / 2, A])
+    return np.array([[A, 0.0], [A, 0.0], [0.0, 0.0]]), np.array([centre + half, centre - half, centre - half])
