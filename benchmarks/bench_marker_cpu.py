@@ -5,10 +5,11 @@
 
 limb_driver publishes limb_states at 1 kHz throughout. Then, each for --seconds, measured from
 /proc/<pid>/stat (utime + stime of every thread):
-1. wrench_estimator alone (the baseline) and, at the same time, arm_markers as its own process;
+1. arm_markers as its own process;
 2. wrench_estimator hosting ArmMarkerPublisher (one process; its parameters as `markers.*`);
 3. the wrench_estimator and arm_markers nodes on one EventsExecutor in one process (as a container runs them).
-The marker cost inside one process is (2) or (3) minus the baseline. arm_markers messages are counted by a
+A plain wrench_estimator runs in every window (its baseline under the same load): the marker cost inside one
+process is (2) or (3) minus the baseline of that window. arm_markers messages are counted by a
 raw subscription in this process, for the achieved rate. The machine's busy and stolen shares are printed
 beside the figures (other load on the machine skews them; compare within one run).
 """
@@ -51,7 +52,7 @@ def process_cpu_seconds(pid: int) -> float:
 def run_hosted() -> int:
     """wrench_estimator with the marker publisher added to it, as h2's node would host it."""
     from compliant_arm_control.arm_config import PARAMETER_NAMES, ArmConfig
-    from compliant_arm_control.arm_markers_node import ArmMarkerPublisher, declare_marker_parameters
+    from compliant_arm_control.arm_markers_node import host_markers
     from compliant_arm_control.ros_arm_config import spin_node
     from compliant_arm_control.wrench_estimator_node import WrenchEstimatorNode
 
@@ -61,7 +62,7 @@ def run_hosted() -> int:
             # the wrench estimator declared the arm.* parameters; its own code would keep the config it built
             config = ArmConfig.from_parameters({f"arm.{n}": self.get_parameter(f"arm.{n}").value
                                                 for n in PARAMETER_NAMES})
-            self._markers = ArmMarkerPublisher(self, config, declare_marker_parameters(self, "markers."))
+            self._markers = host_markers(self, config)
 
         def destroy_node(self) -> None:
             self._markers.destroy()
@@ -188,13 +189,13 @@ def run(seconds: float) -> dict:
         results["separate"] = measure({"wrench_estimator": estimator.popen.pid, "arm_markers": markers.popen.pid,
                                        "limb_driver": driver.popen.pid}, seconds, counter, sp)
         group.stop(markers)
-        group.stop(estimator)
         for role, label in (("hosted", "wrench_estimator+markers"), ("composed", "two nodes, one process")):
             proc = _one_process(sp, domain, log, role)
             try:
                 counter.count = 0
                 _settle(counter)
-                results[role] = measure({label: proc.pid, "limb_driver": driver.popen.pid}, seconds, counter, sp)
+                results[role] = measure({label: proc.pid, "wrench_estimator": estimator.popen.pid,
+                                         "limb_driver": driver.popen.pid}, seconds, counter, sp)
             finally:
                 proc.send_signal(2)
                 proc.wait(10)
@@ -206,15 +207,19 @@ def run(seconds: float) -> dict:
 
 def print_table(results: dict, seconds: float) -> None:
     sep, host, comp = results["separate"], results["hosted"], results["composed"]
-    base = sep["wrench_estimator"]
-    print(f"arm_markers CPU at 1 kHz limb_states, {seconds:.0f} s windows (% of one core, /proc/<pid>/stat)")
-    print(f"  {'configuration':50s} {'CPU %':>7s} {'markers Hz':>11s} {'machine busy / steal %':>23s}")
-    rows = (("wrench_estimator alone (baseline)", base, sep),
-            ("arm_markers, a node of its own (separate process)", sep["arm_markers"], sep),
-            ("wrench_estimator hosting ArmMarkerPublisher", host["wrench_estimator+markers"], host),
-            ("  of which the markers (hosted - baseline)", host["wrench_estimator+markers"] - base, host),
-            ("both nodes in one process, one executor", comp["two nodes, one process"], comp),
-            ("  of which the markers (composed - baseline)", comp["two nodes, one process"] - base, comp))
+    print(f"arm_markers CPU at 1 kHz limb_states, {seconds:.0f} s windows (% of one core, /proc/<pid>/stat); "
+          "a plain wrench_estimator runs in every window as its baseline")
+    print(f"  {'window: configuration':50s} {'CPU %':>7s} {'markers Hz':>11s} {'machine busy / steal %':>23s}")
+    rows = (("1: wrench_estimator alone (baseline)", sep["wrench_estimator"], sep),
+            ("1: arm_markers, a node of its own", sep["arm_markers"], sep),
+            ("2: wrench_estimator alone (baseline)", host["wrench_estimator"], host),
+            ("2: wrench_estimator hosting ArmMarkerPublisher", host["wrench_estimator+markers"], host),
+            ("2:   of which the markers (hosted - baseline)",
+             host["wrench_estimator+markers"] - host["wrench_estimator"], host),
+            ("3: wrench_estimator alone (baseline)", comp["wrench_estimator"], comp),
+            ("3: both nodes in one process, one executor", comp["two nodes, one process"], comp),
+            ("3:   of which the markers (composed - baseline)",
+             comp["two nodes, one process"] - comp["wrench_estimator"], comp))
     for label, cpu, window in rows:
         print(f"  {label:50s} {cpu:7.1f} {window['markers_hz']:11.1f} "
               f"{window['machine_busy_percent']:12.0f} / {window['machine_steal_percent']:.1f}")

@@ -10,7 +10,7 @@ The geometry is the wrench estimator's (arm_drawing -> controller_core.PoseWrenc
 
 `ArmMarkerPublisher(node, config, values)` is the whole feature and can be hosted by another node (e.g.
 wrench_estimator): it only adds its subscriptions, publisher and timer to `node`; the host declares the
-parameters with `declare_marker_parameters(node, prefix="markers.")`.
+parameters with `declare_marker_parameters(node, prefix="markers.")`, or calls `host_markers(node, config)`.
 """
 
 from __future__ import annotations
@@ -68,6 +68,20 @@ def declare_marker_parameters(node: Node, prefix: str = "") -> dict:
     parameters would clash) and return their values by unprefixed name."""
     specs = [replace(spec, name=prefix + spec.name) for spec in ARM_MARKERS_PARAMETERS]
     return {name[len(prefix):]: value for name, value in declare_parameters(node, specs).items()}
+
+
+HOSTED_MARKERS_ENABLED = ParameterSpec(
+    "markers.enabled", "bool", True,
+    "Publish arm_markers from this node (the marker publisher hosted here; do not run the arm_markers node too).",
+    read_only=True)
+
+
+def host_markers(node: Node, config: ArmConfig) -> ArmMarkerPublisher | None:
+    """The marker publisher added to a host node (wrench_estimator): parameters `markers.enabled` and
+    `markers.<name>` of ARM_MARKERS_PARAMETERS; None when markers.enabled is false."""
+    if not declare_parameters(node, [HOSTED_MARKERS_ENABLED])["markers.enabled"]:
+        return None
+    return ArmMarkerPublisher(node, config, declare_marker_parameters(node, "markers."))
 
 
 def _latest(subscription: PolledSubscription):
