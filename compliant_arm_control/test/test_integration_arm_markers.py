@@ -159,3 +159,25 @@ def square_arm_pivots_at_home():
     half = np.array([A / 2, 0.0])
     centre = np.array([A / 2, A])
     return np.array([[A, 0.0], [A, 0.0], [0.0, 0.0]]), np.array([centre + half, centre - half, centre - half])
+
+
+def test_a_host_node_gets_the_publisher_and_its_prefixed_parameters(ros_node):
+    import rclpy
+    from rclpy.parameter import Parameter
+
+    from compliant_arm_control.arm_config import ArmConfig
+    from compliant_arm_control.arm_markers_node import ARM_MARKERS_PARAMETERS, host_markers
+
+    host = ros_node.node
+    hosted = host_markers(host, ArmConfig.default())
+    assert hosted is not None and host.count_publishers("arm_markers") == 1
+    for spec in ARM_MARKERS_PARAMETERS:
+        assert host.get_parameter("markers." + spec.name).value == spec.default
+    off = rclpy.create_node("host_without_markers", context=ros_node.context,
+                            parameter_overrides=[Parameter("markers.enabled", value=False)])
+    try:
+        assert host_markers(off, ArmConfig.default()) is None
+        assert not off.has_parameter("markers.publish_rate")
+    finally:
+        off.destroy_node()
+    hosted.destroy()
