@@ -95,16 +95,17 @@ def plot_stiffness_ellipses(path: str | Path, r: Any) -> Path:
 def segment_limb_states(r: Any, config: Any) -> tuple[np.ndarray, np.ndarray]:
     """(lengths, forces) (N, 3) of a segment: the recorded ones when the result carries them, else the inverse
     kinematics of its poses and F = -B^-1 W of its wrenches (the exact inverse of what identify computed)."""
-    from compliant_arm_control.kinematics import inverse_kinematics
-    from compliant_arm_control.transmission import force_transmission_matrix
+    from .batch_kinematics import inverse_kinematics_many, transmission_matrices
 
     if getattr(r, "lengths", None) is not None and getattr(r, "forces", None) is not None:
         return np.asarray(r.lengths, float), np.asarray(r.forces, float)
-    lengths = np.array([inverse_kinematics(config.geometry, x) for x in r.poses])
+    poses = np.asarray(r.poses, float)
+    if len(poses) == 0:
+        return np.zeros((0, 3)), np.zeros((0, 3))
+    lengths = inverse_kinematics_many(config.geometry, poses)
     # Sugar & Kumar 2002, eq 41: W_ext = -B F
-    forces = np.array([-np.linalg.solve(force_transmission_matrix(config.geometry, x), w)
-                       for x, w in zip(r.poses, r.wrenches, strict=True)])
-    return lengths, forces
+    forces = -np.linalg.solve(transmission_matrices(config.geometry, poses), np.asarray(r.wrenches, float)[..., None])
+    return lengths, forces[..., 0]
 
 
 def snapshot_indices(poses: np.ndarray) -> np.ndarray:
