@@ -16,7 +16,6 @@ beside the figures (other load on the machine skews them; compare within one run
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
 import os
 import subprocess
@@ -32,15 +31,6 @@ CONFIG = {
     "arm_markers": ROOT / "compliant_arm_control" / "config" / "arm_markers.yaml",
     "limb_driver": ROOT / "compliant_arm_sim" / "config" / "limb_driver.yaml",
 }
-
-
-def _suite_processes():
-    """tools/suite_processes.py, loaded from its path (tools/ is not a package)."""
-    spec = importlib.util.spec_from_file_location("suite_processes", ROOT / "tools" / "suite_processes.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["suite_processes"] = module  # its dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return module
 
 
 def process_cpu_seconds(pid: int) -> float:
@@ -175,7 +165,8 @@ def _settle(counter: MarkerCounter, timeout: float = 30.0) -> None:
 
 
 def run(seconds: float) -> dict:
-    sp = _suite_processes()
+    import suite_processes as sp  # tools/ is on PYTHONPATH (tools/env.sh)
+
     domain = 150 + os.getpid() % 50
     log = Path(tempfile.mkdtemp(prefix="bench_marker_cpu_"))
     group = sp.ProcessGroup(domain, log)
