@@ -21,8 +21,8 @@ import numpy as np
 
 from .arm_config import ArmConfig
 from .controller_core import PoseWrenchEstimator
-from .kinematics import KinematicsError, assembly_branch, inverse_kinematics, moving_pivot_positions
-from .transmission import DEFAULT_MAX_CONDITION, condition_number, force_transmission_matrix
+from .kinematics import ForwardKinematics, moving_pivot_positions
+from .transmission import DEFAULT_MAX_CONDITION, condition_number
 
 # Colours (r, g, b) of the force map: zero force grey, compression red, extension blue (eq 23 signs).
 ZERO_FORCE_COLOUR = (0.62, 0.62, 0.62)
@@ -186,18 +186,22 @@ def moment_arc(center: Sequence[float], moment: float, radius: float, radians_pe
     return np.asarray(center, float) + radius * np.stack([np.cos(t), np.sin(t)], axis=1)
 
 
-def is_reachable(config: ArmConfig, pose: Sequence[float], max_condition: float = DEFAULT_MAX_CONDITION) -> bool:
+def is_reachable(config: ArmConfig, pose: Sequence[float], max_condition: float = DEFAULT_MAX_CONDITION,
+                 fk: ForwardKinematics | None = None) -> bool:
     """The workspace map's rule at one pose: unloaded limbs within the stroke, home branch, cond B bounded."""
-    # as compliant_arm_control.design.workspace_map (Sugar & Kumar 2002, eqs 6 and 16-22)
+    # as compliant_arm_control.design.workspace_map (Sugar & Kumar 2002, eqs 6 and 16-22), in plain floats
     geometry, limbs = config.geometry, config.limbs
+    fk = ForwardKinematics(geometry) if fk is None else fk
+    x, y, theta = (float(v) for v in pose)
+    lo, hi = limbs.stroke_min, limbs.stroke_max
+    for length, free in zip(fk.lengths(x, y, theta), limbs.free_length, strict=True):
+        if not lo <= length - free <= hi:
+            return False
+    if fk.branch((x, y, theta)) != fk.branch(tuple(float(v) for v in geometry.home_pose)):
+        return False
     try:
-        stroke = inverse_kinematics(geometry, pose) - limbs.free_length
-        if np.any(stroke < limbs.stroke_min) or np.any(stroke > limbs.stroke_max):
-            return False
-        if assembly_branch(geometry, pose) != assembly_branch(geometry, geometry.home_pose):
-            return False
-        return condition_number(force_transmission_matrix(geometry, pose)) <= max_condition
-    except KinematicsError:
+        return condition_number(np.array(fk.transmission_rows(x, y, theta))) <= max_condition
+    except ZeroDivisionError:  # a limb of zero length
         return False
 
 
@@ -211,8 +215,10 @@ def workspace_outline(config: ArmConfig, theta: float | None = None, rays: int =
     theta = float(home[2]) if theta is None else float(theta)
     origin = home[:2]
 
+    fk = ForwardKinematics(config.geometry)
+
     def inside(point: np.ndarray) -> bool:
-        return is_reachable(config, (point[0], point[1], theta))
+        return is_reachable(config, (point[0], point[1], theta), fk=fk)
 
     outline = []
     for angle in np.linspace(0.0, 2.0 * math.pi, rays, endpoint=False):

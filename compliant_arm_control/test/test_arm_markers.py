@@ -142,6 +142,17 @@ def test_workspace_outline_lies_on_the_reachable_boundary():
         assert not is_reachable(CONFIG, (*(point + 1e-4 * direction), 0.0))
 
 
+def test_reachability_is_the_workspace_maps():
+    from compliant_arm_control.design import workspace_map
+
+    xs, ys = np.linspace(0.1, 0.42, 33), np.linspace(0.42, 0.6, 19)
+    for theta in (0.0, 0.05):
+        _, _, reachable = workspace_map(CONFIG, xs, ys, theta)
+        mine = np.array([[is_reachable(CONFIG, (x, y, theta)) for x in xs] for y in ys])
+        np.testing.assert_array_equal(mine, reachable)
+        assert 0 < reachable.sum() < reachable.size
+
+
 # ------------------------------------------------------------------------------------- messages
 
 def _markers(**kw):
