@@ -175,6 +175,8 @@ def stiffness_ellipse(stiffness: Sequence[float] | np.ndarray, center: Sequence[
     t = np.linspace(0.0, 2.0 * math.pi, points + 1)
     circle = np.stack([np.cos(t), np.sin(t)])
     outline = np.asarray(center, float)[:, None] + axes @ (semi[:, None] * circle)
+    if not np.all(np.isfinite(outline)):
+        raise ValueError(f"stiffness too large to draw at {scale} m per N/m: K_tt = {block.tolist()}")
     return StiffnessEllipse(np.asarray(center, float), eigenvalues, axes, semi, outline.T)
 
 

@@ -169,11 +169,11 @@ def stiffness_markers(pool: MarkerPool, header: Header, ns: str, centre: Sequenc
         ellipse = stiffness_ellipse(stiffness, centre, style.stiffness_scale, points=36)
     except ValueError:
         return [delete(pool, header, ns, 0), text(pool, header, ns, 1, (centre[0], centre[1] + offset),
-                                                  f"{label}: not finite", style.text_size, rgb)]
+                                                  f"{label}: not finite or too large to draw", style.text_size, rgb)]
     k = np.asarray(stiffness, float).reshape(3, 3)
     note = "" if ellipse.definite else " (indefinite: |λ| drawn)"
-    words = (f"{label}: Kxx {k[0, 0]:.0f} Kxy {k[0, 1]:.0f} Kyy {k[1, 1]:.0f} N/m, "
-             f"Kθθ {k[2, 2]:.1f} N·m/rad{note}")
+    words = (f"{label}: Kxx {k[0, 0]:.4g} Kxy {k[0, 1]:.4g} Kyy {k[1, 1]:.4g} N/m, "
+             f"Kθθ {k[2, 2]:.4g} N·m/rad{note}")
     return [line(pool, header, ns, 0, ellipse.outline, rgb, 0.8 * style.line_width),
             text(pool, header, ns, 1, (centre[0], centre[1] + offset), words, style.text_size, rgb)]
 

@@ -7,6 +7,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 import suite_processes
 from compliant_arm_control.arm_config import SQUARE_SIDE, load_arm_config
@@ -195,3 +198,78 @@ def test_a_host_node_gets_the_publisher_and_its_prefixed_parameters(ros_node):
     finally:
         off.destroy_node()
     hosted.destroy()
+
+
+finite_or_not = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-1e4, 1e4))
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+@given(names=st.lists(st.sampled_from(["limb_1", "limb_2", "limb_3", "", "limb_4"]), max_size=4),
+       positions=st.lists(finite_or_not, max_size=4), efforts=st.lists(finite_or_not, max_size=4),
+       applied=st.lists(finite_or_not, min_size=9, max_size=9), k_hat=st.lists(finite_or_not, min_size=9, max_size=9),
+       flags=st.lists(st.booleans(), min_size=3, max_size=3), valid=st.booleans())
+def test_hypothesis_hostile_inputs_never_stop_the_node(hostile_link, names, positions, efforts, applied, k_hat, flags,
+                                                       valid):
+    """Any JointState, ControllerStatus and StiffnessEstimate the wire can carry: the node stays up and draws."""
+    from sensor_msgs.msg import JointState
+
+    from compliant_arm_msgs.msg import ControllerStatus, StiffnessEstimate
+
+    link = hostile_link
+    link.status.publish(ControllerStatus(applied_stiffness=applied, stroke_saturated=flags, speed_saturated=flags))
+    link.estimate.publish(StiffnessEstimate(valid=valid, stiffness=k_hat))
+    link.states.publish(JointState(name=names, position=positions, effort=efforts))
+    time.sleep(0.04)  # more than a tick at 30 Hz: the node takes this one, not the next
+    link.draw_good_state()
+
+
+class HostileLink:
+    """One arm_markers process for every example, and the test node's publishers to it."""
+
+    def __init__(self, proc, ros_node):
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from sensor_msgs.msg import JointState
+        from visualization_msgs.msg import MarkerArray
+
+        from compliant_arm_msgs.msg import ControllerStatus, StiffnessEstimate
+
+        self.proc, self.ros_node, self.lock, self.arrays = proc, ros_node, threading.Lock(), []
+        node = ros_node.node
+        node.create_subscription(MarkerArray, "arm_markers", self._keep, 100)
+        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        self.states = node.create_publisher(JointState, "limb_states", qos)
+        self.status = node.create_publisher(ControllerStatus, "controller_status", qos)
+        self.estimate = node.create_publisher(StiffnessEstimate, "stiffness_estimate", qos)
+        assert ros_node.wait_for(lambda: self.states.get_subscription_count() and node.count_publishers("arm_markers")
+                                 or not proc.alive(), 40.0), proc.output()
+        _, pivots = square_arm_pivots_at_home()
+        ground, _ = square_arm_pivots_at_home()
+        self.good = JointState(name=["limb_1", "limb_2", "limb_3"],
+                               position=[float(v) for v in np.linalg.norm(pivots - ground, axis=1)], effort=[1.0] * 3)
+        self.sequence = 0
+
+    def _keep(self, msg):
+        with self.lock:
+            self.arrays.append(msg)
+
+    def draw_good_state(self):
+        """A good limb state with a new stamp is drawn (the node is alive and not stuck)."""
+        self.sequence += 1
+        self.good.header.stamp.sec = self.sequence
+
+        def drawn():
+            with self.lock:
+                return any(m.markers and m.markers[0].header.stamp.sec == self.sequence for m in self.arrays)
+
+        end = time.monotonic() + 5.0
+        while time.monotonic() < end and not drawn():
+            self.states.publish(self.good)
+            time.sleep(0.03)
+        assert self.proc.alive() and drawn(), self.proc.output()
+        with self.lock:
+            self.arrays.clear()
+
+
+@pytest.fixture
+def hostile_link(launch, ros_node):
+    return HostileLink(launch("arm_markers", param_files=[MARKER_PARAMS]), ros_node)
