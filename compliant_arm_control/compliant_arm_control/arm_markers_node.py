@@ -19,6 +19,7 @@ import sys
 import time
 from dataclasses import replace
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -38,6 +39,8 @@ from .safety import InvalidLimbState
 
 ARM_MARKERS_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec("frame_id", "string", "arm_base", "Frame of the markers.", read_only=True),
+    ParameterSpec("diagnostics_period", "double", 1.0, "Period of the /diagnostics report.",
+                  units="s", min_value=0.05, max_value=60.0, read_only=True),
     ParameterSpec("publish_rate", "double", 30.0, "Rate of arm_markers.", units="Hz", min_value=1.0,
                   max_value=200.0, read_only=True),
     ParameterSpec("input_timeout", "double", 0.5,
@@ -115,7 +118,11 @@ class ArmMarkerPublisher:
         self._shown = False
         self.published = 0
         self.dropped = 0
+        self._dropped_reported = 0
+        self._last_drop = ""
+        self._diag_pub = node.create_publisher(DiagnosticArray, "/diagnostics", 10)
         node.create_timer(1.0 / values["publish_rate"], self._on_timer)
+        node.create_timer(values["diagnostics_period"], self._publish_diagnostics)
 
     def destroy(self) -> None:
         for sub in (self._limb_states, self._status_sub, self._estimate_sub):
@@ -144,8 +151,9 @@ class ArmMarkerPublisher:
         try:
             sample = self._decode(data)
             picture = self._drawer.picture_of_state(sample.name, sample.position, sample.effort)
-        except (JointStateDecodeError, InvalidLimbState):
+        except (JointStateDecodeError, InvalidLimbState) as exc:
             self.dropped += 1
+            self._last_drop = str(exc)
             return
         self._input_time = now
         set_stamp(self._header, sample.stamp_ns)
@@ -162,6 +170,23 @@ class ArmMarkerPublisher:
                                       workspace=workspace, style=self._style, pool=self._pool))
         self._shown = True
         self.published += 1
+
+
+    def _publish_diagnostics(self) -> None:
+        new = self.dropped - self._dropped_reported
+        self._dropped_reported = self.dropped
+        if new:
+            level, message = DiagnosticStatus.WARN, f"{new} limb states not drawn since the last report: {self._last_drop}"
+        elif not self._shown:
+            level, message = DiagnosticStatus.OK, "waiting for limb_states"
+        else:
+            level, message = DiagnosticStatus.OK, "drawing"
+        values = [KeyValue(key="published", value=str(self.published)),
+                  KeyValue(key="dropped_inputs", value=str(self.dropped))]
+        status = DiagnosticStatus(level=level, name=f"{self._node.get_name()}: arm markers", message=message,
+                                  hardware_id="compliant_arm", values=values)
+        header = Header(stamp=self._node.get_clock().now().to_msg())
+        self._diag_pub.publish(DiagnosticArray(header=header, status=[status]))
 
 
 class ArmMarkersNode(Node):

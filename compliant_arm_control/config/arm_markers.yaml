@@ -3,6 +3,7 @@
 /**/arm_markers:
   ros__parameters:
     frame_id: arm_base          # frame of the markers
+    diagnostics_period: 1.0     # /diagnostics report period [s]
     publish_rate: 30.0          # [Hz]
     input_timeout: 0.5          # no limb_states this long: DELETEALL [s]
     status_timeout: 1.0         # controller_status / stiffness_estimate older than this are not drawn [s]

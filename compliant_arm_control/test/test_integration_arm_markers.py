@@ -119,8 +119,9 @@ def test_markers_follow_the_limb_states_at_30_hz_and_vanish_when_they_stop(launc
 
 
 def test_hostile_inputs_leave_the_node_running_and_drawing(launch, ros_node):
-    """Malformed limb states are skipped, a non-finite K is reported in the text instead of drawn, and the node
-    goes on drawing the next good state."""
+    """Malformed limb states are skipped and reported on /diagnostics, a non-finite K is reported in the text
+    instead of drawn, and the node goes on drawing the next good state."""
+    from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
     from visualization_msgs.msg import MarkerArray
@@ -136,6 +137,8 @@ def test_hostile_inputs_leave_the_node_running_and_drawing(launch, ros_node):
             arrays.append(msg)
 
     node.create_subscription(MarkerArray, "arm_markers", on_markers, 100)
+    reports = []
+    node.create_subscription(DiagnosticArray, "/diagnostics", lambda m: reports.extend(m.status), 10)
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
     states = node.create_publisher(JointState, "limb_states", qos)
     status = node.create_publisher(ControllerStatus, "controller_status", qos)
@@ -170,6 +173,11 @@ def test_hostile_inputs_leave_the_node_running_and_drawing(launch, ros_node):
     ground, _ = square_arm_pivots(home)
     assert math.hypot(limbs[2].points[0].x - ground[2][0], limbs[2].points[0].y - ground[2][1]) < 1e-6
     assert config.geometry.home_pose[1] == A
+    # the skipped states are reported: /diagnostics WARN naming the last reason, with the count
+    assert ros_node.wait_for(lambda: any(r.name == "arm_markers: arm markers" and r.level == DiagnosticStatus.WARN
+                                         for r in list(reports)), 5.0)
+    warn = next(r for r in list(reports) if r.level == DiagnosticStatus.WARN)
+    assert "not drawn" in warn.message and int(dict((v.key, v.value) for v in warn.values)["dropped_inputs"]) >= 1
 
 
 def square_arm_pivots_at_home():
