@@ -279,7 +279,7 @@ def segment_markdown(r: SegmentResult, plot_name: str | None, figures: Sequence[
     if plot_name:
         lines += [f"![force versus displacement, segment {r.index}]({plot_name})", ""]
     for caption, name in figures:
-        lines += [caption, "", f"![{caption.rstrip('.:')}, segment {r.index}]({name})", ""]
+        lines += [caption, "", f"![{caption.split(':')[0].lower()}, segment {r.index}]({name})", ""]
     return "\n".join(lines)
 
 
@@ -326,8 +326,9 @@ def markdown_to_html(text: str, title: str) -> str:
 ELLIPSE_CAPTION = ("Stiffness ellipses: the translational force ellipse {K_tt u : |u| = 1} (θ held) of the desired, "
                    "identified and (Table 1) 2002-hardware K, semi-axes = |eigenvalues| of the 2×2 block; bars: "
                    "the rotational and coupling entries.")
-SNAPSHOT_CAPTION = ("The arm at four instants of the segment, drawn from its limb states with the geometry of the "
-                    "arm_markers topic; below, the end-effector path they lie on.")
+SNAPSHOT_CAPTION = ("Snapshots: the arm at the extremes of the segment's motion, drawn from its limb states with the "
+                    "geometry of the arm_markers topic; below, the end-effector path and the limb forces with those "
+                    "instants marked.")
 
 
 def _segment_figures(out: Path, r: SegmentResult, config: Any) -> list[tuple[str, Path]]:

@@ -139,8 +139,9 @@ def test_write_report_files(identified, tmp_path):
     assert "4.938" in md  # the 2002 hardware's Kxx in N/cm
     page = (tmp_path / "out" / "report.html").read_text()
     assert page.count("<table>") == 3 and "<img src=\"segment_1_force_displacement.png\"" in page
-    assert "![Stiffness ellipses" in md and "(segment_1_stiffness_ellipses.png)" in md
-    assert "(segment_1_snapshots.png)" in md
+    assert "![stiffness ellipses, segment 1](segment_1_stiffness_ellipses.png)" in md
+    assert "![snapshots, segment 1](segment_1_snapshots.png)" in md
+    assert '<img src="segment_1_snapshots.png" alt="snapshots, segment 1"' in page
     for name in ("segment_1_snapshots.png", "segment_1_stiffness_ellipses.png"):
         assert (tmp_path / "out" / name).stat().st_size > 20_000
 
