@@ -108,12 +108,20 @@ def segment_limb_states(r: Any, config: Any) -> tuple[np.ndarray, np.ndarray]:
     return lengths, forces[..., 0]
 
 
-def snapshot_indices(poses: np.ndarray) -> np.ndarray:
-    """The samples of largest and smallest Δx and Δy about the mean pose (the extremes of the motion), in time order."""
+def snapshot_indices(poses: np.ndarray, snapshots: int = SNAPSHOTS) -> np.ndarray:
+    """Samples spread over the motion, in time order: the pose farthest from the mean, then each time the pose
+    farthest from those already picked (displacements in units of each axis' RMS, so x, y and θ count alike)."""
     if len(poses) == 0:
         return np.zeros(0, int)
     d = np.asarray(poses, float) - np.mean(poses, axis=0)
-    return np.unique([np.argmax(d[:, 0]), np.argmin(d[:, 0]), np.argmax(d[:, 1]), np.argmin(d[:, 1])])
+    rms = np.sqrt(np.mean(d * d, axis=0))
+    d = d / np.where(rms > 0.0, rms, 1.0)
+    picks = [int(np.argmax(np.linalg.norm(d, axis=1)))]
+    nearest = np.linalg.norm(d - d[picks[0]], axis=1)
+    while len(picks) < min(snapshots, len(d)) and nearest.max() > 0.0:
+        picks.append(int(np.argmax(nearest)))
+        nearest = np.minimum(nearest, np.linalg.norm(d - d[picks[-1]], axis=1))
+    return np.array(sorted(picks))
 
 
 def snapshot_scales(config: Any, forces: np.ndarray, wrenches: np.ndarray, k: np.ndarray | None) -> dict[str, float]:
@@ -182,7 +190,7 @@ def _force_panel(ax: Any, forces: np.ndarray, times: np.ndarray | None, picks: n
 
 
 def plot_arm_snapshots(path: str | Path, r: Any, config: Any, times: Sequence[float] | None = None) -> Path:
-    """Top: the arm at the extremes of the segment's motion (true scale); bottom: the end-effector path about its
+    """Top: the arm at a few poses spread over the segment's motion (true scale); bottom: the end-effector path about its
     mean and the limb forces over the segment, the instants marked."""
     from compliant_arm_control.arm_drawing import ArmDrawer, DrawingScales
 
@@ -213,11 +221,11 @@ def plot_arm_snapshots(path: str | Path, r: Any, config: Any, times: Sequence[fl
     half = max(len(picks), 2) // 2
     _path_panel(fig.add_subplot(grid[1, :half]), r.poses, picks)
     _force_panel(fig.add_subplot(grid[1, half:]), forces, times, picks)
-    fig.suptitle(f"segment {r.index}: the arm at the extremes of its motion. Limbs coloured by force (grey 0, red "
-                 f"+{scales['force_range']:.3g} N compression, blue extension); springs drawn shorter by "
-                 f"{scales['deflection_scale']:.3g}× their compression; green: stroke limits;\npurple: external force "
-                 f"({1e3 * scales['wrench_scale']:.3g} mm/N); orange: identified K_tt force ellipse "
-                 f"({1e3 * scales['ellipse_scale']:.3g} mm per N/m)", fontsize=9)
+    fig.suptitle(f"segment {r.index}: the arm at {len(picks)} poses spread over its motion\n"
+                 f"limbs coloured by force (grey 0, red +{scales['force_range']:.3g} N compression, blue extension); "
+                 f"springs drawn shorter by {scales['deflection_scale']:.3g}× their compression; green: stroke limits\n"
+                 f"purple: external force ({1e3 * scales['wrench_scale']:.3g} mm/N); orange: identified K_tt force "
+                 f"ellipse ({1e3 * scales['ellipse_scale']:.3g} mm per N/m)", fontsize=9)
     fig.tight_layout()
     path = Path(path)
     fig.savefig(path, dpi=110)

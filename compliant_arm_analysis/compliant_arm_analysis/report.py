@@ -326,7 +326,7 @@ def markdown_to_html(text: str, title: str) -> str:
 ELLIPSE_CAPTION = ("Stiffness ellipses: the translational force ellipse {K_tt u : |u| = 1} (θ held) of the desired, "
                    "identified and (Table 1) 2002-hardware K, semi-axes = |eigenvalues| of the 2×2 block; bars: "
                    "the rotational and coupling entries.")
-SNAPSHOT_CAPTION = ("Snapshots: the arm at the extremes of the segment's motion, drawn from its limb states with the "
+SNAPSHOT_CAPTION = ("Snapshots: the arm at four poses spread over the segment's motion, drawn from its limb states with the "
                     "geometry of the arm_markers topic; below, the end-effector path and the limb forces with those "
                     "instants marked.")
 

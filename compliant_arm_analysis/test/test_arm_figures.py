@@ -58,13 +58,19 @@ def test_limb_states_are_recovered_exactly_from_poses_and_wrenches(segment):
     np.testing.assert_array_equal(segment_limb_states(r, CONFIG)[0], lengths + 1.0)
 
 
-def test_snapshots_are_the_extremes_of_the_motion(segment):
-    r = segment[0]
-    picks = snapshot_indices(r.poses)
-    d = r.poses - r.poses.mean(axis=0)
-    assert set(picks) == {d[:, 0].argmax(), d[:, 0].argmin(), d[:, 1].argmax(), d[:, 1].argmin()}
-    assert list(picks) == sorted(picks)
+def test_snapshots_are_spread_over_the_motion():
+    # a figure-of-eight whose x and y extremes coincide in pairs: the picks must still be four distinct poses
+    t = np.linspace(0.0, 10.0, 5001)
+    poses = np.column_stack([0.005 * np.sin(2 * np.pi * 0.2 * t), 0.005 * np.sin(2 * np.pi * 0.4 * t + 1.0),
+                             0.02 * np.sin(2 * np.pi * 0.2 * t)])
+    picks = snapshot_indices(poses)
+    assert len(picks) == 4 and list(picks) == sorted(set(picks))
+    d = (poses - poses.mean(axis=0)) / poses.std(axis=0)
+    assert np.linalg.norm(d, axis=1).argmax() in picks  # the farthest pose from the mean is one of them
+    gaps = [np.linalg.norm(d[a] - d[b]) for i, a in enumerate(picks) for b in picks[i + 1:]]
+    assert min(gaps) > 1.0  # RMS units: no two snapshots show the same pose
     assert len(snapshot_indices(np.zeros((0, 3)))) == 0
+    assert list(snapshot_indices(np.zeros((5, 3)))) == [0]  # no motion: one snapshot
 
 
 def test_snapshot_and_ellipse_figures_are_written(segment, tmp_path):
