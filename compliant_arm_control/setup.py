@@ -29,6 +29,7 @@ setup(
             "param = compliant_arm_control.param_cli:main",
             "topic = compliant_arm_control.topic_cli:main",
             "node = compliant_arm_control.node_cli:main",
+            "arm_markers = compliant_arm_control.executables:arm_markers",
         ],
     },
 )
