@@ -30,9 +30,12 @@ PACKAGE_OF = {
     "stiffness_estimator": "compliant_arm_control",
     "arm_markers": "compliant_arm_control",
     "param": "compliant_arm_control",
+    "topic": "compliant_arm_control",
+    "node": "compliant_arm_control",
     "recorder": "compliant_arm_analysis",
     "identify": "compliant_arm_analysis",
     "stack_stiffness": "compliant_arm_analysis",
+    "player": "compliant_arm_analysis",
 }
 
 

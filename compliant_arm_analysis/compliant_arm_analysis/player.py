@@ -43,6 +43,7 @@ from .playback_schedule import (
 )
 from .player_controls import Terminal, add_clock_publisher, add_control_services, add_rate_parameter
 from .player_source import BagSource, Record
+from .ros2_schemas import type_hash
 
 NODE_NAME = "rosbag2_player"  # rosbag2's player node name
 PUBLISHER_DEPTH = 1000  # rosbag2 keeps 10; 1 s of a 1 kHz topic lets a reliable reader lag without loss
@@ -160,6 +161,11 @@ class Player:
                 print(f"player: ignoring topic {name}: type {topic.type_name} is not available ({exc})",
                       file=sys.stderr)
                 continue
+            installed = type_hash(topic.type_name)
+            if topic.type_hash and installed and topic.type_hash != installed:
+                print(f"player: warning: {name}: the bag's {topic.type_name} is not the installed one "
+                      f"(type hash {topic.type_hash[:15]}… recorded, {installed[:15]}… installed); "
+                      "subscribers may fail to decode it", file=sys.stderr)
             publishers[name] = self.node.create_publisher(msg_type, name, publisher_qos(topic.offered_qos))
         for name, why in self.source.skipped.items():
             print(f"player: ignoring topic {name}: {why}", file=sys.stderr)

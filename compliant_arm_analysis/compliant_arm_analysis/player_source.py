@@ -26,12 +26,14 @@ REORDER_WINDOW_NS = 100_000_000  # messages up to 0.1 s out of file order are pl
 
 @dataclass
 class Topic:
-    """One recorded topic: its name, type ('pkg/msg/Name'), offered QoS maps and message count."""
+    """One recorded topic: its name, type ('pkg/msg/Name'), offered QoS maps, message count and the
+    recorded type hash ('RIHS01_…', or '' when the recorder did not know it)."""
 
     name: str
     type_name: str
     offered_qos: list[dict[str, Any]] = field(default_factory=list)
     message_count: int = 0
+    type_hash: str = ""
 
 
 class Record(NamedTuple):
@@ -79,7 +81,8 @@ class BagSource:
                     qos = parse_offered_qos(qos_text) if qos_text else []
                 except ValueError:
                     qos = []
-                topic = self.topics[ch.topic] = Topic(ch.topic, schema.name, qos)
+                topic = self.topics[ch.topic] = Topic(ch.topic, schema.name, qos,
+                                                      type_hash=ch.metadata.get("topic_type_hash", ""))
             topic.message_count += counts.get(cid, 0)
         if summary.statistics and summary.statistics.message_count:
             s = summary.statistics

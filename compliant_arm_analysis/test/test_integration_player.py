@@ -14,8 +14,6 @@ import suite_processes
 from compliant_arm_analysis import player as player_cli
 from compliant_arm_analysis.synthetic_bags import START_NS, write_timed_bag
 
-suite_processes.PACKAGE_OF.setdefault("player", "compliant_arm_analysis")
-
 TOPICS = ("/replay/a", "/replay/b")
 HZ = 200.0
 SECONDS = 2.0

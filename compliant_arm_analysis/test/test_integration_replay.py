@@ -23,13 +23,13 @@ import pytest
 
 import suite_processes
 
-suite_processes.PACKAGE_OF.setdefault("player", "compliant_arm_analysis")
-
 ROOT = Path(__file__).resolve().parents[2]
 BAG = ROOT / "bags" / "table1_experiment_2"
 # the whole bag in the window; a queue for 2 kHz of limb states while a 20 000-sample fit runs
 ESTIMATOR_PARAMS = {"window_s": 120.0, "max_samples": 100_000, "input_queue": 20_000, "use_sim_time": True}
-RECORDED = ("/limb_states", "/controller_status", "/ee_pose", "/ee_wrench", "/stiffness_estimate")
+# Only limb_states is replayed: the sample bags' controller_status predates fields the message has
+# gained since (the player warns of the type hash mismatch), and identify needs limb_states alone.
+RECORDED = ("/limb_states", "/ee_pose", "/ee_wrench", "/stiffness_estimate")
 
 
 def identified_stiffness(bag: Path) -> list[list[float]]:
@@ -80,7 +80,7 @@ def replay(launch, ros_node, rate: float, record_to: Path | None = None, recorde
         recorder = launch("recorder", "-o", str(record_to), *recorded, *sim, ros_args=False)
         readers += 1
     player = launch("player", str(BAG), "--start-paused", "--clock", "--rate", str(rate),
-                    "--topics", "/limb_states", "/controller_status", "--disable-keyboard-controls",
+                    "--topics", "/limb_states", "--disable-keyboard-controls",
                     ros_args=False)
     assert ros_node.wait_for(lambda: node.count_subscribers("/limb_states") >= readers
                              and node.count_publishers("/limb_states") >= 1

@@ -11,9 +11,6 @@ import yaml
 
 import suite_processes
 
-suite_processes.PACKAGE_OF.setdefault("topic", "compliant_arm_control")
-suite_processes.PACKAGE_OF.setdefault("node", "compliant_arm_control")
-
 ROOT = Path(__file__).resolve().parents[2]
 SPIN = ["--spin-time", "3"]  # discovery on a loaded machine
 
