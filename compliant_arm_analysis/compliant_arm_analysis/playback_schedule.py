@@ -210,7 +210,9 @@ def wait_until(deadline: Callable[[], int | None], wake: threading.Event,
         if wake.is_set():
             return False
         target = deadline()
-        if target is None:
+        if target is None:  # paused: read ahead, else wait for a control change
+            if idle is not None and idle(MAX_SLEEP_NS):
+                continue
             wake.wait(MAX_SLEEP_NS / NS)
             continue
         t = now()

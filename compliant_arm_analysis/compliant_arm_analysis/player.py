@@ -218,10 +218,12 @@ class Player:
         self._wait_for_acks()
 
     def _play_window(self) -> None:
-        with self.lock:
-            self.clock.jump(self.window.start_ns, time.monotonic_ns() + int(self.args.delay * NS))
         self._records = self.source.records(list(self.publishers), self.window)
         self._buffer.clear()
+        self._fill(self.args.read_ahead_queue_size)  # before the clock starts: opening the bag and its
+        # first chunks takes from 0.1 s to seconds on a loaded machine, which would make the first messages late
+        with self.lock:
+            self.clock.jump(self.window.start_ns, time.monotonic_ns() + int(self.args.delay * NS))
         deadline = self._head_deadline
         while not self.stopped and self._fill(1):
             if wait_until(deadline, self.wake, idle=self._read_ahead, margin=self._margin):

@@ -174,6 +174,19 @@ def test_wait_until_is_woken_by_a_control_change():
     assert time.monotonic() - t < 1.0
 
 
+def test_wait_until_reads_ahead_while_paused():
+    wake, calls = threading.Event(), []
+
+    def idle(left):
+        calls.append(left)
+        if len(calls) == 3:
+            wake.set()  # resumed
+        return True
+
+    assert not wait_until(lambda: None, wake, idle=idle)
+    assert len(calls) == 3
+
+
 def test_wait_until_does_idle_work_before_sleeping():
     calls = []
     target = time.monotonic_ns() + 20_000_000
