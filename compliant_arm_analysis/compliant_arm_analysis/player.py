@@ -47,7 +47,6 @@ from .ros2_schemas import type_hash
 
 NODE_NAME = "rosbag2_player"  # rosbag2's player node name
 PUBLISHER_DEPTH = 1000  # rosbag2 keeps 10; 1 s of a 1 kHz topic lets a reliable reader lag without loss
-READ_BATCH = 8  # messages read ahead per idle slice (~50 us): short, so a due message waits little
 PROGRESS_PERIOD_S = 0.1  # the terminal's status line
 
 
@@ -144,8 +143,8 @@ class Player:
         self._next_request: threading.Event | None = None
         self._next_done = False
         self.publishers = self._make_publishers()
-        self._buffer: deque[tuple[Record, Any]] = deque()
-        self._records = iter(())
+        self._buffer: deque[tuple[Record, Any]] = deque()  # filled by the reader thread, emptied here
+        self._window_over = False
         self._margin = SpinMargin()
 
     def _make_publishers(self) -> dict[str, Any]:
@@ -218,21 +217,24 @@ class Player:
         self._wait_for_acks()
 
     def _play_window(self) -> None:
-        self._records = self.source.records(list(self.publishers), self.window)
-        self._buffer.clear()
-        self._fill(self.args.read_ahead_queue_size)  # before the clock starts: opening the bag and its
-        # first chunks takes from 0.1 s to seconds on a loaded machine, which would make the first messages late
+        self._start_reader()
+        self._wait_for_read_ahead()  # before the clock starts: opening the bag and its first chunks takes
+        # from 0.1 s to seconds on a loaded machine, which would make the first messages late
         with self.lock:
             self.clock.jump(self.window.start_ns, time.monotonic_ns() + int(self.args.delay * NS))
         deadline = self._head_deadline
-        while not self.stopped and self._fill(1):
-            if wait_until(deadline, self.wake, idle=self._read_ahead, margin=self._margin):
-                record, publisher = self._buffer.popleft()
-                self._publish(record, publisher)
-                continue
-            self.wake.clear()
-            if self._next_request is not None:
-                self._answer_play_next()
+        try:
+            while not self.stopped and self._head_ready():
+                if wait_until(deadline, self.wake, margin=self._margin):
+                    record, publisher = self._buffer.popleft()
+                    self._publish(record, publisher)
+                    continue
+                self.wake.clear()
+                if self._next_request is not None:
+                    self._answer_play_next()
+        finally:
+            self._window_over = True
+            self._reader.join()
 
     def _head_deadline(self) -> int | None:
         with self.lock:
@@ -256,24 +258,46 @@ class Player:
             self._next_done = True
         request.set()
 
-    def _fill(self, n: int) -> bool:
-        """Read until the buffer holds at least n records (or the bag ends); True if it holds any."""
-        publishers = self.publishers
-        while len(self._buffer) < n:
-            record = next(self._records, None)
-            if record is None:
-                break
-            self._buffer.append((record, publishers[record.topic]))
-        return bool(self._buffer)
+    def _start_reader(self) -> None:
+        """Read the window's records into the buffer on a thread of their own: the mcap reader parses
+        a whole chunk (thousands of records, 10-30 ms of Python) in one step, which would hold back
+        every message due meanwhile; on its own thread it yields the interpreter lock every
+        switch interval (main() makes that 0.5 ms)."""
+        self._buffer.clear()
+        self._window_over = False
+        self._reader_done = threading.Event()
+        records = self.source.records(list(self.publishers), self.window)
+        publishers, buffer, limit = self.publishers, self._buffer, self.args.read_ahead_queue_size
 
-    def _read_ahead(self, _ns_left: int) -> bool:
-        """Idle work while waiting for the next message: read a batch ahead (in this thread, so the
-        reader never holds the interpreter lock while a message is due)."""
-        size = len(self._buffer)
-        if size >= self.args.read_ahead_queue_size:
-            return False
-        self._fill(min(size + READ_BATCH, self.args.read_ahead_queue_size))
-        return len(self._buffer) > size
+        def read() -> None:
+            try:
+                for record in records:
+                    while len(buffer) >= limit and not self._window_over:
+                        time.sleep(0.001)
+                    if self._window_over:
+                        break
+                    buffer.append((record, publishers[record.topic]))
+            finally:
+                self._reader_done.set()
+
+        self._reader = threading.Thread(target=read, name="bag reader", daemon=True)
+        self._reader.start()
+
+    def _wait_for_read_ahead(self) -> None:
+        while len(self._buffer) < self.args.read_ahead_queue_size and not self._reader_done.is_set():
+            if self.stopped:
+                return
+            time.sleep(0.001)
+
+    def _head_ready(self) -> bool:
+        """True once the next record is buffered; False at the end of the window."""
+        while not self._buffer:
+            if self._reader_done.is_set() and not self._buffer:
+                return False
+            if self.stopped:
+                return False
+            time.sleep(0.0001)
+        return True
 
     def _wait_for_acks(self) -> None:
         if self.args.wait_for_all_acked <= 0:
@@ -351,6 +375,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     spinner = threading.Thread(target=spin, daemon=True)
     spinner.start()
     gc.freeze()  # what setup made stays out of the collector's scans while playing
+    sys.setswitchinterval(0.0005)  # the bag reader thread hands the interpreter back within 0.5 ms
     try:
         player.run()
     finally:
