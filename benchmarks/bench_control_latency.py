@@ -31,7 +31,7 @@ NAMESPACES = {"controller": "/", "relay": "/relay"}
 def _qos():
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    # = compliant_arm_control.ros_arm_config.limb_qos(): what limb_states / actuator_setpoints use
+    # = compliant_arm_control.ros.qos.limb_qos(): what limb_states / actuator_setpoints use
     return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 

@@ -49,7 +49,7 @@ def run_reader(kind: str, seconds: float) -> None:
     from sensor_msgs.msg import JointState
 
     from compliant_arm_control.joint_state_cdr import JointStateDecoder
-    from compliant_arm_control.polled_subscription import PolledSubscription
+    from compliant_arm_control.ros.polled_subscription import PolledSubscription
 
     rclpy.init()
     node = rclpy.create_node(f"bench_{kind}")

@@ -19,24 +19,23 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import signal
+import os
 import sys
 import time
 from collections.abc import Sequence
 from datetime import datetime
+from pathlib import Path
 from typing import Any
 
-import rclpy
-from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.signals import SignalHandlerOptions
-from rclpy.utilities import remove_ros_args
 
-from compliant_arm_control.polled_subscription import PolledSubscription
+from compliant_arm_control.ros.node_cli import OneLineArgumentParser, finite_number, split_ros_args
+from compliant_arm_control.ros.polled_subscription import PolledSubscription
+from compliant_arm_control.ros.spin import spin_node
 
 from . import ros2_schemas
-from .bag_writer import Ros2BagWriter
+from .bag_writer import MIN_SPLIT_SIZE, Ros2BagWriter
 from .cdr import CdrError, header_stamp_ns, parse_schema, starts_with_header
 
 DEFAULT_TOPICS = (
@@ -48,35 +47,65 @@ TAKE_PERIOD_S = 0.02  # 20 messages per take of a 1 kHz topic
 SUBSCRIPTION_DEPTH = 1000  # 1 s of a 1 kHz topic: headroom for a late take or a slow chunk compression
 
 
+# Kernel file systems: nothing there can hold a bag.
+VIRTUAL_FILE_SYSTEMS = (Path("/proc"), Path("/sys"))
+
+
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
-    parser = argparse.ArgumentParser(prog="recorder", description=__doc__.split("\n\n")[0])
+    """The recorder's options, validated: a usage error is one line on stderr and exit 2."""
+    parser = OneLineArgumentParser(prog="recorder", description=__doc__.split("\n\n")[0])
     parser.add_argument("topics_positional", nargs="*", metavar="TOPIC", help="topics to record")
     parser.add_argument("--topics", nargs="+", default=[], metavar="TOPIC", help="topics to record")
     parser.add_argument("-a", "--all", action="store_true", help="record every topic discovered")
     parser.add_argument("-o", "--output", help="bag directory, or a file name ending in .mcap")
-    parser.add_argument("-b", "--max-bag-size", type=int, default=0, metavar="BYTES",
-                        help="split the bag when a file reaches this size (0: no splitting)")
-    parser.add_argument("-d", "--max-bag-duration", type=float, default=0.0, metavar="SECONDS",
-                        help="split the bag when a file spans this long (0: no splitting)")
+    parser.add_argument("-b", "--max-bag-size", type=finite_number(int, minimum=0), default=0, metavar="BYTES",
+                        help=f"split the bag when a file reaches this size (0: no splitting; else >= {MIN_SPLIT_SIZE})")
+    parser.add_argument("-d", "--max-bag-duration", type=finite_number(float, minimum=0), default=0.0,
+                        metavar="SECONDS", help="split the bag when a file spans this long (0: no splitting)")
     parser.add_argument("--compression", choices=("zstd", "lz4", "none"), default="zstd",
                         help="chunk compression (default zstd)")
-    parser.add_argument("--chunk-size", type=int, default=256 * 1024, metavar="BYTES",
+    parser.add_argument("--chunk-size", type=finite_number(int, positive=True), default=256 * 1024, metavar="BYTES",
                         help="uncompressed chunk size (default 262144)")
-    parser.add_argument("--flush-interval", type=float, default=1.0, metavar="SECONDS",
-                        help="write the open chunk at least this often (default 1.0)")
+    parser.add_argument("--flush-interval", type=finite_number(float, positive=True), default=1.0,
+                        metavar="SECONDS", help="write the open chunk at least this often (default 1.0)")
     args = parser.parse_args(list(argv))
     args.topics = list(args.topics_positional) + list(args.topics)
     if args.all and args.topics:
         parser.error("give topics or -a/--all, not both")
     if not args.topics and not args.all:
         args.topics = list(DEFAULT_TOPICS)
-    if args.max_bag_size < 0 or args.max_bag_duration < 0:
-        parser.error("--max-bag-size and --max-bag-duration must not be negative")
-    if args.flush_interval <= 0:
-        parser.error("--flush-interval must be positive")
+    if 0 < args.max_bag_size < MIN_SPLIT_SIZE:
+        parser.error(f"argument -b/--max-bag-size: {args.max_bag_size} is below the minimum split size "
+                     f"{MIN_SPLIT_SIZE} bytes (0: no splitting)")
     if args.output is None:
         args.output = datetime.now().strftime("rosbag2_%Y_%m_%d-%H_%M_%S")
+    if args.output.endswith(".mcap") and (args.max_bag_size or args.max_bag_duration):
+        parser.error(f"argument -o/--output: {args.output} is one file; splitting (-b, -d) needs a bag directory "
+                     "(a name without .mcap)")
+    problem = output_problem(Path(args.output))
+    if problem:
+        parser.error(f"argument -o/--output: {problem}")
     return args
+
+
+def output_problem(path: Path) -> str | None:
+    """Why a bag cannot be written at `path` (None when it can, as far as can be told before writing)."""
+    if not str(path):
+        return "the path is empty"
+    resolved = path.expanduser().resolve()
+    for root in VIRTUAL_FILE_SYSTEMS:
+        if resolved == root or root in resolved.parents:
+            return f"{path} is under {root}, a kernel file system that cannot hold a bag"
+    if path.exists() and path.suffix != ".mcap" and not path.is_dir():
+        return f"{path} exists and is not a directory"
+    ancestor = resolved if path.suffix != ".mcap" else resolved.parent
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        return f"{path} is under {ancestor}, which is a file, not a directory"
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        return f"{ancestor} is not writable"
+    return None
 
 
 def message_class(type_name: str) -> Any:
@@ -165,46 +194,31 @@ class Recorder:
             self.writer.flush()
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the `recorder` executable."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    args = parse_args(remove_ros_args(["recorder", *argv])[1:])
-    rclpy.init(args=["recorder", *argv], signal_handler_options=SignalHandlerOptions.NO)
-    stop = {"signal": None}
+class RecorderNode(Node):
+    """The `recorder` node: opens the bag, records until stopped, closes the bag when destroyed."""
 
-    def on_signal(signum: int, _frame: Any) -> None:
-        stop["signal"] = signum
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    node = writer = recorder = None
-    try:
-        writer = Ros2BagWriter(args.output, compression=args.compression, chunk_size=args.chunk_size,
-                               split_size_bytes=args.max_bag_size or None,
-                               split_duration_s=args.max_bag_duration or None)
-        node = rclpy.create_node("recorder")
-        executor = EventsExecutor()
-        executor.add_node(node)
-        recorder = Recorder(node, writer, None if args.all else args.topics, args.flush_interval)
-        print(f"recorder: recording to {writer.path}; topics: "
+    def __init__(self, args: argparse.Namespace, **kwargs) -> None:
+        # the bag first: a path it cannot write is a configuration error before any ROS entity exists
+        self.writer = Ros2BagWriter(args.output, compression=args.compression, chunk_size=args.chunk_size,
+                                    split_size_bytes=args.max_bag_size or None,
+                                    split_duration_s=args.max_bag_duration or None)
+        super().__init__("recorder", **kwargs)
+        self.recorder = Recorder(self, self.writer, None if args.all else args.topics, args.flush_interval)
+        print(f"recorder: recording to {self.writer.path}; topics: "
               f"{'all' if args.all else ' '.join(args.topics)}", flush=True)
-        while stop["signal"] is None and rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (ValueError, FileExistsError) as exc:
-        print(f"recorder: {exc}", file=sys.stderr)
-        return 2
-    finally:
-        if recorder is not None:
-            recorder.close()
-        if writer is not None:
-            writer.close()
-            _print_summary(writer)
-        if node is not None:
-            node.destroy_node()
-        if rclpy.ok():
-            rclpy.shutdown()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-    return 0
+
+    def destroy_node(self) -> None:
+        self.recorder.close()
+        self.writer.close()
+        _print_summary(self.writer)
+        super().destroy_node()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the `recorder` executable: record until SIGINT/SIGTERM (exit 0), 2 on bad usage."""
+    argv = list(sys.argv[1:] if argv is None else argv)
+    args = parse_args(split_ros_args(argv)[0])
+    return spin_node(lambda: RecorderNode(args), ["recorder", *argv], "recorder")
 
 
 def _print_summary(writer: Ros2BagWriter) -> None:

@@ -1,6 +1,6 @@
 """The one place where every parameter of the control nodes is declared: name, type, default, units, range.
 
-Each node declares its parameters from these tables (`declare_parameters`), so the descriptions that
+Each node declares its parameters from these tables (`ros.parameters.declare_parameters`), so the descriptions that
 `ros2 param describe` shows, the defaults and the bounds cannot drift apart. `check_value` applies the
 same bounds in pure Python (type, length, finiteness, range, choices) for the nodes' set-parameter callbacks
 and for tests; physics checks (symmetry, definiteness, achievability) live in controller_core.
@@ -9,7 +9,7 @@ and for tests; physics checks (symmetry, definiteness, achievability) live in co
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from dataclasses import dataclass
 from typing import Any
 
@@ -218,49 +218,3 @@ def check_value(spec: ParameterSpec, value: Any) -> str | None:
 def spec_table(specs: Iterable[ParameterSpec]) -> dict[str, ParameterSpec]:
     """Specs by name."""
     return {s.name: s for s in specs}
-
-
-def declare_parameters(
-    node: Any, specs: Iterable[ParameterSpec], defaults: Mapping[str, Any] | None = None
-) -> dict[str, Any]:
-    """Declare `specs` on an rclpy node (FROM_ARM defaults taken from `defaults`); return the values."""
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
-
-    types = {
-        "double": ParameterType.PARAMETER_DOUBLE,
-        "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
-        "string": ParameterType.PARAMETER_STRING,
-        "bool": ParameterType.PARAMETER_BOOL,
-        "integer": ParameterType.PARAMETER_INTEGER,
-    }
-    values = {}
-    for spec in specs:
-        default = spec.default
-        if default == FROM_ARM:
-            default = (defaults or {})[spec.name]
-        descriptor = ParameterDescriptor(
-            name=spec.name,
-            type=types[spec.type],
-            description=spec.summary(),
-            read_only=spec.read_only,
-            additional_constraints=spec.constraints
-            or (f"exactly {spec.length} values" if spec.length else ""),
-        )
-        if spec.type == "double" and spec.min_value is not None:
-            descriptor.floating_point_range = [
-                FloatingPointRange(from_value=float(spec.min_value), to_value=float(spec.max_value), step=0.0)
-            ]
-        if spec.type == "integer" and spec.min_value is not None:
-            descriptor.integer_range = [
-                IntegerRange(from_value=int(spec.min_value), to_value=int(spec.max_value), step=1)
-            ]
-        param = node.declare_parameter(spec.name, default, descriptor)
-        values[spec.name] = _plain(param.value)
-    return values
-
-
-def _plain(value: Any) -> Any:
-    """Parameter values as plain Python (arrays -> list of float)."""
-    if isinstance(value, (str, bool, int, float)) or value is None:
-        return value
-    return [float(v) for v in value]

@@ -22,9 +22,11 @@ from std_msgs.msg import Header
 from compliant_arm_msgs.msg import ControllerStatus
 
 from .controller_core import StiffnessControllerCore, default_parameters
-from .controller_parameters import STIFFNESS_CONTROLLER_PARAMETERS, declare_parameters
+from .controller_parameters import STIFFNESS_CONTROLLER_PARAMETERS
 from .joint_state_cdr import JointStateDecodeError, JointStateDecoder, JointStateEncoder
-from .ros_arm_config import PUBLISHER_HISTORY, declare_arm_config, limb_qos, spin_node
+from .ros.parameters import declare_arm_config, declare_parameters
+from .ros.qos import PUBLISHER_HISTORY, limb_qos
+from .ros.spin import spin_node
 from .safety import (
     LIMB_NAMES,
     InvalidLimbState,
@@ -187,9 +189,9 @@ class StiffnessControllerNode(Node):
         self._diag_pub.publish(DiagnosticArray(header=Header(stamp=stamp), status=[status]))
 
 
-def main(args=None) -> None:
-    sys.exit(spin_node(StiffnessControllerNode, args))
+def main(args=None) -> int:
+    return spin_node(StiffnessControllerNode, args, "stiffness_controller")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

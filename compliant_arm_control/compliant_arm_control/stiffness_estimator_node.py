@@ -14,31 +14,25 @@ from __future__ import annotations
 import math
 import sys
 
-from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Header
 
 from compliant_arm_msgs.msg import StiffnessEstimate
 
 from .controller_core import PoseWrenchEstimator
-from .controller_parameters import STIFFNESS_ESTIMATOR_PARAMETERS, check_value, declare_parameters, spec_table
-from .joint_state_cdr import JointStateDecodeError, JointStateDecoder
+from .controller_parameters import STIFFNESS_ESTIMATOR_PARAMETERS, check_value, spec_table
+from .joint_state_cdr import JointStateDecoder
 from .online_estimator import SampleWindow, fit_stiffness
-from .polled_subscription import PolledSubscription
-from .ros_arm_config import declare_arm_config, limb_qos, spin_node
-from .safety import DROP_REASONS, InvalidLimbState
+from .ros.diagnostics import OK, WARN, create_diagnostics_publisher, diagnostic_array
+from .ros.drops import InputDrops
+from .ros.parameters import declare_arm_config, declare_parameters
+from .ros.polled_subscription import PolledSubscription
+from .ros.qos import limb_qos
+from .ros.spin import spin_node
+from .ros.stamps import time_from_seconds
 
 _SPECS = spec_table(STIFFNESS_ESTIMATOR_PARAMETERS)
-
-
-def _time(seconds: float) -> Time:
-    if not math.isfinite(seconds):
-        return Time()
-    ns = int(round(seconds * 1e9))
-    return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
 class StiffnessEstimatorNode(Node):
@@ -51,10 +45,9 @@ class StiffnessEstimatorNode(Node):
         self._estimator = PoseWrenchEstimator(config)
         self._decode = JointStateDecoder()
         self._window = SampleWindow(int(self.values["max_samples"]))
-        self._drops = dict.fromkeys(DROP_REASONS, 0)
-        self._last_drop = ""
+        self._drops = InputDrops()
         self._pub = self.create_publisher(StiffnessEstimate, "stiffness_estimate", 10)
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diag_pub = create_diagnostics_publisher(self)
         self._limb_states = PolledSubscription(
             self, JointState, "limb_states", limb_qos(int(self.values["input_queue"])), raw=True)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -65,18 +58,13 @@ class StiffnessEstimatorNode(Node):
     def _take_limb_states(self) -> None:
         """Every limb state queued since the last fit -> (t, pose, wrench) samples of the window."""
         for data, _info in self._limb_states.take_all():
-            try:
-                sample = self._decode(data)
-                pose, wrench = self._estimator.from_limb_state(sample.name, sample.position, sample.effort)
-            except JointStateDecodeError as exc:
-                self._drops["malformed"] += 1
-                self._last_drop = str(exc)
-                continue
-            except InvalidLimbState as exc:
-                self._drops[exc.kind] += 1
-                self._last_drop = str(exc)
-                continue
-            self._window.add(sample.stamp_ns * 1e-9, pose, wrench)
+            accepted = self._drops.accept(data, self._decode, self._pose_and_wrench)
+            if accepted is not None:
+                sample, (pose, wrench) = accepted
+                self._window.add(sample.stamp_ns * 1e-9, pose, wrench)
+
+    def _pose_and_wrench(self, sample):
+        return self._estimator.from_limb_state(sample.name, sample.position, sample.effort)
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         for p in parameters:
@@ -109,8 +97,8 @@ class StiffnessEstimatorNode(Node):
             msg.stderr = fit.stderr.ravel().tolist()
             msg.residual_rms = fit.residual_rms
             msg.samples = fit.samples
-            msg.window_start = _time(fit.t_start)
-            msg.window_end = _time(fit.t_end)
+            msg.window_start = time_from_seconds(fit.t_start)
+            msg.window_end = time_from_seconds(fit.t_end)
             msg.excitation = fit.excitation.tolist()
             msg.valid = fit.valid
             msg.message = fit.message
@@ -125,25 +113,20 @@ class StiffnessEstimatorNode(Node):
         last = self._last
         if last is None:
             return
-        level = DiagnosticStatus.OK if last.valid else DiagnosticStatus.WARN
-        dropped = sum(self._drops.values())
-        values = [KeyValue(key="samples", value=str(last.samples)),
-                  KeyValue(key="residual_rms", value=f"{last.residual_rms:.4g}"),
-                  KeyValue(key="dropped_inputs", value=str(dropped))]
-        values += [KeyValue(key=f"dropped.{kind}", value=str(n)) for kind, n in self._drops.items() if n]
+        level = OK if last.valid else WARN
+        dropped = self._drops.total
+        values = {"samples": str(last.samples), "residual_rms": f"{last.residual_rms:.4g}",
+                  "dropped_inputs": str(dropped)}
+        values.update({f"dropped.{kind}": str(n) for kind, n in self._drops.counts.items() if n})
         if dropped:
-            values.append(KeyValue(key="last_drop", value=self._last_drop))
-        status = DiagnosticStatus(
-            level=level, name=f"{self.get_name()}: stiffness estimate", hardware_id="compliant_arm",
-            message="estimating" if last.valid else last.message, values=values,
-        )
-        header = Header(stamp=self.get_clock().now().to_msg())
-        self._diag_pub.publish(DiagnosticArray(header=header, status=[status]))
+            values["last_drop"] = self._drops.last
+        message = "estimating" if last.valid else last.message
+        self._diag_pub.publish(diagnostic_array(self, "stiffness estimate", level, message, values))
 
 
-def main(args=None) -> None:
-    sys.exit(spin_node(StiffnessEstimatorNode, args))
+def main(args=None) -> int:
+    return spin_node(StiffnessEstimatorNode, args, "stiffness_estimator")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -15,18 +15,20 @@ from __future__ import annotations
 import math
 import sys
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Header
 
 from .controller_core import PoseWrenchEstimator
-from .controller_parameters import WRENCH_ESTIMATOR_PARAMETERS, declare_parameters
-from .joint_state_cdr import JointStateDecodeError, JointStateDecoder
-from .polled_subscription import PolledSubscription
-from .ros_arm_config import PUBLISHER_HISTORY, declare_arm_config, limb_qos, set_stamp, spin_node
-from .safety import DROP_REASONS, InvalidLimbState
+from .controller_parameters import WRENCH_ESTIMATOR_PARAMETERS
+from .joint_state_cdr import JointStateDecoder
+from .ros.diagnostics import OK, WARN, create_diagnostics_publisher, diagnostic_array
+from .ros.drops import InputDrops
+from .ros.parameters import declare_arm_config, declare_parameters
+from .ros.polled_subscription import PolledSubscription
+from .ros.qos import PUBLISHER_HISTORY, limb_qos
+from .ros.spin import spin_node
+from .ros.stamps import set_stamp
 
 BATCH_QUEUE = 1000  # limb_states held between batches [messages]
 
@@ -46,7 +48,7 @@ class WrenchEstimatorNode(Node):
         self._wrench.header.frame_id = values["frame_id"]
         self._pose_pub = self.create_publisher(PoseStamped, "ee_pose", limb_qos(PUBLISHER_HISTORY))
         self._wrench_pub = self.create_publisher(WrenchStamped, "ee_wrench", limb_qos(PUBLISHER_HISTORY))
-        self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self._diag_pub = create_diagnostics_publisher(self)
         self._batched = None
         if values["batch_period"] > 0.0:
             # a second of 1 kHz input: headroom for a late timer on a busy machine
@@ -56,9 +58,8 @@ class WrenchEstimatorNode(Node):
             self.create_subscription(JointState, "limb_states", self._on_limb_states, limb_qos(), raw=True)
         self.create_timer(values["diagnostics_period"], self._publish_diagnostics)
         self._published = 0
-        self._drops = dict.fromkeys(DROP_REASONS, 0)
+        self._drops = InputDrops()
         self._drops_reported = 0
-        self._last_drop = ""
 
     def _on_batch(self) -> None:
         for data, _info in self._batched.take_all():
@@ -70,17 +71,10 @@ class WrenchEstimatorNode(Node):
         super().destroy_node()
 
     def _on_limb_states(self, data: bytes) -> None:
-        try:
-            msg = self._decode(data)
-            (x, y, theta), (fx, fy, mz) = self._estimator.from_limb_state(msg.name, msg.position, msg.effort)
-        except JointStateDecodeError as exc:
-            self._drops["malformed"] += 1
-            self._last_drop = str(exc)
+        accepted = self._drops.accept(data, self._decode, self._pose_and_wrench)
+        if accepted is None:
             return
-        except InvalidLimbState as exc:
-            self._drops[exc.kind] += 1
-            self._last_drop = str(exc)
-            return
+        msg, ((x, y, theta), (fx, fy, mz)) = accepted
         pose = self._pose
         set_stamp(pose.header, msg.stamp_ns)
         p, q = pose.pose.position, pose.pose.orientation
@@ -93,26 +87,25 @@ class WrenchEstimatorNode(Node):
         self._wrench_pub.publish(wrench)
         self._published += 1
 
+    def _pose_and_wrench(self, msg):
+        return self._estimator.from_limb_state(msg.name, msg.position, msg.effort)
+
     def _publish_diagnostics(self) -> None:
-        dropped = sum(self._drops.values())
+        dropped = self._drops.total
         new = dropped - self._drops_reported
         self._drops_reported = dropped
         if new:
-            level, message = DiagnosticStatus.WARN, f"{new} limb states dropped since the last report: {self._last_drop}"
+            level, message = WARN, f"{new} limb states dropped since the last report: {self._drops.last}"
         else:
-            level, message = DiagnosticStatus.OK, "running"
-        values = [KeyValue(key="published", value=str(self._published)),
-                  KeyValue(key="dropped_inputs", value=str(dropped))]
-        values += [KeyValue(key=f"dropped.{kind}", value=str(n)) for kind, n in self._drops.items()]
-        status = DiagnosticStatus(level=level, name=f"{self.get_name()}: pose and wrench", message=message,
-                                  hardware_id="compliant_arm", values=values)
-        header = Header(stamp=self.get_clock().now().to_msg())
-        self._diag_pub.publish(DiagnosticArray(header=header, status=[status]))
+            level, message = OK, "running"
+        values = {"published": str(self._published), "dropped_inputs": str(dropped)}
+        values.update({f"dropped.{kind}": str(n) for kind, n in self._drops.counts.items()})
+        self._diag_pub.publish(diagnostic_array(self, "pose and wrench", level, message, values))
 
 
-def main(args=None) -> None:
-    sys.exit(spin_node(WrenchEstimatorNode, args))
+def main(args=None) -> int:
+    return spin_node(WrenchEstimatorNode, args, "wrench_estimator")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -10,7 +10,7 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from compliant_arm_control.joint_state_cdr import decode_joint_state  # noqa: E402
-from compliant_arm_control.polled_subscription import PolledSubscription  # noqa: E402
+from compliant_arm_control.ros.polled_subscription import PolledSubscription  # noqa: E402
 
 
 def _qos(depth):

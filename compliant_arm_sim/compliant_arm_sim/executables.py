@@ -1,11 +1,22 @@
-"""console_scripts of compliant_arm_sim: process settings first, then the node (imported late, so numpy
-loads after them)."""
+"""console_scripts of compliant_arm_sim: stop handlers, process settings and the command line first
+(compliant_arm_control.executables.prepare_node_process), then the node."""
 from __future__ import annotations
 
-from compliant_arm_control.process_settings import use_one_blas_thread
+from compliant_arm_control.executables import prepare_node_process
 
 
-def limb_driver() -> int | None:
-    use_one_blas_thread()
+def _describe_limb_driver():
+    from compliant_arm_control.arm_config import ArmConfig
+    from compliant_arm_control.arm_parameters import arm_parameter_specs
+    from compliant_arm_control.ros.node_cli import module_summary
+
+    from .driver_parameters import limb_driver_parameter_specs
+
+    specs = (*limb_driver_parameter_specs(ArmConfig.default()), *arm_parameter_specs())
+    return module_summary("compliant_arm_sim.limb_driver_node"), specs
+
+
+def limb_driver() -> int:
+    prepare_node_process("limb_driver", _describe_limb_driver)
     from .limb_driver_node import main
     return main()

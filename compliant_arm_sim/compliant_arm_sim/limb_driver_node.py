@@ -25,26 +25,28 @@ consecutive limb_states stamps are exactly one step apart.
 
 from __future__ import annotations
 
-import gc
 import math
 import sys
 import time
 
-import rclpy
-from builtin_interfaces.msg import Time
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rcl_interfaces.msg import SetParametersResult
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
-from compliant_arm_control.arm_config import ArmConfigError
-from compliant_arm_control.controller_parameters import declare_parameters
 from compliant_arm_control.joint_state_cdr import JointStateDecodeError, JointStateDecoder, JointStateEncoder
-from compliant_arm_control.polled_subscription import PolledSubscription
-from compliant_arm_control.ros_arm_config import declare_arm_config
+from compliant_arm_control.ros.diagnostics import (
+    ERROR,
+    OK,
+    WARN,
+    create_diagnostics_publisher,
+    diagnostic_array,
+)
+from compliant_arm_control.ros.parameters import declare_arm_config, declare_parameters
+from compliant_arm_control.ros.polled_subscription import PolledSubscription
+from compliant_arm_control.ros.spin import spin_node
+from compliant_arm_control.ros.stamps import time_from_ns
 
 from .driver_core import LIMB_NAMES, Pacer, TimingMonitor, parse_setpoints, parse_wrench
 from .driver_parameters import ENVIRONMENT_PARAMETERS, limb_driver_parameter_specs
@@ -52,21 +54,15 @@ from .environment import EnvironmentConfigError, EnvironmentSettings
 from .sensors import SensorSettings
 from .simulator import SimulationError, Simulator
 
-# DiagnosticStatus levels as integers (the message constants are bytes)
-OK, WARN, ERROR = 0, 1, 2
 # limb_states publisher history [messages]; other topics keep depth 10
 STATES_HISTORY = 100
-
-
-def _stamp(nanoseconds: int) -> Time:
-    return Time(sec=nanoseconds // 1_000_000_000, nanosec=nanoseconds % 1_000_000_000)
 
 
 class LimbDriver(Node):
     """Thin ROS wrapper around compliant_arm_sim.simulator.Simulator."""
 
-    def __init__(self) -> None:
-        super().__init__("limb_driver")
+    def __init__(self, **kwargs) -> None:
+        super().__init__("limb_driver", **kwargs)
         self.config = declare_arm_config(self)
         values = declare_parameters(self, limb_driver_parameter_specs(self.config))
         self.env_settings = EnvironmentSettings.from_parameters({k: values[k] for k in ENVIRONMENT_PARAMETERS})
@@ -91,7 +87,7 @@ class LimbDriver(Node):
         self.states_pub = self.create_publisher(
             JointState, "limb_states", QoSProfile(depth=STATES_HISTORY, reliability=ReliabilityPolicy.RELIABLE))
         self.pose_pub = self.create_publisher(PoseStamped, "sim/ee_pose", qos)
-        self.diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.diag_pub = create_diagnostics_publisher(self)
         self._setpoints = PolledSubscription(self, JointState, "actuator_setpoints", qos, raw=True)
         self._decode_setpoints = JointStateDecoder()
         self.create_subscription(WrenchStamped, "sim/external_wrench", self._on_wrench, qos)
@@ -104,8 +100,9 @@ class LimbDriver(Node):
         self._start_ros_ns = self.get_clock().now().nanoseconds
         self.pacer = Pacer(self.period, time.monotonic(), values["max_catch_up_steps"])
         self.timing = TimingMonitor(self.period, window=max(100, int(2.0 / self.period)))
-        self.create_timer(self.period, self._tick)
-        self.create_timer(values["diagnostics_period"], self._diagnostics_tick)
+        # the context stays valid while callbacks run: ros.spin stops the loop before shutting it down
+        self.create_timer(self.period, self._run_due_steps)
+        self.create_timer(values["diagnostics_period"], self._publish_diagnostics)
         self.get_logger().info(
             f"limb_driver: {1.0 / self.period:.0f} Hz, mode {self.env_settings.mode}, "
             f"{self.substeps} RK4 substep(s), arm home {self.config.geometry.home_pose.tolist()}")
@@ -119,20 +116,6 @@ class LimbDriver(Node):
                          environment=self.env_settings)
 
     # --- loop ---------------------------------------------------------------------------------------
-    def _tick(self) -> None:
-        self._unless_shutting_down(self._run_due_steps)
-
-    def _diagnostics_tick(self) -> None:
-        self._unless_shutting_down(self._publish_diagnostics)
-
-    def _unless_shutting_down(self, work) -> None:
-        try:
-            work()
-        except Exception:
-            # Ctrl-C invalidates the context (and its publishers) while a timer callback may be running
-            if self.context.ok():
-                raise
-
     def _run_due_steps(self) -> None:
         count = self.pacer.due(time.monotonic())
         if count:
@@ -163,7 +146,7 @@ class LimbDriver(Node):
     def _publish_pose(self, stamp_ns: int) -> None:
         x, y, th = self.sim.pose
         msg = self._pose_msg
-        msg.header.stamp = _stamp(stamp_ns)
+        msg.header.stamp = time_from_ns(stamp_ns)
         msg.pose.position.x = x
         msg.pose.position.y = y
         msg.pose.orientation.z = math.sin(0.5 * th)
@@ -233,7 +216,6 @@ class LimbDriver(Node):
     def _publish_diagnostics(self) -> None:
         timing = self.timing.summary()
         target = 1.0 / self.period
-        status = DiagnosticStatus(name=f"{self.get_name()}: simulation", hardware_id="compliant_arm_sim")
         level, problems = OK, []
         if self.last_fault:
             level = ERROR
@@ -246,8 +228,7 @@ class LimbDriver(Node):
             level = max(level, WARN)
             problems.append(f"{refused - self._refused_at_last_report} input(s) refused: {self.last_rejection}")
         self._refused_at_last_report = refused
-        status.level = bytes([level])
-        status.message = "; ".join(problems) or f"running, mode {self.env_settings.mode}"
+        message = "; ".join(problems) or f"running, mode {self.env_settings.mode}"
         values = {
             "mode": self.env_settings.mode,
             "sim_time": f"{self.sim.t:.3f}",
@@ -266,40 +247,12 @@ class LimbDriver(Node):
             "stroke_saturated": ", ".join(str(b).lower() for b in self.stroke_saturated),
             "external_wrench": ", ".join(f"{v:.4g}" for v in self.sim.external_wrench),
         }
-        status.values = [KeyValue(key=k, value=v) for k, v in values.items()]
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self.diag_pub.publish(array)
+        self.diag_pub.publish(diagnostic_array(self, "simulation", level, message, values, "compliant_arm_sim"))
 
 
 def main(args=None) -> int:
-    """Run limb_driver until Ctrl-C; exit code 2 on a configuration error."""
-    from rclpy.experimental import EventsExecutor
-
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = LimbDriver()
-        executor = EventsExecutor()
-        executor.add_node(node)
-        # Move what start-up allocated out of the collector's reach: a full collection of it takes
-        # longer than a 1 ms step (the control nodes do the same in spin_node).
-        gc.collect()
-        gc.freeze()
-        # spin_once in a Python loop: EventsExecutor.spin() does not return on SIGINT (rclpy 7.1)
-        while rclpy.ok():
-            executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (ArmConfigError, EnvironmentConfigError, ValueError) as exc:
-        print(f"limb_driver: configuration error: {exc}", file=sys.stderr)
-        code = 2
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    """Run limb_driver until SIGINT/SIGTERM (exit 0); exit code 2 on a configuration error."""
+    return spin_node(LimbDriver, args, "limb_driver")
 
 
 if __name__ == "__main__":
