@@ -82,7 +82,7 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     if args.output.endswith(".mcap") and (args.max_bag_size or args.max_bag_duration):
         parser.error(f"argument -o/--output: {args.output} is one file; splitting (-b, -d) needs a bag directory "
                      "(a name without .mcap)")
-    problem = output_problem(Path(args.output))
+    problem = output_problem(Path(args.output)) if args.output.strip() else "the path is empty"
     if problem:
         parser.error(f"argument -o/--output: {problem}")
     return args
@@ -90,14 +90,17 @@ def parse_args(argv: Sequence[str]) -> argparse.Namespace:
 
 def output_problem(path: Path) -> str | None:
     """Why a bag cannot be written at `path` (None when it can, as far as can be told before writing)."""
-    if not str(path):
-        return "the path is empty"
     resolved = path.expanduser().resolve()
     for root in VIRTUAL_FILE_SYSTEMS:
         if resolved == root or root in resolved.parents:
             return f"{path} is under {root}, a kernel file system that cannot hold a bag"
-    if path.exists() and path.suffix != ".mcap" and not path.is_dir():
-        return f"{path} exists and is not a directory"
+    if path.suffix == ".mcap" and path.exists():
+        return f"{path} exists already; not overwriting a bag"
+    if path.suffix != ".mcap" and path.exists():
+        if not path.is_dir():
+            return f"{path} exists and is not a directory"
+        if any(path.iterdir()):
+            return f"{path} is a directory that is not empty; not overwriting a bag"
     ancestor = resolved if path.suffix != ".mcap" else resolved.parent
     while not ancestor.exists():
         ancestor = ancestor.parent

@@ -78,7 +78,9 @@ def _override_refusal(spec: ParameterSpec, given: Any, wrong_type: bool, rclpy_r
     if given is None:
         return f"parameter {spec.name} refused ({rclpy_reason}). Accepted: {accepted_values(spec)}."
     plain = _plain(given)
-    reason = (_type_reason(spec, plain) if wrong_type else None) or check_value(spec, plain) or rclpy_reason
+    if wrong_type:
+        return f"parameter {spec.name} = {_shown(plain)} refused: {_type_reason(spec, plain)}"
+    reason = check_value(spec, plain) or rclpy_reason
     return f"parameter {spec.name} = {_shown(plain)} refused: {reason} Accepted: {accepted_values(spec)}."
 
 
@@ -92,6 +94,8 @@ def _type_reason(spec: ParameterSpec, value: Any) -> str:
 
 
 def _shown(value: Any) -> str:
+    if value is None:
+        return "(no value)"
     if isinstance(value, float) and not math.isfinite(value):
         return str(value)
     return repr(value) if isinstance(value, str) else str(value)

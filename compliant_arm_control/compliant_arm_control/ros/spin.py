@@ -6,7 +6,10 @@ update), 2 when a node's configuration is refused (one line on stderr naming the
 from __future__ import annotations
 
 import gc
+import os
+import re
 import sys
+import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
@@ -69,14 +72,50 @@ def spin_nodes(factories: Sequence[tuple[str, Callable[[], Any]]], args: list[st
 
 def _init(args: list[str] | None, label: str) -> bool:
     """rclpy.init without rclpy's signal handlers (ours only set the stop request); False (and one
-    line on stderr) when the ROS arguments do not parse."""
-    try:
-        rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
-    except _rclpy.RCLError as exc:
-        reason = str(exc).strip().splitlines()[0] if str(exc).strip() else "cannot parse them"
-        print(f"{label}: invalid --ros-args: {reason}", file=sys.stderr)
-        return False
-    return True
+    line on stderr) when the ROS arguments do not parse. rcl logs its own line about a parse failure
+    before raising: what it writes to stderr during init is held back and shown only if init succeeds."""
+    failure = None
+    with _HeldStderr() as held:
+        try:
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+        except _rclpy.RCLError as exc:
+            held.discard()
+            failure = _rcl_reason(str(exc))
+    if failure is not None:
+        print(f"{label}: invalid --ros-args: {failure}", file=sys.stderr)
+    return failure is None
+
+
+def _rcl_reason(text: str) -> str:
+    """rcl's error text without the source locations and the generic prefix."""
+    text = re.sub(r",? at /\S+:\d+", "", text.strip().splitlines()[0] if text.strip() else "cannot parse them")
+    return text.removeprefix("failed to initialize rcl: ")
+
+
+class _HeldStderr:
+    """Redirect file descriptor 2 (C code's stderr too) to a temporary file; replay it on exit unless
+    discarded."""
+
+    def __enter__(self) -> _HeldStderr:
+        sys.stderr.flush()
+        self._file = tempfile.TemporaryFile()
+        self._saved = os.dup(2)
+        os.dup2(self._file.fileno(), 2)
+        self._replay = True
+        return self
+
+    def discard(self) -> None:
+        self._replay = False
+
+    def __exit__(self, *_exc) -> None:
+        sys.stderr.flush()
+        os.dup2(self._saved, 2)
+        os.close(self._saved)
+        if self._replay:
+            self._file.seek(0)
+            sys.stderr.buffer.write(self._file.read())
+            sys.stderr.flush()
+        self._file.close()
 
 
 def _spin_until_stopped(nodes: Sequence[Any], stop: StopRequest) -> None:
