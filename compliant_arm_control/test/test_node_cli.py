@@ -9,8 +9,8 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
-import suite_processes
 
+import suite_processes
 from compliant_arm_analysis import recorder_node
 from compliant_arm_control.arm_parameters import arm_parameter_specs
 from compliant_arm_control.controller_parameters import (
