@@ -50,7 +50,7 @@ def assert_one_line_error(done: subprocess.CompletedProcess, *words: str) -> Non
 
 def test_help_lists_every_parameter_with_units_and_range_and_starts_nothing():
     results = run_all([(node, flag) for node in NODES for flag in ("--help", "-h")])
-    for (node, flag), done in zip([(n, f) for n in NODES for f in ("--help", "-h")], results):
+    for (node, flag), done in zip([(n, f) for n in NODES for f in ("--help", "-h")], results, strict=True):
         assert done.returncode == 0, (node, flag, done.stderr)
         assert done.stderr == "", (node, done.stderr)  # no ROS log line: no node started
         assert done.stdout.startswith(f"usage: {node} [--ros-args"), done.stdout[:200]
@@ -66,7 +66,7 @@ def test_help_lists_every_parameter_with_units_and_range_and_starts_nothing():
 def test_a_node_refuses_arguments_that_are_not_ros_arguments():
     cases = [(node, arg) for node in NODES for arg in ("--bogus", "extra")]
     cases += [("limb_driver", "--ros-args", "-p", "rate:=500.0", "--", "stray")]
-    for case, done in zip(cases, run_all(cases)):
+    for case, done in zip(cases, run_all(cases), strict=True):
         assert_one_line_error(done, case[0], "unrecognised argument", repr(case[-1]))
 
 
@@ -102,7 +102,7 @@ def test_invalid_overrides_of_the_other_nodes(tmp_path):
     expected = [("batch_period = -1.0",), ("status_rate = 0.0",), ("min_samples = 'many'",),
                 ("cartesian_stiffness",), ("invalid --ros-args", "bad.yaml"), ("invalid --ros-args", "missing.yaml"),
                 ("invalid --ros-args", "-p")]
-    for case, done, words in zip(cases, run_all(cases), expected):
+    for case, done, words in zip(cases, run_all(cases), expected, strict=True):
         assert_one_line_error(done, case[0], *words)
 
 
@@ -141,7 +141,7 @@ def test_recorder_refuses_outputs_it_cannot_write(tmp_path):
         (["-a", "limb_states"], "not both"),
     ]
     results = run_all([("recorder", *args) for args, _ in cases])
-    for (args, words), done in zip(cases, results):
+    for (args, words), done in zip(cases, results, strict=True):
         assert_one_line_error(done, "recorder", words)
         assert "split_duration_s" not in done.stderr
 
