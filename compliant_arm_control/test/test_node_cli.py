@@ -141,7 +141,7 @@ def test_recorder_refuses_outputs_it_cannot_write(tmp_path):
         (["-a", "limb_states"], "not both"),
     ]
     results = run_all([("recorder", *args) for args, _ in cases])
-    for (args, words), done in zip(cases, results, strict=True):
+    for (_args, words), done in zip(cases, results, strict=True):
         assert_one_line_error(done, "recorder", words)
         assert "split_duration_s" not in done.stderr
 
