@@ -1,59 +1,147 @@
 """`param get|set|list NODE [NAME [VALUE]]`: the `ros2 param` commands for machines without ros2cli.
 
 Talks to a node's standard parameter services, exactly as `ros2 param` does. VALUE is YAML, as in
-`ros2 param set`; integers are widened to doubles when the parameter is declared as a double (array),
-so `"[175, 0, 0, 0, 350, 0, 0, 0, 22.6]"` works for `cartesian_stiffness`.
-Exit codes: 0 done, 1 refused by the node (its reason is printed), 2 usage error or node not found.
+`ros2 param set`, with numbers read as a user writes them: `nan`, `-inf`, `1e12`, `.5` and lists of
+them are numbers where the node declared a double (array) (YAML 1.1 would read some as strings), and
+integers are widened to doubles there, so `"[175, 0, 0, 0, 350, 0, 0, 0, 22.6]"` works for
+`cartesian_stiffness`.
+Exit codes: 0 done, 1 refused by the node (its reason is printed), 2 usage error, node not found, or
+no such parameter.
 """
 from __future__ import annotations
 
-import argparse
+import re
 import sys
 
 import yaml
+
+from .ros.node_cli import OneLineArgumentParser, finite_number
 
 PARAMETER_TYPE_NAMES = {
     1: "bool", 2: "integer", 3: "double", 4: "string", 5: "byte array",
     6: "bool array", 7: "integer array", 8: "double array", 9: "string array",
 }
+DOUBLE, DOUBLE_ARRAY = 3, 8
+NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-\.?(inf|infinity|nan)$", re.IGNORECASE)
 
 
-def parse_value(text: str, declared_type: int | None):
-    """YAML text -> Python value, widened to float where the node declared a double (array)."""
-    try:
-        value = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ValueError(f"VALUE is not valid YAML: {exc}") from None
-    if declared_type == 3 and isinstance(value, int) and not isinstance(value, bool):
+class ParamError(Exception):
+    """A usage problem: printed as one line, exit 2."""
+
+
+def _as_double(value):
+    """A number as the user wrote it -> float; anything else unchanged (the node then says what it wants)."""
+    if isinstance(value, bool):
+        return value
+    if isinstance(value, int):
         return float(value)
-    if declared_type == 8 and isinstance(value, list):
-        if all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in value):
-            return [float(v) for v in value]
+    if isinstance(value, str):
+        try:
+            return float(value.strip().replace(".inf", "inf").replace(".nan", "nan"))
+        except ValueError:
+            return value
     return value
 
 
-def _build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="param", description=__doc__.split("\n\n")[0])
+def parse_value(text: str, declared_type: int | None):
+    """YAML text -> Python value; numbers as written become floats where the node declared a double (array)."""
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        reason = str(exc).splitlines()[0]
+        raise ValueError(f"VALUE {text!r} is not valid YAML ({reason})") from None
+    if declared_type == DOUBLE:
+        return _as_double(value)
+    if declared_type == DOUBLE_ARRAY and isinstance(value, list):
+        return [_as_double(v) for v in value]
+    return value
+
+
+def _build_parser() -> OneLineArgumentParser:
+    parser = OneLineArgumentParser(prog="param", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     for name, extra in (("list", ()), ("get", ("name",)), ("set", ("name", "value"))):
         p = sub.add_parser(name)
+        # VALUE may be -inf, -1e12 or -.5: a value, not an option (argparse's own pattern knows only -1, -1.5)
+        p._negative_number_matcher = NEGATIVE_NUMBER
         p.add_argument("node", help="node name, e.g. /stiffness_controller")
         for arg in extra:
             p.add_argument(arg)
-    parser.add_argument("--timeout", type=float, default=5.0, help="seconds to wait for the node [5]")
+    parser.add_argument("--timeout", type=finite_number(float, positive=True), default=5.0,
+                        help="seconds to wait for the node [5]")
     return parser
 
 
 def _wait(rclpy, node, future, timeout):
     rclpy.spin_until_future_complete(node, future, timeout_sec=timeout)
     if not future.done():
-        raise TimeoutError("no answer from the node's parameter service")
+        raise ParamError("no answer from the node's parameter service")
     return future.result()
+
+
+class _Session:
+    """The node's parameter services, through a client node of our own."""
+
+    def __init__(self, rclpy, node, client, args):
+        self.rclpy, self.node, self.client, self.args = rclpy, node, client, args
+
+    def call(self, future):
+        return _wait(self.rclpy, self.node, future, self.args.timeout)
+
+    def names(self) -> list[str]:
+        return sorted(self.call(self.client.list_parameters()).result.names)
+
+    def require_declared(self, name: str) -> None:
+        names = self.names()
+        if name not in names:
+            raise ParamError(f"{self.args.node} has no parameter {name!r} (not declared); it declares: "
+                             + ", ".join(names))
+
+
+def _list(session: _Session) -> int:
+    for name in session.names():
+        print(name)
+    return 0
+
+
+def _get(session: _Session) -> int:
+    from rclpy.parameter import parameter_value_to_python
+
+    name = session.args.name
+    values = session.call(session.client.get_parameters([name])).values
+    if not values or values[0].type == 0:
+        session.require_declared(name)  # raises with the list of names
+        raise ParamError(f"{session.args.node} has no value for {name!r}")
+    value = values[0]
+    print(f"{PARAMETER_TYPE_NAMES.get(value.type, value.type)} value is: {parameter_value_to_python(value)}")
+    return 0
+
+
+def _set(session: _Session) -> int:
+    from rclpy.parameter import Parameter
+
+    name = session.args.name
+    session.require_declared(name)
+    described = session.call(session.client.describe_parameters([name]))
+    declared = described.descriptors[0].type if described.descriptors else None
+    try:
+        value = parse_value(session.args.value, declared)
+        parameter = Parameter(name, value=value)
+    except ValueError as exc:
+        raise ParamError(str(exc)) from None
+    except TypeError:
+        raise ParamError(f"VALUE {session.args.value!r} is not a parameter value (a number, string, bool, or a "
+                         f"list of one kind of them); {name} is a {PARAMETER_TYPE_NAMES.get(declared, 'value')}") from None
+    outcome = session.call(session.client.set_parameters([parameter])).results[0]
+    if outcome.successful:
+        print("Set parameter successful")
+        return 0
+    print(f"Setting parameter {name} = {session.args.value} failed: {outcome.reason}", file=sys.stderr)
+    return 1
 
 
 def run(args) -> int:
     import rclpy
-    from rclpy.parameter import Parameter, parameter_value_to_python
     from rclpy.parameter_client import AsyncParameterClient
 
     rclpy.init()
@@ -61,39 +149,12 @@ def run(args) -> int:
     try:
         client = AsyncParameterClient(node, args.node)
         if not client.wait_for_services(timeout_sec=args.timeout):
-            print(f"param: node {args.node} not found (no parameter services within {args.timeout} s)",
-                  file=sys.stderr)
-            return 2
-        if args.command == "list":
-            result = _wait(rclpy, node, client.list_parameters(), args.timeout)
-            for name in sorted(result.result.names):
-                print(name)
-            return 0
-        if args.command == "get":
-            result = _wait(rclpy, node, client.get_parameters([args.name]), args.timeout)
-            value = result.values[0]
-            if value.type == 0:
-                print(f"param: {args.node} has no parameter {args.name}", file=sys.stderr)
-                return 2
-            print(f"{PARAMETER_TYPE_NAMES.get(value.type, value.type)} value is: "
-                  f"{parameter_value_to_python(value)}")
-            return 0
-        described = _wait(rclpy, node, client.describe_parameters([args.name]), args.timeout)
-        declared = described.descriptors[0].type if described.descriptors else None
-        try:
-            value = parse_value(args.value, declared)
-        except ValueError as exc:
-            print(f"param: {exc}", file=sys.stderr)
-            return 2
-        result = _wait(rclpy, node, client.set_parameters([Parameter(args.name, value=value)]), args.timeout)
-        outcome = result.results[0]
-        if outcome.successful:
-            print("Set parameter successful")
-            return 0
-        print(f"Setting parameter failed: {outcome.reason}", file=sys.stderr)
-        return 1
-    except TimeoutError as exc:
-        print(f"param: {args.node}: {exc}", file=sys.stderr)
+            raise ParamError(f"node {args.node} not found (no parameter services within {args.timeout} s)")
+        session = _Session(rclpy, node, client, args)
+        return {"list": _list, "get": _get, "set": _set}[args.command](session)
+    except ParamError as exc:
+        print(f"param: {args.node}: {exc}" if not str(exc).startswith("node ") else f"param: {exc}",
+              file=sys.stderr)
         return 2
     finally:
         node.destroy_node()
@@ -102,7 +163,10 @@ def run(args) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     args = _build_parser().parse_args(argv)
-    return run(args)
+    try:
+        return run(args)
+    except KeyboardInterrupt:
+        return 130
 
 
 if __name__ == "__main__":
