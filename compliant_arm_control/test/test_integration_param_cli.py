@@ -7,8 +7,8 @@ from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 import pytest
-import suite_processes
 
+import suite_processes
 from compliant_arm_control.param_cli import parse_value
 
 ROOT = Path(__file__).resolve().parents[2]
