@@ -1,14 +1,10 @@
 """console_scripts of compliant_arm_analysis that run as nodes: stop handlers and process settings
-first, then the node (imported late, so numpy loads after them). The offline tools (identify,
-stack_stiffness) keep numpy's default threads."""
+first (compliant_arm_control.executables.run_node_executable), then the node. The offline tools
+(identify, stack_stiffness) keep numpy's default threads."""
 from __future__ import annotations
 
-from compliant_arm_control.process_settings import use_one_blas_thread
-from compliant_arm_control.ros.shutdown import stop_on_signals
+from compliant_arm_control.executables import run_node_executable
 
 
 def recorder() -> int:
-    stop_on_signals()
-    use_one_blas_thread()
-    from .recorder_node import main
-    return main()
+    return run_node_executable("recorder", "compliant_arm_analysis.recorder_node", None)

@@ -27,6 +27,7 @@ from datetime import datetime
 from pathlib import Path
 from typing import Any
 
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -201,14 +202,22 @@ class RecorderNode(Node):
     """The `recorder` node: opens the bag, records until stopped, closes the bag when destroyed."""
 
     def __init__(self, args: argparse.Namespace, **kwargs) -> None:
-        # the bag first: a path it cannot write is a configuration error before any ROS entity exists
+        super().__init__("recorder", **kwargs)
+        topics = None if args.all else [self._resolved(t) for t in args.topics]
+        # a bag directory only once the topics are known good: a refused command line leaves no file
         self.writer = Ros2BagWriter(args.output, compression=args.compression, chunk_size=args.chunk_size,
                                     split_size_bytes=args.max_bag_size or None,
                                     split_duration_s=args.max_bag_duration or None)
-        super().__init__("recorder", **kwargs)
-        self.recorder = Recorder(self, self.writer, None if args.all else args.topics, args.flush_interval)
+        self.recorder = Recorder(self, self.writer, topics, args.flush_interval)
         print(f"recorder: recording to {self.writer.path}; topics: "
               f"{'all' if args.all else ' '.join(args.topics)}", flush=True)
+
+    def _resolved(self, topic: str) -> str:
+        try:
+            return self.resolve_topic_name(topic)
+        except _rclpy.RCLError as exc:
+            reason = str(exc).split(": ", 1)[-1].split(", at ")[0]
+            raise ValueError(f"{topic!r} is not a valid topic name: {reason}") from None
 
     def destroy_node(self) -> None:
         self.recorder.close()

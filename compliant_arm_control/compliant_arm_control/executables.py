@@ -1,23 +1,34 @@
 """console_scripts of compliant_arm_control. First the stop handlers (a signal during start-up then
 stops the node cleanly), then the process settings, then the command line (`--help` and bad
-arguments answer before ROS loads), then the node (imported late, so numpy loads after the settings)."""
+arguments answer before ROS loads), then the node (imported late, so numpy loads after the settings).
+At the end the stop signals are ignored, so one arriving while the interpreter finalises cannot
+replace the node's exit code."""
 from __future__ import annotations
 
+import importlib
 from collections.abc import Callable, Iterable
 
 from .process_settings import use_one_blas_thread
 from .ros.node_cli import check_node_arguments, module_summary
-from .ros.shutdown import stop_on_signals
+from .ros.shutdown import ignore_signals_from_now, stop_on_signals
+
+Describe = Callable[[], tuple[str, Iterable]]
 
 
-def prepare_node_process(name: str, describe: Callable[[], tuple[str, Iterable]]) -> None:
-    """What every node executable does before it imports its node: see the module docstring."""
+def run_node_executable(name: str, main_module: str, describe: Describe | None) -> int:
+    """What every node executable does: see the module docstring. `describe` is None for an
+    executable that parses its own command line (the recorder)."""
     stop_on_signals()
-    use_one_blas_thread()
-    check_node_arguments(name, describe)
+    try:
+        use_one_blas_thread()
+        if describe is not None:
+            check_node_arguments(name, describe)
+        return importlib.import_module(main_module).main()
+    finally:
+        ignore_signals_from_now()
 
 
-def _describe(module: str, table: str) -> Callable[[], tuple[str, Iterable]]:
+def _describe(module: str, table: str) -> Describe:
     def describe() -> tuple[str, Iterable]:
         from . import controller_parameters
         from .arm_parameters import arm_parameter_specs
@@ -27,21 +38,15 @@ def _describe(module: str, table: str) -> Callable[[], tuple[str, Iterable]]:
 
 
 def wrench_estimator() -> int:
-    prepare_node_process("wrench_estimator", _describe(
-        "compliant_arm_control.wrench_estimator_node", "WRENCH_ESTIMATOR_PARAMETERS"))
-    from .wrench_estimator_node import main
-    return main()
+    module = "compliant_arm_control.wrench_estimator_node"
+    return run_node_executable("wrench_estimator", module, _describe(module, "WRENCH_ESTIMATOR_PARAMETERS"))
 
 
 def stiffness_controller() -> int:
-    prepare_node_process("stiffness_controller", _describe(
-        "compliant_arm_control.stiffness_controller_node", "STIFFNESS_CONTROLLER_PARAMETERS"))
-    from .stiffness_controller_node import main
-    return main()
+    module = "compliant_arm_control.stiffness_controller_node"
+    return run_node_executable("stiffness_controller", module, _describe(module, "STIFFNESS_CONTROLLER_PARAMETERS"))
 
 
 def stiffness_estimator() -> int:
-    prepare_node_process("stiffness_estimator", _describe(
-        "compliant_arm_control.stiffness_estimator_node", "STIFFNESS_ESTIMATOR_PARAMETERS"))
-    from .stiffness_estimator_node import main
-    return main()
+    module = "compliant_arm_control.stiffness_estimator_node"
+    return run_node_executable("stiffness_estimator", module, _describe(module, "STIFFNESS_ESTIMATOR_PARAMETERS"))

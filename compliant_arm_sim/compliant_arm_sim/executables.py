@@ -1,11 +1,12 @@
 """console_scripts of compliant_arm_sim: stop handlers, process settings and the command line first
-(compliant_arm_control.executables.prepare_node_process), then the node."""
+(compliant_arm_control.executables.run_node_executable), then the node."""
 from __future__ import annotations
 
-from compliant_arm_control.executables import prepare_node_process
+from compliant_arm_control.executables import run_node_executable
 
 
-def _describe_limb_driver():
+def describe_limb_driver():
+    """limb_driver's summary and parameter specs, for `--help`."""
     from compliant_arm_control.arm_config import ArmConfig
     from compliant_arm_control.arm_parameters import arm_parameter_specs
     from compliant_arm_control.ros.node_cli import module_summary
@@ -17,6 +18,4 @@ def _describe_limb_driver():
 
 
 def limb_driver() -> int:
-    prepare_node_process("limb_driver", _describe_limb_driver)
-    from .limb_driver_node import main
-    return main()
+    return run_node_executable("limb_driver", "compliant_arm_sim.limb_driver_node", describe_limb_driver)

@@ -6,7 +6,13 @@ import math
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
 from rclpy.exceptions import InvalidParameterTypeException, ParameterException
 
 from ..arm_config import ArmConfig
@@ -115,3 +121,17 @@ def declare_arm_config(node: Any) -> ArmConfig:
     """
     values = declare_parameters(node, arm_parameter_specs())
     return ArmConfig.from_parameters({name[len("arm."):]: value for name, value in values.items()})
+
+
+def refuse_undeclared_names(node: Any) -> None:
+    """Refuse updates of names the node never declared. rclpy 7.1 checks with `any(names)`, so a
+    parameter named '' passes its check and is stored; this callback, added last, runs first
+    (rclpy calls the newest callback first and stops at a refusal)."""
+    def check(parameters) -> SetParametersResult:
+        for p in parameters:
+            if not node.has_parameter(p.name):
+                return SetParametersResult(successful=False, reason=(
+                    f"parameter {p.name!r} is not declared by {node.get_fully_qualified_name()} "
+                    f"(`param list {node.get_fully_qualified_name()}` shows what is)"))
+        return SetParametersResult(successful=True)
+    node.add_on_set_parameters_callback(check)

@@ -42,3 +42,11 @@ STOP = StopRequest()
 def stop_on_signals() -> StopRequest:
     """Install the process's stop handlers for SIGINT and SIGTERM and return the request."""
     return STOP.install()
+
+
+def ignore_signals_from_now() -> None:
+    """Ignore SIGINT/SIGTERM while the interpreter finalises: it restores the default actions of the
+    signals Python handled, so a signal in the last milliseconds would kill the process (exit -2)
+    instead of letting it return its own exit code."""
+    for sig in STOP_SIGNALS:
+        signal.signal(sig, signal.SIG_IGN)

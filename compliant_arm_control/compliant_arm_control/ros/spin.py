@@ -20,6 +20,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
 
+from .parameters import refuse_undeclared_names
 from .shutdown import StopRequest, stop_on_signals
 
 # What a node's constructor raises for a configuration it refuses (ArmConfigError,
@@ -58,6 +59,7 @@ def spin_nodes(factories: Sequence[tuple[str, Callable[[], Any]]], args: list[st
                 return 0
             try:
                 nodes.append(factory())
+                refuse_undeclared_names(nodes[-1])
             except CONFIGURATION_ERRORS as exc:
                 print(f"{label}: configuration error: {exc}", file=sys.stderr)
                 return 2
