@@ -27,6 +27,12 @@ setup(
             "stiffness_controller = compliant_arm_control.executables:stiffness_controller",
             "stiffness_estimator = compliant_arm_control.executables:stiffness_estimator",
             "param = compliant_arm_control.param_cli:main",
+            "arm_container = compliant_arm_control.executables:arm_container",
+        ],
+        "compliant_arm.nodes": [
+            "wrench_estimator = compliant_arm_control.wrench_estimator_node:WrenchEstimatorNode",
+            "stiffness_controller = compliant_arm_control.stiffness_controller_node:StiffnessControllerNode",
+            "stiffness_estimator = compliant_arm_control.stiffness_estimator_node:StiffnessEstimatorNode",
         ],
     },
 )

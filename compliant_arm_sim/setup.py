@@ -25,5 +25,8 @@ setup(
         "console_scripts": [
             "limb_driver = compliant_arm_sim.executables:limb_driver",
         ],
+        "compliant_arm.nodes": [
+            "limb_driver = compliant_arm_sim.limb_driver_node:LimbDriver",
+        ],
     },
 )

@@ -29,10 +29,19 @@ PACKAGE_OF = {
     "stiffness_controller": "compliant_arm_control",
     "stiffness_estimator": "compliant_arm_control",
     "param": "compliant_arm_control",
+    "arm_container": "compliant_arm_control",
     "recorder": "compliant_arm_analysis",
     "identify": "compliant_arm_analysis",
     "stack_stiffness": "compliant_arm_analysis",
 }
+
+
+_SHARED_ARM_KEY = ("compliant_arm_control", "arm.yaml")
+
+
+def _config_file(package: str, file_name: str) -> Path:
+    """A parameter file of the source tree (what the installed share/PACKAGE/config holds)."""
+    return ROOT / package / "config" / file_name
 
 
 def executable_path(name: str) -> Path:
@@ -91,7 +100,7 @@ class SuiteProcess:
 # positive nice would starve them behind the caller's own node). Whole processes, DDS threads included:
 # a real-time executor waiting on a mutex of a normal-priority DDS thread would wait for that thread.
 # Priorities below the kernel's threaded interrupts (50).
-REALTIME_PRIORITY = {"limb_driver": 20, "stiffness_controller": 20, "recorder": 10}
+REALTIME_PRIORITY = {"limb_driver": 20, "stiffness_controller": 20, "arm_container": 20, "recorder": 10}
 
 
 @dataclass(frozen=True)
@@ -108,7 +117,7 @@ def suite_scheduling(executable: str) -> Scheduling:
 
 
 # Where measuring tests put the 1 kHz loop: a core each, where the machine has two.
-LOOP_CORES = {"limb_driver": 0, "stiffness_controller": 1}
+LOOP_CORES = {"limb_driver": 0, "stiffness_controller": 1, "arm_container": 0}
 
 
 def measured_loop_scheduling(executable: str) -> Scheduling:
@@ -229,6 +238,41 @@ class ProcessGroup:
         proc = SuiteProcess(node_name, popen, log_path, command)
         self.processes.append(proc)
         return proc
+
+    def start_container(
+        self,
+        nodes: list[str],
+        params: dict[str, dict] | None = None,
+        param_files: list[Path] | None = None,
+        name: str = "arm_container",
+        scheduling: Scheduling | None = None,
+        ros_args: list[str] | None = None,
+    ) -> SuiteProcess:
+        """Start `nodes` in one arm_container: the shared arm file, then each node's own file (as
+        param_files, keyed by node name), then `params` as {node: {parameter: value}} overrides."""
+        files = [SHARED_ARM_PARAMS, *(param_files or [])]
+        for node, values in (params or {}).items():
+            files.append(write_params_file(node, values, self.log_dir))
+        command = [*nodes, "--ros-args", *(ros_args or [])]
+        for f in files:
+            command += ["--params-file", str(f)]
+        return self.start("arm_container", *command, name=name, ros_args=False, scheduling=scheduling)
+
+    def start_layout(self, specs, compose: bool, params: dict[str, dict] | None = None) -> list[SuiteProcess]:
+        """Start suite_layout NodeSpecs as separate processes or (compose) as suite_layout.processes()
+        groups them, each with its parameter files and the overrides `params` has for its nodes."""
+        from compliant_arm_control.suite_layout import processes
+
+        started = []
+        for proc in processes(specs, compose):
+            files = [_config_file(pkg, f) for pkg, f in proc.config_files if (pkg, f) != _SHARED_ARM_KEY]
+            mine = {n: v for n, v in (params or {}).items() if n in proc.nodes}
+            if proc.executable == "arm_container":
+                started.append(self.start_container(list(proc.nodes), mine, files))
+            else:
+                started.append(self.start(proc.executable, *proc.arguments, name=proc.name, param_files=files,
+                                          params=mine.get(proc.name)))
+        return started
 
     def stop(self, proc: SuiteProcess, timeout: float = 5.0) -> int:
         """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""

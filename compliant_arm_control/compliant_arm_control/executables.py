@@ -50,3 +50,14 @@ def stiffness_controller() -> int:
 def stiffness_estimator() -> int:
     module = "compliant_arm_control.stiffness_estimator_node"
     return run_node_executable("stiffness_estimator", module, _describe(module, "STIFFNESS_ESTIMATOR_PARAMETERS"))
+
+
+def arm_container() -> int:
+    """Several of the suite's nodes in one process (compliant_arm_control.ros.container)."""
+    stop_on_signals()
+    try:
+        use_one_blas_thread()
+        from .ros.container import main
+        return main()
+    finally:
+        ignore_signals_from_now()

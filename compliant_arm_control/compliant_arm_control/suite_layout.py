@@ -1,14 +1,22 @@
-"""Which nodes make up the suite and which parameter files each one reads.
+"""Which nodes make up the suite, which parameter files each one reads, and how they map onto processes.
 
 One description serves the ROS launch files (full Jazzy installs) and the project's own process
 runner (machines without `launch`), so both start the same executables with the same files.
+Composed layout (`compose:=true`): the nodes of the 1 kHz loop and its direct consumer share one
+`arm_container` process (CONTROL_PROCESS); the observers (stiffness_estimator, whose fits take
+milliseconds of the interpreter lock, and the recorder) keep processes of their own, so they never
+delay the loop.
 """
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 # Every node reads the arm's geometry and limb constants from this one file first.
 SHARED_ARM_PARAMS = ("compliant_arm_control", "arm.yaml")
+# Nodes that share the control process in the composed layout, in start order.
+CONTROL_PROCESS = ("limb_driver", "stiffness_controller", "wrench_estimator")
+CONTAINER = ("compliant_arm_control", "arm_container")
 
 
 @dataclass(frozen=True)
@@ -19,6 +27,19 @@ class NodeSpec:
     executable: str
     name: str
     config_files: tuple[tuple[str, str], ...]
+
+
+@dataclass(frozen=True)
+class ProcessSpec:
+    """One process to start: an executable, its arguments, its parameter files and the nodes it runs.
+    `name` is the node name to give (None for a container, whose nodes keep their own names)."""
+
+    package: str
+    executable: str
+    name: str | None
+    arguments: tuple[str, ...]
+    config_files: tuple[tuple[str, str], ...]
+    nodes: tuple[str, ...]
 
 
 def _node(package: str, executable: str, own_file: str | None = None) -> NodeSpec:
@@ -43,3 +64,31 @@ def simulated_arm_nodes() -> list[NodeSpec]:
 def recorder_node() -> NodeSpec:
     """The rosbag2-compatible MCAP recorder of the suite's topics."""
     return NodeSpec("compliant_arm_analysis", "recorder", "recorder", (SHARED_ARM_PARAMS,))
+
+
+def separate_process(spec: NodeSpec) -> ProcessSpec:
+    """`spec` as a process of its own (what `ros2 run` starts)."""
+    return ProcessSpec(spec.package, spec.executable, spec.name, (), spec.config_files, (spec.name,))
+
+
+def processes(specs: Sequence[NodeSpec], compose: bool) -> list[ProcessSpec]:
+    """The processes that run `specs`: one each, or (compose) the CONTROL_PROCESS nodes among them in
+    one arm_container, placed where the first of them was, the others one each."""
+    if not compose:
+        return [separate_process(s) for s in specs]
+    members = sorted((s for s in specs if s.name in CONTROL_PROCESS), key=lambda s: CONTROL_PROCESS.index(s.name))
+    if len(members) < 2:
+        return [separate_process(s) for s in specs]
+    files: list[tuple[str, str]] = []
+    for spec in members:
+        files += [f for f in spec.config_files if f not in files]
+    names = tuple(s.name for s in members)
+    container = ProcessSpec(*CONTAINER, None, names, tuple(files), names)
+    result, placed = [], False
+    for spec in specs:
+        if spec.name not in names:
+            result.append(separate_process(spec))
+        elif not placed:
+            result.append(container)
+            placed = True
+    return result

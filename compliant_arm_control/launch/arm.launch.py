@@ -1,46 +1,66 @@
 """Start the compliant arm's nodes on a robot: wrench_estimator, stiffness_controller, stiffness_estimator.
 
-    ros2 launch compliant_arm_control arm.launch.py [namespace:=arm] [record:=true bag:=run1]
+    ros2 launch compliant_arm_control arm.launch.py [namespace:=arm] [compose:=true|false]
+                                                    [record:=true bag:=run1]
 
 Every node reads config/arm.yaml (geometry and limb constants) and then its own file in config/.
+compose:=true (default) runs stiffness_controller and wrench_estimator in one arm_container process
+(suite_layout.CONTROL_PROCESS; add your driver node to it through the compliant_arm.nodes entry points);
+compose:=false gives every node a process of its own.
 """
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
-from launch.conditions import IfCondition
+from launch.conditions import IfCondition, UnlessCondition
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
-from compliant_arm_control.suite_layout import arm_nodes, recorder_node
+from compliant_arm_control.suite_layout import arm_nodes, processes, recorder_node, separate_process
 
 
 def config_path(package: str, file_name: str) -> str:
     return os.path.join(get_package_share_directory(package), "config", file_name)
 
 
-def node_action(spec, **extra) -> Node:
-    return Node(
-        package=spec.package,
-        executable=spec.executable,
-        name=spec.name,
+def process_action(proc, **extra) -> Node:
+    """A launch_ros Node for a ProcessSpec; a container gets no name (its nodes keep their own)."""
+    kwargs = dict(
+        package=proc.package,
+        executable=proc.executable,
         namespace=LaunchConfiguration("namespace"),
-        parameters=[config_path(p, f) for p, f in spec.config_files],
+        parameters=[config_path(p, f) for p, f in proc.config_files],
         output="screen",
-        **extra,
     )
+    if proc.name is not None:
+        kwargs["name"] = proc.name
+    if proc.arguments:
+        kwargs["arguments"] = list(proc.arguments)
+    kwargs.update(extra)
+    return Node(**kwargs)
+
+
+def layout_actions(specs):
+    """Both layouts, each under its condition; processes common to both unconditionally."""
+    compose = LaunchConfiguration("compose")
+    separate, composed = processes(specs, compose=False), processes(specs, compose=True)
+    actions = [process_action(p) if p in composed else process_action(p, condition=UnlessCondition(compose))
+               for p in separate]
+    actions += [process_action(p, condition=IfCondition(compose)) for p in composed if p not in separate]
+    return actions
 
 
 def nodes_with_recorder(specs):
-    recorder = recorder_node()
     return [
         DeclareLaunchArgument("namespace", default_value="", description="namespace of the whole arm"),
+        DeclareLaunchArgument("compose", default_value="true",
+                              description="run the control loop's nodes in one arm_container process"),
         DeclareLaunchArgument("record", default_value="false", description="record the suite's topics"),
         DeclareLaunchArgument("bag", default_value="compliant_arm_bag", description="output bag path"),
-        *[node_action(spec) for spec in specs],
-        node_action(recorder, arguments=["-o", LaunchConfiguration("bag")],
-                    condition=IfCondition(LaunchConfiguration("record"))),
+        *layout_actions(specs),
+        process_action(separate_process(recorder_node()), arguments=["-o", LaunchConfiguration("bag")],
+                       condition=IfCondition(LaunchConfiguration("record"))),
     ]
 
 

@@ -13,7 +13,8 @@ from hypothesis import strategies as st
 
 import suite_processes
 
-EXECUTABLES = ("limb_driver", "wrench_estimator", "stiffness_controller", "stiffness_estimator", "recorder", "param")
+EXECUTABLES = ("limb_driver", "wrench_estimator", "stiffness_controller", "stiffness_estimator", "recorder", "param",
+               "arm_container")
 EXAMPLES = 5
 PARALLEL = 4  # command lines per example, run at once
 RUNNING_AFTER_S = 3.0  # a process still running then was given a valid command line: stop it
@@ -22,7 +23,7 @@ TOKENS = st.sampled_from([
     "--bogus", "-x", "-", "--", "", " ", "nan", "-1", "1e308", "ü", "--ros-args", "-p", "-r", "--params-file",
     "--log-level", "rate:=nan", "rate:=-5.0", "rate:=", "x:=y", ":=", "__node:=", "__ns:=bad ns", "-e",
     "/proc/x", "/nonexistent.yaml", "-o", "-d", "-b", "--topics", "-a", "--compression", "--chunk-size",
-    "--flush-interval", "get", "set", "list", "/nobody", "--timeout", "0",
+    "--flush-interval", "get", "set", "list", "/nobody", "--timeout", "0", "limb_driver", "wrench_estimator",
 ])
 COMMAND_LINES = st.lists(st.lists(TOKENS, min_size=1, max_size=6), min_size=PARALLEL, max_size=PARALLEL)
 

@@ -20,7 +20,7 @@ import suite_processes
 ROOT = Path(__file__).resolve().parents[2]
 ROUNDS = 20
 MAX_DELAY_S = 1.5
-NODES = ("limb_driver", "wrench_estimator", "stiffness_controller", "stiffness_estimator", "recorder")
+NODES = ("limb_driver", "wrench_estimator", "stiffness_controller", "stiffness_estimator", "recorder", "arm_container")
 OWN_FILES = {
     "limb_driver": ROOT / "compliant_arm_sim" / "config" / "limb_driver.yaml",
     "wrench_estimator": ROOT / "compliant_arm_control" / "config" / "wrench_estimator.yaml",
@@ -77,6 +77,12 @@ class ParameterFlood:
 def _start(launch, name: str, bag: Path):
     if name == "recorder":
         return launch("recorder", "-o", str(bag))
+    if name == "arm_container":  # the composed loop, its nodes renamed so that they do not clash
+        control = ("limb_driver", "stiffness_controller", "wrench_estimator")
+        args = [a for n in control for a in ("-r", f"{n}:__node:=composed_{n}")]
+        files = [suite_processes.SHARED_ARM_PARAMS, *(OWN_FILES[n] for n in control)]
+        return launch("arm_container", *control, "--ros-args", *args,
+                      *(a for f in files for a in ("--params-file", str(f))), ros_args=False)
     return launch(name, param_files=[OWN_FILES[name]])
 
 

@@ -1,8 +1,9 @@
 """The launch files stay runnable where `launch` is not installed: evaluate them against stand-ins.
 
 Each launch file is executed with minimal stand-ins for launch/launch_ros that record what it asks
-for; the test then checks every node names an existing console script and existing parameter files.
-"""
+for; the test then checks, for compose:=false and compose:=true, that the processes started are the
+layout's, every one names an existing console script and existing parameter files, and the container
+gets its nodes as arguments and no node name (which would rename all of them)."""
 from __future__ import annotations
 
 import importlib.util
@@ -13,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from compliant_arm_control.suite_layout import arm_nodes, simulated_arm_nodes
+from compliant_arm_control.suite_layout import CONTROL_PROCESS, arm_nodes, processes, simulated_arm_nodes
 
 ROOT = Path(__file__).resolve().parents[2]
 LAUNCH_FILES = {
@@ -27,13 +28,21 @@ class _Recorded:
         self.args, self.kwargs = args, kwargs
 
 
+class _If(_Recorded):
+    pass
+
+
+class _Unless(_Recorded):
+    pass
+
+
 @pytest.fixture
 def launch_stand_ins(monkeypatch):
     """Stand-in modules for launch, launch_ros and ament_index_python (share dir = source tree)."""
     modules = {
         "launch": {"LaunchDescription": lambda actions: list(actions)},
         "launch.actions": {"DeclareLaunchArgument": _Recorded},
-        "launch.conditions": {"IfCondition": _Recorded},
+        "launch.conditions": {"IfCondition": _If, "UnlessCondition": _Unless},
         "launch.substitutions": {"LaunchConfiguration": _Recorded},
         "launch_ros": {},
         "launch_ros.actions": {"Node": _Recorded},
@@ -58,18 +67,46 @@ def _console_scripts(package: str) -> set[str]:
     return set(re.findall(r'"(\w+) = [\w.]+:\w+"', text))
 
 
+def _started(actions, compose: bool, record: bool = False):
+    """The Node actions that run with those launch arguments."""
+    values = {"compose": compose, "record": record}
+    started = []
+    for action in actions:
+        if "executable" not in action.kwargs:
+            continue
+        condition = action.kwargs.get("condition")
+        if condition is not None:
+            value = values[condition.args[0].args[0]]
+            if (isinstance(condition, _If) and not value) or (isinstance(condition, _Unless) and value):
+                continue
+        started.append(action)
+    return started
+
+
+@pytest.mark.parametrize("compose", [False, True])
 @pytest.mark.parametrize("which, expected", [("arm", arm_nodes), ("simulated", simulated_arm_nodes)])
-def test_launch_file_starts_the_layouts_nodes_with_existing_files(launch_stand_ins, which, expected):
-    actions = _evaluate(LAUNCH_FILES[which])
-    nodes = [a for a in actions if "executable" in a.kwargs]
-    started = [n.kwargs["executable"] for n in nodes]
-    assert started == [spec.executable for spec in expected()] + ["recorder"]
+def test_launch_file_starts_the_layouts_processes_with_existing_files(launch_stand_ins, which, expected, compose):
+    nodes = _started(_evaluate(LAUNCH_FILES[which]), compose, record=True)
+    layout = processes(expected(), compose)
+    assert sorted(n.kwargs["executable"] for n in nodes) == sorted([p.executable for p in layout] + ["recorder"])
     for node in nodes:
         kw = node.kwargs
         assert kw["executable"] in _console_scripts(kw["package"]), kw
         for param_file in kw["parameters"]:
             assert Path(param_file).is_file(), f"{kw['executable']}: missing parameter file {param_file}"
         assert kw["parameters"][0].endswith("compliant_arm_control/config/arm.yaml")
+        if kw["executable"] == "arm_container":
+            assert "name" not in kw
+            assert tuple(kw["arguments"]) == tuple(n for n in CONTROL_PROCESS if n in {s.name for s in expected()})
+
+
+def test_composed_simulated_layout_is_one_control_process_and_the_observer():
+    layout = processes(simulated_arm_nodes(), compose=True)
+    assert [(p.executable, p.nodes) for p in layout] == [
+        ("arm_container", ("limb_driver", "stiffness_controller", "wrench_estimator")),
+        ("stiffness_estimator", ("stiffness_estimator",))]
+    files = [f for _pkg, f in layout[0].config_files]
+    assert files == ["arm.yaml", "limb_driver.yaml", "stiffness_controller.yaml", "wrench_estimator.yaml"]
 
 
 def test_recorder_only_runs_when_asked(launch_stand_ins):

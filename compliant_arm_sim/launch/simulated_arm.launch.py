@@ -1,6 +1,9 @@
 """Start the whole suite against the simulated arm: limb_driver plus the nodes of arm.launch.py.
 
-    ros2 launch compliant_arm_sim simulated_arm.launch.py [namespace:=arm] [record:=true bag:=run1]
+    ros2 launch compliant_arm_sim simulated_arm.launch.py [namespace:=arm] [compose:=true|false]
+                                                          [record:=true bag:=run1]
+
+compose:=true (default): limb_driver, stiffness_controller and wrench_estimator in one arm_container.
 """
 import importlib.util
 import os

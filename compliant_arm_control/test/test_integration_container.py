@@ -1,0 +1,94 @@
+"""arm_container: limb_driver, stiffness_controller and wrench_estimator in one process answer limb
+states with setpoints and poses, take parameter updates, keep their own names under per-node remaps,
+report one node's bad configuration by its name (exit 2) and stop on SIGINT/SIGTERM with exit 0."""
+from __future__ import annotations
+
+import signal
+import threading
+from pathlib import Path
+
+import pytest
+
+import suite_processes
+
+ROOT = Path(__file__).resolve().parents[2]
+CONTROL = ["limb_driver", "stiffness_controller", "wrench_estimator"]
+FILES = [ROOT / "compliant_arm_sim" / "config" / "limb_driver.yaml",
+         ROOT / "compliant_arm_control" / "config" / "stiffness_controller.yaml",
+         ROOT / "compliant_arm_control" / "config" / "wrench_estimator.yaml"]
+
+
+@pytest.fixture
+def group(ros_domain, tmp_path):
+    processes = suite_processes.ProcessGroup(ros_domain, tmp_path / "logs")
+    yield processes
+    processes.stop_all()
+
+
+def _counter(node, msg_type, topic):
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+
+    count = [0]
+    node.create_subscription(msg_type, topic, lambda _m: count.__setitem__(0, count[0] + 1),
+                             QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE), raw=True)
+    return count
+
+
+def _set(ros_node, target: str, name: str, value):
+    from rclpy.parameter import Parameter
+    from rclpy.parameter_client import AsyncParameterClient
+
+    client = AsyncParameterClient(ros_node.node, target)
+    assert client.wait_for_services(timeout_sec=20.0), f"{target} has no parameter services"
+    done = threading.Event()
+    future = client.set_parameters([Parameter(name, value=value)])
+    future.add_done_callback(lambda _f: done.set())
+    assert done.wait(10.0), f"{target} did not answer"
+    return future.result().results[0]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_composed_control_loop_runs_answers_parameters_and_stops_cleanly(group, ros_node, sig):
+    from geometry_msgs.msg import PoseStamped
+    from sensor_msgs.msg import JointState
+
+    proc = group.start_container(CONTROL, param_files=FILES)
+    states = _counter(ros_node.node, JointState, "limb_states")
+    setpoints = _counter(ros_node.node, JointState, "actuator_setpoints")
+    poses = _counter(ros_node.node, PoseStamped, "ee_pose")
+    assert ros_node.wait_for(lambda: min(states[0], setpoints[0], poses[0]) > 500, 40.0), (
+        f"limb_states {states[0]}, actuator_setpoints {setpoints[0]}, ee_pose {poses[0]}\n{proc.output()[-2000:]}")
+    names = {name for name, _ns in ros_node.node.get_node_names_and_namespaces()}
+    assert set(CONTROL) <= names, names
+
+    result = _set(ros_node, "/stiffness_controller", "stiffness_ramp_time", 0.3)
+    assert result.successful, result.reason
+    assert _set(ros_node, "/limb_driver", "environment.mode", "clamped").successful
+    refused = _set(ros_node, "/stiffness_controller", "stiffness_ramp_time", -1.0)
+    assert not refused.successful and "stiffness_ramp_time" in refused.reason
+    seen = setpoints[0]
+    assert ros_node.wait_for(lambda: setpoints[0] > seen + 500, 10.0), "the loop stopped after the updates"
+
+    proc.popen.send_signal(sig)
+    assert proc.popen.wait(20.0) == 0, proc.output()[-3000:]
+    assert "Traceback" not in proc.output()
+
+
+def test_one_nodes_bad_configuration_is_reported_by_its_name(group):
+    proc = group.start_container(CONTROL, param_files=FILES,
+                                 params={"stiffness_controller": {"stiffness_ramp_time": -1.0}})
+    assert proc.popen.wait(60.0) == 2, proc.output()[-3000:]
+    text = proc.output()
+    assert "stiffness_controller: configuration error: parameter stiffness_ramp_time = -1.0" in text, text
+    assert "Traceback" not in text
+
+
+def test_node_specific_remaps_rename_and_move_one_node_only(group, ros_node):
+    proc = group.start_container(CONTROL, param_files=FILES, ros_args=[
+        "-r", "limb_driver:__node:=driver", "-r", "wrench_estimator:__ns:=/observer"])
+
+    def graph():
+        return set(ros_node.node.get_node_names_and_namespaces())
+    expected = {("driver", "/"), ("stiffness_controller", "/"), ("wrench_estimator", "/observer")}
+    assert ros_node.wait_for(lambda: expected <= graph(), 40.0), (graph(), proc.output()[-2000:])
+    assert ("limb_driver", "/") not in graph()
