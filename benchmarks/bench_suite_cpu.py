@@ -1,0 +1,159 @@
+"""CPU of the 1 kHz loop composed in one process vs as separate processes, in the same run.
+
+    python benchmarks/bench_suite_cpu.py [--seconds 20] [--layouts separate composed ...] [--repeat 1]
+(inside tools/isolated.sh with the workspace environment; `make bench` runs it with its defaults).
+
+Layouts (normal scheduling, parameter files of the suite):
+- separate: limb_driver and stiffness_controller as two processes (`ros2 run` each; the baseline);
+- composed: both in one `arm_container` (one EventsExecutor, one DDS participant);
+- separate_wrench / composed_wrench: the same with wrench_estimator as a third node.
+After a warm-up each layout is measured over --seconds: CPU per process from /proc/<pid>/stat (user +
+system, all threads) as % of one core, the controller's cycles/s from controller_status, and the
+machine's busy and steal share over the same window (the machine's speed varies from day to day:
+compare layouts within one run only).
+"""
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import os
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+WARM_UP_S = 5.0
+LAYOUTS = {
+    "separate": (False, ("limb_driver", "stiffness_controller")),
+    "composed": (True, ("limb_driver", "stiffness_controller")),
+    "separate_wrench": (False, ("limb_driver", "stiffness_controller", "wrench_estimator")),
+    "composed_wrench": (True, ("limb_driver", "stiffness_controller", "wrench_estimator")),
+}
+OWN_FILES = {
+    "limb_driver": ROOT / "compliant_arm_sim" / "config" / "limb_driver.yaml",
+    "stiffness_controller": ROOT / "compliant_arm_control" / "config" / "stiffness_controller.yaml",
+    "wrench_estimator": ROOT / "compliant_arm_control" / "config" / "wrench_estimator.yaml",
+}
+TICKS = os.sysconf("SC_CLK_TCK")
+
+
+def _suite_processes():
+    """tools/suite_processes.py, the project's process runner, loaded by path (tools is no package)."""
+    spec = importlib.util.spec_from_file_location("suite_processes", ROOT / "tools" / "suite_processes.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules.setdefault("suite_processes", module)  # its dataclasses look their module up there
+    spec.loader.exec_module(module)
+    return sys.modules["suite_processes"]
+
+
+def process_cpu_ticks(pid: int) -> int:
+    """utime + stime of every thread of `pid` so far [clock ticks]."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return int(fields[11]) + int(fields[12])  # fields 14 and 15 of proc(5), counted after the name
+
+
+class CycleCounter:
+    """The controller's `cycles` from controller_status, read by a small node of this process."""
+
+    def __init__(self, domain: int):
+        import threading
+
+        import rclpy
+        from rclpy.executors import SingleThreadedExecutor
+
+        from compliant_arm_msgs.msg import ControllerStatus
+
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("bench_suite_cpu", context=self.context)
+        self.latest = None
+        self.node.create_subscription(ControllerStatus, "controller_status",
+                                      lambda m: setattr(self, "latest", (time.monotonic(), m.cycles)), 10)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.thread = threading.Thread(target=self._spin, daemon=True)
+        self.thread.start()
+
+    def _spin(self):
+        try:
+            self.executor.spin()
+        except Exception:  # shutdown ends the spin
+            pass
+
+    def close(self):
+        import rclpy
+
+        self.executor.shutdown(timeout_sec=1.0)
+        self.node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+def measure(layout: str, seconds: float, domain: int, sp) -> dict:
+    compose, nodes = LAYOUTS[layout]
+    group = sp.ProcessGroup(domain)
+    counter = CycleCounter(domain)
+    try:
+        plain = sp.Scheduling()
+        if compose:
+            procs = [group.start_container(list(nodes), param_files=[OWN_FILES[n] for n in nodes], scheduling=plain)]
+        else:
+            procs = [group.start(n, param_files=[OWN_FILES[n]], scheduling=plain) for n in nodes]
+        if not sp.wait_until(lambda: counter.latest is not None and counter.latest[1] > 1000, 60.0):
+            raise RuntimeError(f"{layout}: the controller did not start cycling\n{group.report()}")
+        time.sleep(WARM_UP_S)
+        start_cpu = {p.name: process_cpu_ticks(p.popen.pid) for p in procs}
+        start_machine, start_cycles, start = sp.machine_cpu_ticks(), counter.latest, time.monotonic()
+        time.sleep(seconds)
+        end_cpu = {p.name: process_cpu_ticks(p.popen.pid) for p in procs}
+        end_machine, end_cycles, wall = sp.machine_cpu_ticks(), counter.latest, time.monotonic() - start
+        if not all(p.alive() for p in procs):
+            raise RuntimeError(f"{layout}: a process died\n{group.report()}")
+    finally:
+        counter.close()
+        group.stop_all()
+    per_process = {n: 100.0 * (end_cpu[n] - start_cpu[n]) / TICKS / wall for n in end_cpu}
+    busy, steal, total = (e - s for e, s in zip(end_machine, start_machine, strict=True))
+    return {
+        "layout": layout, "per_process": per_process, "total": sum(per_process.values()),
+        "cycles_per_s": (end_cycles[1] - start_cycles[1]) / (end_cycles[0] - start_cycles[0]),
+        "machine_busy": 100.0 * busy / total, "machine_steal": 100.0 * steal / total,
+    }
+
+
+def cpu_us_per_cycle(result: dict) -> float:
+    """CPU of the layout per controller cycle: comparable when a starved machine runs fewer cycles."""
+    return 1e4 * result["total"] / max(result["cycles_per_s"], 1e-9)
+
+
+def report(result: dict) -> str:
+    parts = ", ".join(f"{n} {v:.1f}" for n, v in result["per_process"].items())
+    return (f"{result['layout']:<16} total {result['total']:5.1f} % of a core ({parts}); controller "
+            f"{result['cycles_per_s']:.0f} cycles/s, {cpu_us_per_cycle(result):.0f} µs CPU per cycle; machine busy {result['machine_busy']:.0f} %, "
+            f"steal {result['machine_steal']:.1f} %")
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--seconds", type=float, default=20.0, help="measurement window per layout [20]")
+    parser.add_argument("--layouts", nargs="+", choices=sorted(LAYOUTS), default=["separate", "composed"])
+    parser.add_argument("--repeat", type=int, default=1, help="measure the layouts this many times, in turn")
+    args = parser.parse_args([] if argv is None else argv)
+    sp = _suite_processes()
+    domain = int(os.environ.get("ROS_DOMAIN_ID", "42"))
+    results = []
+    for _ in range(args.repeat):
+        for layout in args.layouts:
+            results.append(measure(layout, args.seconds, domain, sp))
+            print(report(results[-1]), flush=True)
+    def mean(layout: str, figure) -> float:
+        values = [figure(r) for r in results if r["layout"] == layout]
+        return sum(values) / len(values)
+    first = args.layouts[0]
+    for layout in args.layouts[1:]:
+        print(f"{layout} / {first}: CPU {mean(layout, lambda r: r['total']) / mean(first, lambda r: r['total']):.2f}, "
+              f"CPU per cycle {mean(layout, cpu_us_per_cycle) / mean(first, cpu_us_per_cycle):.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
