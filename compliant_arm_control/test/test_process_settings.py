@@ -8,7 +8,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[2]
-NODE_EXECUTABLES = {"compliant_arm_control": {"wrench_estimator", "stiffness_controller", "stiffness_estimator"},
+NODE_EXECUTABLES = {"compliant_arm_control": {"wrench_estimator", "stiffness_controller", "stiffness_estimator",
+                                               "arm_container"},
                     "compliant_arm_sim": {"limb_driver"}, "compliant_arm_analysis": {"recorder"}}
 
 # The OpenBLAS numpy's wheels ship, as it names its thread query.
@@ -31,7 +32,8 @@ def _run(code: str, **env) -> str:
 
 def test_every_node_executable_starts_through_its_packages_executables_module():
     for package, names in NODE_EXECUTABLES.items():
-        scripts = dict(re.findall(r'"(\w+) = ([\w.:]+)"', (ROOT / package / "setup.py").read_text()))
+        console_scripts = re.search(r'"console_scripts": \[(.*?)\]', (ROOT / package / "setup.py").read_text(), re.S)
+        scripts = dict(re.findall(r'"(\w+) = ([\w.:]+)"', console_scripts.group(1)))
         for name in names:
             assert scripts[name] == f"{package}.executables:{name}"
 
