@@ -15,7 +15,6 @@ compare layouts within one run only).
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import sys
 import time
@@ -35,15 +34,6 @@ OWN_FILES = {
     "wrench_estimator": ROOT / "compliant_arm_control" / "config" / "wrench_estimator.yaml",
 }
 TICKS = os.sysconf("SC_CLK_TCK")
-
-
-def _suite_processes():
-    """tools/suite_processes.py, the project's process runner, loaded by path (tools is no package)."""
-    spec = importlib.util.spec_from_file_location("suite_processes", ROOT / "tools" / "suite_processes.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("suite_processes", module)  # its dataclasses look their module up there
-    spec.loader.exec_module(module)
-    return sys.modules["suite_processes"]
 
 
 def process_cpu_ticks(pid: int) -> int:
@@ -138,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--layouts", nargs="+", choices=sorted(LAYOUTS), default=["separate", "composed"])
     parser.add_argument("--repeat", type=int, default=1, help="measure the layouts this many times, in turn")
     args = parser.parse_args([] if argv is None else argv)
-    sp = _suite_processes()
+    import suite_processes as sp  # tools/, on PYTHONPATH through tools/env.sh
+
     domain = int(os.environ.get("ROS_DOMAIN_ID", "42"))
     results = []
     for _ in range(args.repeat):

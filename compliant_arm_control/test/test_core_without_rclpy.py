@@ -11,6 +11,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGES = ("compliant_arm_control", "compliant_arm_sim", "compliant_arm_analysis")
 # The ROS side: the ros subpackage, node modules, ROS command-line tools and the console-script shims.
@@ -68,6 +70,7 @@ def test_no_core_module_mentions_an_rclpy_import():
     assert offenders == {}, f"rclpy imported in the pure core (module: lines): {offenders}"
 
 
+@pytest.mark.integration  # a fresh interpreter: in this one rclpy may be imported already
 def test_every_core_module_imports_with_rclpy_unimportable():
     names = [name for name, _ in core_modules()]
     done = subprocess.run([sys.executable, "-c", BLOCK_RCLPY, *names], capture_output=True, text=True,
