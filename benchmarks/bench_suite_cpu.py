@@ -6,10 +6,12 @@
 Layouts (normal scheduling, parameter files of the suite):
 - separate: limb_driver and stiffness_controller as two processes (`ros2 run` each; the baseline);
 - composed: both in one `arm_container` (one EventsExecutor, one DDS participant);
-- separate_wrench / composed_wrench: the same with wrench_estimator as a third node.
+- separate_wrench / composed_wrench: the same with wrench_estimator as a third node;
+- composed_all: stiffness_estimator in the same container too (its fits hold the interpreter lock).
 After a warm-up each layout is measured over --seconds: CPU per process from /proc/<pid>/stat (user +
 system, all threads) as % of one core, the controller's cycles/s from controller_status, and the
-machine's busy and steal share over the same window (the machine's speed varies from day to day:
+limb_driver's publication lateness p99/max (its
+/diagnostics timing monitor, last 2 s of the window), and the machine's busy and steal share over the same window (the machine's speed varies from day to day:
 compare layouts within one run only).
 """
 from __future__ import annotations
@@ -27,11 +29,14 @@ LAYOUTS = {
     "composed": (True, ("limb_driver", "stiffness_controller")),
     "separate_wrench": (False, ("limb_driver", "stiffness_controller", "wrench_estimator")),
     "composed_wrench": (True, ("limb_driver", "stiffness_controller", "wrench_estimator")),
+    # the observer in the loop's process too: what its fits (numpy, holding the GIL) do to the loop
+    "composed_all": (True, ("limb_driver", "stiffness_controller", "wrench_estimator", "stiffness_estimator")),
 }
 OWN_FILES = {
     "limb_driver": ROOT / "compliant_arm_sim" / "config" / "limb_driver.yaml",
     "stiffness_controller": ROOT / "compliant_arm_control" / "config" / "stiffness_controller.yaml",
     "wrench_estimator": ROOT / "compliant_arm_control" / "config" / "wrench_estimator.yaml",
+    "stiffness_estimator": ROOT / "compliant_arm_control" / "config" / "stiffness_estimator.yaml",
 }
 TICKS = os.sysconf("SC_CLK_TCK")
 
@@ -49,6 +54,7 @@ class CycleCounter:
         import threading
 
         import rclpy
+        from diagnostic_msgs.msg import DiagnosticArray
         from rclpy.executors import SingleThreadedExecutor
 
         from compliant_arm_msgs.msg import ControllerStatus
@@ -57,12 +63,20 @@ class CycleCounter:
         rclpy.init(context=self.context, domain_id=domain)
         self.node = rclpy.create_node("bench_suite_cpu", context=self.context)
         self.latest = None
+        self.lateness_us = None  # (p99, max) of limb_driver's last report
         self.node.create_subscription(ControllerStatus, "controller_status",
                                       lambda m: setattr(self, "latest", (time.monotonic(), m.cycles)), 10)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
         self.executor = SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
         self.thread = threading.Thread(target=self._spin, daemon=True)
         self.thread.start()
+
+    def _on_diagnostics(self, msg) -> None:
+        for status in msg.status:
+            if status.name.endswith(": simulation"):
+                values = {kv.key: kv.value for kv in status.values}
+                self.lateness_us = (float(values["lateness_p99_us"]), float(values["lateness_max_us"]))
 
     def _spin(self):
         try:
@@ -96,6 +110,7 @@ def measure(layout: str, seconds: float, domain: int, sp) -> dict:
         time.sleep(seconds)
         end_cpu = {p.name: process_cpu_ticks(p.popen.pid) for p in procs}
         end_machine, end_cycles, wall = sp.machine_cpu_ticks(), counter.latest, time.monotonic() - start
+        lateness = counter.lateness_us
         if not all(p.alive() for p in procs):
             raise RuntimeError(f"{layout}: a process died\n{group.report()}")
     finally:
@@ -107,6 +122,8 @@ def measure(layout: str, seconds: float, domain: int, sp) -> dict:
         "layout": layout, "per_process": per_process, "total": sum(per_process.values()),
         "cycles_per_s": (end_cycles[1] - start_cycles[1]) / (end_cycles[0] - start_cycles[0]),
         "machine_busy": 100.0 * busy / total, "machine_steal": 100.0 * steal / total,
+        "lateness_p99_us": lateness[0] if lateness else float("nan"),
+        "lateness_max_us": lateness[1] if lateness else float("nan"),
     }
 
 
@@ -118,7 +135,8 @@ def cpu_us_per_cycle(result: dict) -> float:
 def report(result: dict) -> str:
     parts = ", ".join(f"{n} {v:.1f}" for n, v in result["per_process"].items())
     return (f"{result['layout']:<16} total {result['total']:5.1f} % of a core ({parts}); controller "
-            f"{result['cycles_per_s']:.0f} cycles/s, {cpu_us_per_cycle(result):.0f} µs CPU per cycle; machine busy {result['machine_busy']:.0f} %, "
+            f"{result['cycles_per_s']:.0f} cycles/s, {cpu_us_per_cycle(result):.0f} µs CPU per cycle; limb_states "
+            f"lateness p99 {result['lateness_p99_us']:.0f} µs, max {result['lateness_max_us']:.0f} µs; machine busy {result['machine_busy']:.0f} %, "
             f"steal {result['machine_steal']:.1f} %")
 
 
