@@ -303,6 +303,23 @@ class ProcessGroup:
         return "\n".join(parts)
 
 
+_SIGTERM_BIT = 1 << (signal.SIGTERM - 1)
+
+
+def stop_handlers_installed(pid: int) -> bool:
+    """True once process `pid` catches SIGTERM (Python by default does not) or ignores it (the suite's
+    executables do while the interpreter finalises): a suite executable's first statement has run, and
+    from then on SIGINT/SIGTERM stop it cleanly. Before, the interpreter is still starting and a signal
+    kills it or raises in its start-up imports. True if it is gone."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return True
+    masks = {line.split(":")[0]: int(line.split()[1], 16) for line in status.splitlines()
+             if line.startswith(("SigCgt:", "SigIgn:"))}
+    return bool((masks.get("SigCgt", 0) | masks.get("SigIgn", 0)) & _SIGTERM_BIT)
+
+
 def wait_until(predicate, timeout: float, interval: float = 0.02) -> bool:
     """Poll `predicate` until it is true or `timeout` seconds have passed."""
     deadline = time.monotonic() + timeout

@@ -228,9 +228,10 @@ class RecorderNode(Node):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `recorder` executable: record until SIGINT/SIGTERM (exit 0), 2 on bad usage."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    args = parse_args(split_ros_args(argv)[0])
-    return spin_node(lambda: RecorderNode(args), ["recorder", *argv], "recorder")
+    own, ros = split_ros_args(list(sys.argv[1:] if argv is None else argv))
+    args = parse_args(own)
+    # only the ROS arguments to rcl: it would read a TOPIC like x:=y as a (deprecated) remap rule
+    return spin_node(lambda: RecorderNode(args), ["recorder", *ros], "recorder")
 
 
 def _print_summary(writer: Ros2BagWriter) -> None:

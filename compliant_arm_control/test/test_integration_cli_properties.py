@@ -37,6 +37,9 @@ def run(executable: str, args: list[str], cwd, domain: int) -> tuple[list[str], 
     try:
         _out, err = popen.communicate(timeout=RUNNING_AFTER_S)
     except subprocess.TimeoutExpired:
+        # a slow start on a loaded machine: signal only once the suite's code runs (see
+        # suite_processes.stop_handlers_installed), as a user's Ctrl-C after the node is up
+        assert suite_processes.wait_until(lambda: suite_processes.stop_handlers_installed(popen.pid), 20.0)
         popen.send_signal(signal.SIGINT)
         _out, err = popen.communicate(timeout=20.0)
     return args, popen.returncode, err

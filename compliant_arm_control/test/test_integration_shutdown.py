@@ -35,17 +35,6 @@ UPDATES = {
     "wrench_estimator": ("frame_id", ("arm_base", "arm_base")),  # read-only: refused by rclpy, answered
 }
 TRACEBACK_MARKS = ("Traceback", "RCLError", "Exception", "terminate called", "Segmentation fault")
-SIGTERM_BIT = 1 << (signal.SIGTERM - 1)
-
-
-def stop_handlers_installed(pid: int) -> bool:
-    """The process catches SIGTERM (Python by default does not): the suite's first statement ran."""
-    try:
-        status = Path(f"/proc/{pid}/status").read_text()
-    except OSError:
-        return True  # gone already: the caller sees its exit code
-    caught = next(line for line in status.splitlines() if line.startswith("SigCgt:"))
-    return bool(int(caught.split()[1], 16) & SIGTERM_BIT)
 
 
 class ParameterFlood:
@@ -87,7 +76,7 @@ def _start(launch, name: str, bag: Path):
 
 
 def _signal_after_start(proc, delay: float, sig: int) -> None:
-    assert suite_processes.wait_until(lambda: stop_handlers_installed(proc.popen.pid), 20.0, interval=0.002)
+    assert suite_processes.wait_until(lambda: suite_processes.stop_handlers_installed(proc.popen.pid), 20.0, interval=0.002)
     threading.Event().wait(delay)
     proc.popen.send_signal(sig)
 
