@@ -52,6 +52,18 @@ def stiffness_estimator() -> int:
     return run_node_executable("stiffness_estimator", module, _describe(module, "STIFFNESS_ESTIMATOR_PARAMETERS"))
 
 
+def arm_markers() -> int:
+    module = "compliant_arm_control.arm_markers_node"
+    return run_node_executable("arm_markers", module, _describe_markers)
+
+
+def _describe_markers() -> tuple[str, Iterable]:
+    from .arm_markers_node import ARM_MARKERS_PARAMETERS
+    from .arm_parameters import arm_parameter_specs
+
+    return module_summary("compliant_arm_control.arm_markers_node"), (*ARM_MARKERS_PARAMETERS, *arm_parameter_specs())
+
+
 def arm_container() -> int:
     """Several of the suite's nodes in one process (compliant_arm_control.ros.container)."""
     stop_on_signals()

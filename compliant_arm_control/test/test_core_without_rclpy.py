@@ -18,6 +18,9 @@ PACKAGES = ("compliant_arm_control", "compliant_arm_sim", "compliant_arm_analysi
 # The ROS side: the ros subpackage, node modules, ROS command-line tools and the console-script shims.
 ROS_SIDE_SUFFIXES = ("_node", "_cli")
 ROS_SIDE_NAMES = {"executables"}
+# ROS-side modules that still sit beside the core (the user's ArmClient, the controller's topic inputs):
+# they belong in compliant_arm_control.ros; named here until they move, so nothing else can slip in.
+ROS_SIDE_PENDING_MOVE = {"client", "target_stream_inputs"}
 
 BLOCK_RCLPY = """
 import importlib.abc, sys
@@ -39,7 +42,8 @@ def core_modules() -> list[tuple[str, Path]]:
     for package in PACKAGES:
         for path in sorted((ROOT / package / package).glob("*.py")):
             stem = path.stem
-            if stem == "__init__" or stem in ROS_SIDE_NAMES or stem.endswith(ROS_SIDE_SUFFIXES):
+            if (stem == "__init__" or stem in ROS_SIDE_NAMES | ROS_SIDE_PENDING_MOVE
+                    or stem.endswith(ROS_SIDE_SUFFIXES)):
                 continue
             modules.append((f"{package}.{stem}", path))
     return modules

@@ -11,7 +11,7 @@ pytestmark = pytest.mark.integration  # starts processes
 
 ROOT = Path(__file__).resolve().parents[2]
 NODE_EXECUTABLES = {"compliant_arm_control": {"wrench_estimator", "stiffness_controller", "stiffness_estimator",
-                                               "arm_container"},
+                                               "arm_container", "arm_markers"},
                     "compliant_arm_sim": {"limb_driver"}, "compliant_arm_analysis": {"recorder"}}
 
 # The OpenBLAS numpy's wheels ship, as it names its thread query.
