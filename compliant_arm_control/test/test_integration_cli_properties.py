@@ -14,7 +14,7 @@ from hypothesis import strategies as st
 import suite_processes
 
 EXECUTABLES = ("limb_driver", "wrench_estimator", "stiffness_controller", "stiffness_estimator", "recorder", "param",
-               "arm_container")
+               "arm_markers", "arm_container")
 EXAMPLES = 5
 PARALLEL = 4  # command lines per example, run at once
 RUNNING_AFTER_S = 3.0  # a process still running then was given a valid command line: stop it

@@ -20,7 +20,8 @@ import suite_processes
 ROOT = Path(__file__).resolve().parents[2]
 ROUNDS = 20
 MAX_DELAY_S = 1.5
-NODES = ("limb_driver", "wrench_estimator", "stiffness_controller", "stiffness_estimator", "recorder", "arm_container")
+NODES = ("limb_driver", "wrench_estimator", "stiffness_controller", "stiffness_estimator", "recorder", "arm_markers",
+         "arm_container")
 OWN_FILES = {
     "limb_driver": ROOT / "compliant_arm_sim" / "config" / "limb_driver.yaml",
     "wrench_estimator": ROOT / "compliant_arm_control" / "config" / "wrench_estimator.yaml",
@@ -64,6 +65,8 @@ class ParameterFlood:
 
 
 def _start(launch, name: str, bag: Path):
+    if name == "arm_markers":
+        return launch("arm_markers")
     if name == "recorder":
         return launch("recorder", "-o", str(bag))
     if name == "arm_container":  # the composed loop, its nodes renamed so that they do not clash
