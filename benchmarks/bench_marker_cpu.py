@@ -43,7 +43,7 @@ def run_hosted() -> int:
     """wrench_estimator with the marker publisher added to it, as h2's node would host it."""
     from compliant_arm_control.arm_config import PARAMETER_NAMES, ArmConfig
     from compliant_arm_control.arm_markers_node import host_markers
-    from compliant_arm_control.ros_arm_config import spin_node
+    from compliant_arm_control.ros.spin import spin_node
     from compliant_arm_control.wrench_estimator_node import WrenchEstimatorNode
 
     class HostingWrenchEstimator(WrenchEstimatorNode):

@@ -48,7 +48,7 @@ def run_receiver(out: str, expected: int, idle_s: float, resume_player: bool) ->
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from sensor_msgs.msg import JointState
 
-    from compliant_arm_control.polled_subscription import PolledSubscription
+    from compliant_arm_control.ros.polled_subscription import PolledSubscription
 
     rclpy.init()
     node = rclpy.create_node("bench_player_receiver")
