@@ -41,7 +41,7 @@ from .cdr import CdrError, header_stamp_ns, parse_schema, starts_with_header
 
 DEFAULT_TOPICS = (
     "limb_states", "actuator_setpoints", "ee_pose", "ee_wrench", "sim/ee_pose", "sim/external_wrench",
-    "controller_status", "stiffness_estimate", "/diagnostics", "/parameter_events",
+    "controller_status", "stiffness_estimate", "arm_markers", "/diagnostics", "/parameter_events",
 )
 DISCOVERY_PERIOD_S = 0.1  # as rosbag2's topic polling
 TAKE_PERIOD_S = 0.02  # 20 messages per take of a 1 kHz topic

@@ -4,7 +4,7 @@ One description serves the ROS launch files (full Jazzy installs) and the projec
 runner (machines without `launch`), so both start the same executables with the same files.
 Composed layout (`compose:=true`): the nodes of the 1 kHz loop and its direct consumer share one
 `arm_container` process (CONTROL_PROCESS); the observers (stiffness_estimator, whose fits take
-milliseconds of the interpreter lock, and the recorder) keep processes of their own, so they never
+milliseconds of the interpreter lock, arm_markers and the recorder) keep processes of their own, so they never
 delay the loop.
 """
 from __future__ import annotations
@@ -53,6 +53,8 @@ def arm_nodes() -> list[NodeSpec]:
         _node("compliant_arm_control", "wrench_estimator", "wrench_estimator.yaml"),
         _node("compliant_arm_control", "stiffness_controller", "stiffness_controller.yaml"),
         _node("compliant_arm_control", "stiffness_estimator", "stiffness_estimator.yaml"),
+        # Visualisation; a process of its own: hosted, its 2-3 ms drawing ticks delayed the host's input.
+        _node("compliant_arm_control", "arm_markers", "arm_markers.yaml"),
     ]
 
 

@@ -100,11 +100,11 @@ def test_launch_file_starts_the_layouts_processes_with_existing_files(launch_sta
             assert tuple(kw["arguments"]) == tuple(n for n in CONTROL_PROCESS if n in {s.name for s in expected()})
 
 
-def test_composed_simulated_layout_is_one_control_process_and_the_observer():
+def test_composed_simulated_layout_is_one_control_process_and_the_observers():
     layout = processes(simulated_arm_nodes(), compose=True)
     assert [(p.executable, p.nodes) for p in layout] == [
         ("arm_container", ("limb_driver", "stiffness_controller", "wrench_estimator")),
-        ("stiffness_estimator", ("stiffness_estimator",))]
+        ("stiffness_estimator", ("stiffness_estimator",)), ("arm_markers", ("arm_markers",))]
     files = [f for _pkg, f in layout[0].config_files]
     assert files == ["arm.yaml", "limb_driver.yaml", "stiffness_controller.yaml", "wrench_estimator.yaml"]
 
