@@ -4,12 +4,16 @@ No ROS here: the node feeds `step()` with each limb state and `check_input()` fr
 parameter changes to `request_update()`, which validates them as a whole and refuses with a reason.
 The hot path (`step`) uses plain floats: stiffness.StiffnessLaw (forward kinematics, B, k = B^-1 K B^-T
 of eq 34 and r_des of eq 47), then the bumpless blend and the stroke and speed clamps.
+
+Ramps, blends and the speed clamp are timed by the samples they act on: each accepted limb state
+advances the controller's sample clock by its stamp's step from the previous one (the wall clock only
+for unstamped input), so a controller that stalls and then works off its queue moves as if it had not.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -23,17 +27,13 @@ from .controller_parameters import (
     check_value,
     spec_table,
 )
-from .kinematics import KinematicsError, inverse_kinematics
+from .kinematics import KinematicsError
+from .stiffness_ramp import Rows, StiffnessRamp
 from .transmission import SingularityError, condition_number, force_transmission_matrix
+from .update_checks import HomePoseChecker, HomeTerms, plain_value
 
 _SPECS = spec_table(STIFFNESS_CONTROLLER_PARAMETERS)
-
-Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
-
-
-def _rows(matrix: np.ndarray) -> Rows:
-    """3x3 array -> rows of plain floats (for the scalar hot path)."""
-    return tuple(tuple(float(v) for v in row) for row in np.asarray(matrix, dtype=float))  # type: ignore[return-value]
+__all__ = ["StiffnessControllerCore", "StiffnessRamp", "PoseWrenchEstimator", "default_parameters", "joint_preload"]
 
 
 def default_parameters(config: ArmConfig) -> dict[str, Any]:
@@ -50,7 +50,7 @@ def default_parameters(config: ArmConfig) -> dict[str, Any]:
 
 def joint_preload(config: ArmConfig, home_pose: Sequence[float], wrench: Sequence[float]) -> tuple[float, ...]:
     """Limb preload f_des = B^-1 w with B at the home pose (constant, as eq 47 takes it)."""
-    # 000_ce02b1a2665016a5.txt eqs 41 and 47
+    # Sugar & Kumar 2002, eq 41 inverted; eq 47
     B = force_transmission_matrix(config.geometry, home_pose)
     return tuple(float(v) for v in stiffness.limb_forces_for_wrench(B, wrench))
 
@@ -84,62 +84,12 @@ class PoseWrenchEstimator:
         self, lengths: Sequence[float], forces: Sequence[float]
     ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """(pose, wrench); raises KinematicsError when no assembly has these lengths."""
-        # 000_ce02b1a2665016a5.txt eqs 1-5 (pose) and eq 41 (W_ext = -B F at rest)
+        # Sugar & Kumar 2002, eqs 1-5 (pose) and eq 41 (W_ext = -B F at rest)
         pose = self._fk.solve(lengths[0], lengths[1], lengths[2])
         B = self._fk.transmission_rows(*pose)
         f0, f1, f2 = forces
         wrench = tuple(-(row[0] * f0 + row[1] * f1 + row[2] * f2) for row in B)
         return pose, wrench  # type: ignore[return-value]
-
-
-class StiffnessRamp:
-    """K interpolated linearly from the value applied when a target arrives to that target over a ramp time."""
-
-    def __init__(self, K: np.ndarray) -> None:
-        self._start = np.array(K, dtype=float)
-        self._target = np.array(K, dtype=float)
-        self._start_rows = self._target_rows = _rows(self._target)
-        self._t0 = 0.0
-        self._duration = 0.0
-        self._t_end = -math.inf
-
-    @property
-    def target(self) -> np.ndarray:
-        return self._target.copy()
-
-    def retarget(self, K: np.ndarray, now: float, duration: float) -> None:
-        """Start ramping from the K applied at `now` to `K` over `duration` seconds."""
-        self._start_rows = self.rows(now)
-        self._start = np.array(self._start_rows)
-        self._target = np.array(K, dtype=float)
-        self._target_rows = _rows(self._target)
-        self._t0 = now
-        self._duration = duration
-        self._t_end = now + duration if duration > 0.0 else -math.inf
-
-    def fraction(self, now: float) -> float:
-        """Progress of the ramp in [0, 1]."""
-        if now >= self._t_end:
-            return 1.0
-        return max((now - self._t0) / self._duration, 0.0)
-
-    def value(self, now: float) -> np.ndarray:
-        """K applied at `now`."""
-        s = self.fraction(now)
-        return self._target.copy() if s >= 1.0 else self._start + s * (self._target - self._start)
-
-    def rows(self, now: float) -> Rows:
-        """K applied at `now` as rows of plain floats (no allocation once the ramp is over).
-
-        Interpolated in floats, not through value(): the loop asks every cycle, a flood of updates
-        keeps it ramping, and the arrays cost as much as the rest of the control law."""
-        s = self.fraction(now)
-        if s >= 1.0:
-            return self._target_rows
-        return tuple(
-            tuple(a + s * (b - a) for a, b in zip(start, target, strict=True))
-            for start, target in zip(self._start_rows, self._target_rows, strict=True)
-        )  # type: ignore[return-value]
 
 
 @dataclass
@@ -153,10 +103,13 @@ class ControlOutput:
 
 @dataclass
 class UpdateResult:
-    """Outcome of a parameter update: refused updates carry a reason a user can act on."""
+    """Outcome of a parameter update: refused updates carry a reason a user can act on.
+
+    `internal_error` is set (to the exception) only when the last-line guard caught one: a bug."""
 
     successful: bool
     reason: str = ""
+    internal_error: str = ""
 
 
 @dataclass
@@ -182,7 +135,7 @@ class ControllerSnapshot:
 
 
 class StiffnessControllerCore:
-    """The controller of 000_ce02b1a2665016a5.txt sec 3.2 with the safety layer around it."""
+    """The controller of Sugar & Kumar 2002, sec 3.2 with the safety layer around it."""
 
     def __init__(self, config: ArmConfig, parameters: Mapping[str, Any] | None = None) -> None:
         self.config = config
@@ -193,26 +146,21 @@ class StiffnessControllerCore:
         self._max_speed = limbs.max_speed
         self._stiffness_law = stiffness.StiffnessLaw(config)
         self._fk = self._stiffness_law.fk
+        self._home_checker = HomePoseChecker(config, self._fk, self._stiffness_law.min_determinant)
         self._home_tuple = tuple(float(v) for v in config.geometry.home_pose)
 
         params = default_parameters(config)
-        params.update(parameters or {})
-        for name, value in params.items():
-            if name not in _SPECS:
-                raise ValueError(f"unknown controller parameter {name!r}")
-            reason = check_value(_SPECS[name], value)
-            if reason:
-                raise ValueError(reason)
+        params.update({name: plain_value(value) for name, value in (parameters or {}).items()})
         self.params: dict[str, Any] = {}
         self._pose: tuple[float, float, float] = self._home_tuple
         self._cond_pose: tuple[float, float, float] | None = None
         self._cond = math.inf
-        result = self._validate(params, params)
+        result, terms = self._validate(params, params)
         if not result.successful:
             raise ValueError(result.reason)
-        self.params = dict(params)
-        self._apply_derived(self.params)
-        self._ramp = StiffnessRamp(np.reshape(self.params["cartesian_stiffness"], (3, 3)))
+        self._t = 0.0  # sample clock [s]: advanced by each accepted limb state (see step)
+        self._ramp = StiffnessRamp(np.reshape(params["cartesian_stiffness"], (3, 3)))
+        self._commit(params, params, terms)
 
         self._drops = dict.fromkeys(safety.DROP_REASONS, 0)
         self.cycles = 0
@@ -221,7 +169,6 @@ class StiffnessControllerCore:
         self._last_input_time: float | None = None
         self._last_stamp: int | None = None
         self._prev: list[float] | None = None
-        self._prev_time = 0.0
         self._blend_from: list[float] | None = None
         self._blend_t0 = 0.0
         self._lengths: tuple[float, float, float] = (math.nan,) * 3
@@ -231,20 +178,25 @@ class StiffnessControllerCore:
         self._speed_hit = [False, False, False]
 
     # ---- parameters -------------------------------------------------------------------------
-    def _apply_derived(self, params: Mapping[str, Any], changed: Iterable[str] | None = None) -> None:
-        """Cache what the loop needs from `params`; the kinematics only when home or preload `changed`."""
+    def _commit(self, params: dict[str, Any], changes: Mapping[str, Any], terms: HomeTerms | None) -> None:
+        """Make a validated parameter set current: assignments of values computed beforehand only."""
+        law_changed = bool(self.params) and any(
+            name in changes and changes[name] != self.params[name]
+            for name in ("mode", "home_pose", "preload_wrench", "joint_stiffness")
+        )
+        self.params = params
         self._mode = params["mode"]
-        if changed is None or not {"home_pose", "preload_wrench"}.isdisjoint(changed):
-            # an update runs in the control thread: skip this when only K changes (the usual update)
-            self._home_lengths = tuple(
-                float(v) for v in inverse_kinematics(self.config.geometry, params["home_pose"])
-            )
-            self._joint_preload = joint_preload(self.config, params["home_pose"], params["preload_wrench"])
+        if terms is not None:
+            self._home_lengths, self._joint_preload = terms.lengths, terms.preload
         self._zero_preload = (0.0, 0.0, 0.0)
         self._limb_k = tuple(float(v) for v in params["joint_stiffness"])
         self._ramp_time = float(params["stiffness_ramp_time"])
         self._timeout = float(params["input_timeout"])
         self._max_force = float(params["max_limb_force"])
+        if "cartesian_stiffness" in changes:
+            self._ramp.retarget(np.reshape(params["cartesian_stiffness"], (3, 3)), self._t, self._ramp_time)
+        if law_changed and self._prev is not None:
+            self._start_blend(list(self._prev), self._t)
 
     def current_condition_number(self) -> float:
         """cond(B) at the last measured pose (home before any input), cached per pose."""
@@ -257,35 +209,48 @@ class StiffnessControllerCore:
             self._cond_pose = self._pose
         return self._cond
 
-    def _validate(self, candidate: Mapping[str, Any], changes: Mapping[str, Any]) -> UpdateResult:
-        """Check a candidate parameter set; `changes` names what differs from the current one."""
+    def _validate(
+        self, candidate: Mapping[str, Any], changes: Mapping[str, Any]
+    ) -> tuple[UpdateResult, HomeTerms | None]:
+        """Check a candidate parameter set; `changes` names what differs from the current one.
+
+        Returns the verdict and, when home_pose or preload_wrench changed, the loop's terms computed
+        from them (so that applying the update computes nothing that could fail)."""
         for name, value in changes.items():
             if name not in _SPECS:
-                return UpdateResult(False, f"{name} is not a parameter of the stiffness controller.")
+                return UpdateResult(False, f"{name} is not a parameter of the stiffness controller."), None
             reason = check_value(_SPECS[name], value)
             if reason:
-                return UpdateResult(False, reason)
+                return UpdateResult(False, reason), None
+        terms = None
         if "home_pose" in changes:
-            try:
-                inverse_kinematics(self.config.geometry, candidate["home_pose"])
-                force_transmission_matrix(self.config.geometry, candidate["home_pose"])
-            except KinematicsError as exc:
-                return UpdateResult(False, f"home_pose {list(candidate['home_pose'])} is not a pose of this arm: {exc}")
+            reason = self._home_checker.check(candidate["home_pose"])
+            if reason:
+                return UpdateResult(False, reason), None
+        if "home_pose" in changes or "preload_wrench" in changes:
+            terms = self._home_checker.terms(candidate["home_pose"], candidate["preload_wrench"])
         if "joint_stiffness" in changes:
             for i, (k, k_act) in enumerate(zip(candidate["joint_stiffness"], self._k_act, strict=True)):
                 if not 0.0 < k <= k_act:
                     return UpdateResult(
                         False,
                         f"joint_stiffness[{i}] = {k} N/m must be in (0, {k_act}] N/m: a series-elastic limb "
-                        "cannot be stiffer than its spring (eq 25).",
-                    )
-        if candidate["mode"] in ("cartesian_stiffness", "force") and any(
-            name in changes for name in ("cartesian_stiffness", "mode", "home_pose", "preload_wrench", "stiffness_envelope")
-        ):
-            return self._validate_stiffness(np.reshape(candidate["cartesian_stiffness"], (3, 3)), candidate)
-        return UpdateResult(True)
+                        "cannot be stiffer than its spring (Sugar & Kumar 2002, eq 25).",
+                    ), None
+        # K is checked at the pose the arm is at; home_pose enters that check only through force mode's preload
+        rechecks = ("cartesian_stiffness", "mode", "preload_wrench", "stiffness_envelope") + (
+            ("home_pose",) if candidate["mode"] == "force" else ())
+        if candidate["mode"] in ("cartesian_stiffness", "force") and any(name in changes for name in rechecks):
+            preload = terms.preload if terms is not None else self._joint_preload  # terms at construction
+            return self._validate_stiffness(
+                np.reshape(candidate["cartesian_stiffness"], (3, 3)), candidate,
+                preload if candidate["mode"] == "force" else None,
+            ), terms
+        return UpdateResult(True), terms
 
-    def _validate_stiffness(self, K: np.ndarray, candidate: Mapping[str, Any]) -> UpdateResult:
+    def _validate_stiffness(
+        self, K: np.ndarray, candidate: Mapping[str, Any], preload: Sequence[float] | None
+    ) -> UpdateResult:
         """K must pass the arm's achievability check at the current pose and not stiffen a near-singular arm."""
         # Singularity is this controller's own rule (refuse only stiffening), so H1's limit is lifted.
         check = stiffness.check_stiffness_request(
@@ -293,10 +258,7 @@ class StiffnessControllerCore:
             self.config,
             np.array(self._pose),
             envelope=candidate["stiffness_envelope"],
-            preload=(
-                joint_preload(self.config, candidate["home_pose"], candidate["preload_wrench"])
-                if candidate["mode"] == "force" else None
-            ),
+            preload=preload,
             symmetry_tolerance=float(candidate["symmetry_tolerance"]),
             max_condition=math.inf,
             kinematics=self._fk,
@@ -316,23 +278,35 @@ class StiffnessControllerCore:
         return UpdateResult(True, "; ".join(check.notes))
 
     def request_update(self, changes: Mapping[str, Any], now: float) -> UpdateResult:
-        """Validate `changes` (name -> value) as a whole; apply them all or nothing."""
-        changes = {name: _plain(value) for name, value in changes.items()}
+        """Validate `changes` (name -> value) as a whole; apply them all or nothing.
+
+        Never raises: explicit checks refuse every value they know to be bad, and a last-line guard
+        turns anything unforeseen into a refusal naming the exception (`internal_error`, a bug), with
+        the state restored. `now` (wall clock) is not needed: ramps start at the sample clock."""
+        saved, saved_ramp = dict(self.__dict__), dict(self._ramp.__dict__)
+        try:
+            return self._request_update(changes)
+        except Exception as exc:  # noqa: BLE001 - the last line of defence of the update path
+            self.__dict__.clear()
+            self.__dict__.update(saved)
+            self._ramp.__dict__.clear()
+            self._ramp.__dict__.update(saved_ramp)
+            error = f"{type(exc).__name__}: {exc}"
+            names = ", ".join(sorted(str(n) for n in changes))
+            return UpdateResult(
+                False,
+                f"internal error while checking {names}: {error}. Nothing was changed; this is a bug of the "
+                "stiffness controller (please report it with the values sent).",
+                error,
+            )
+
+    def _request_update(self, changes: Mapping[str, Any]) -> UpdateResult:
+        changes = {name: plain_value(value) for name, value in changes.items()}
         candidate = dict(self.params)
         candidate.update(changes)
-        result = self._validate(candidate, changes)
-        if not result.successful:
-            return result
-        law_changed = any(
-            name in changes and changes[name] != self.params[name]
-            for name in ("mode", "home_pose", "preload_wrench", "joint_stiffness")
-        )
-        self.params = candidate
-        self._apply_derived(candidate, changes)
-        if "cartesian_stiffness" in changes:
-            self._ramp.retarget(np.reshape(candidate["cartesian_stiffness"], (3, 3)), now, self._ramp_time)
-        if law_changed and self._prev is not None:
-            self._start_blend(list(self._prev), now)
+        result, terms = self._validate(candidate, changes)
+        if result.successful:
+            self._commit(candidate, changes, terms)
         return result
 
     # ---- control cycle ----------------------------------------------------------------------
@@ -340,25 +314,41 @@ class StiffnessControllerCore:
         """Count an input that was not used."""
         self._drops[kind] = self._drops.get(kind, 0) + 1
 
-    def _start_blend(self, start: list[float], now: float) -> None:
+    def _start_blend(self, start: list[float], t: float) -> None:
         self._blend_from = start
-        self._blend_t0 = now
+        self._blend_t0 = t
+
+    def _sample_step(self, stamp_ns: int, now: float) -> float:
+        """Sample-clock step [s] of a sample: its stamp's step from the last accepted one; the wall
+        clock's when the stamp repeats (unstamped input); 0 after a (re)start; at most input_timeout."""
+        last = self._last_stamp
+        if last is None:
+            return 0.0
+        dt = (stamp_ns - last) * 1e-9
+        if dt <= 0.0:
+            dt = now - self._last_input_time if self._last_input_time is not None else 0.0
+        return 0.0 if dt < 0.0 else self._timeout if dt > self._timeout else dt
 
     def step(
         self, lengths: Sequence[float], forces: Sequence[float], stamp_ns: int, now: float
     ) -> ControlOutput | None:
-        """One cycle: setpoints for a validated limb state (None when it was dropped and counted)."""
+        """One cycle: setpoints for a validated limb state (None when it was dropped and counted).
+
+        `stamp_ns` times the ramps, blends and speed clamp; `now` (wall clock) the stale-input check."""
         if safety.is_out_of_order(stamp_ns, self._last_stamp):
             self.drop("out_of_order")
             return None
+        dt = self._sample_step(stamp_ns, now)
+        t = self._t + dt
         try:
-            law, pose = self._law(lengths, now)
+            law, pose = self._law(lengths, t)
         except SingularityError:
             self.drop("singular")
             return None
         except KinematicsError:
             self.drop("no_assembly")
             return None
+        self._t = t
         self._pose = pose
         self._last_stamp = stamp_ns
         self._last_input_time = now
@@ -366,28 +356,28 @@ class StiffnessControllerCore:
         self._forces = (forces[0], forces[1], forces[2])
         if self._restart:
             present = list(safety.measured_actuator_positions(lengths, forces, self._k_act, self._d))
-            self._start_blend(present, now)
-            self._prev, self._prev_time = present, now
+            self._start_blend(present, t)
+            self._prev = present
             self._restart = self._holding = False
         if self._blend_from is not None:
-            s = (now - self._blend_t0) / self._ramp_time if self._ramp_time > 0.0 else 1.0
+            s = (t - self._blend_t0) / self._ramp_time if self._ramp_time > 0.0 else 1.0
             if s >= 1.0:
                 self._blend_from = None
             else:
                 law = safety.blend_setpoints(self._blend_from, law, s)
         r, self._stroke_hit = safety.clamp_to_stroke(law, self._stroke[0], self._stroke[1])
-        r, self._speed_hit = safety.limit_speed(r, self._prev, self._max_speed * (now - self._prev_time))
-        self._prev, self._prev_time = r, now
+        r, self._speed_hit = safety.limit_speed(r, self._prev, self._max_speed * dt)
+        self._prev = r
         self.cycles += 1
         return ControlOutput(r, self._stroke_hit, self._speed_hit)
 
-    def _law(self, lengths: Sequence[float], now: float) -> tuple[list[float], tuple[float, float, float]]:
-        """Unclamped r_des of the current mode and the pose (forward kinematics of `lengths`)."""
+    def _law(self, lengths: Sequence[float], t: float) -> tuple[list[float], tuple[float, float, float]]:
+        """Unclamped r_des of the current mode at sample time `t` and the pose (forward kinematics)."""
         mode = self._mode
         if mode == "cartesian_stiffness" or mode == "force":
             preload = self._joint_preload if mode == "force" else self._zero_preload
             r, self._k, _, pose = self._stiffness_law.setpoints(
-                lengths, self._ramp.rows(now), preload, self._home_lengths
+                lengths, self._ramp.rows(t), preload, self._home_lengths
             )
             return list(r), pose
         pose = self._fk.solve(lengths[0], lengths[1], lengths[2])
@@ -424,7 +414,7 @@ class StiffnessControllerCore:
         """Status of the controller at `now`."""
         stale = safety.is_stale(self._last_input_time, now, self._timeout)
         cond = self.current_condition_number()
-        applied = self._ramp.value(now)
+        applied = self._ramp.value(self._t)
         fault, level = "", 0
         if self._last_input_time is None:
             fault, level = "waiting for limb_states: no valid sample received yet", 1
@@ -459,10 +449,3 @@ class StiffnessControllerCore:
             level=level,
             drops=dict(self._drops),
         )
-
-
-def _plain(value: Any) -> Any:
-    """Parameter values as plain Python (numpy / array.array -> list of float)."""
-    if isinstance(value, (str, bool, int, float)) or value is None:
-        return value
-    return [float(v) for v in value]

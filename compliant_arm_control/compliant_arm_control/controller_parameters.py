@@ -62,7 +62,8 @@ STIFFNESS_CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
         "Desired Cartesian stiffness K, 9 values row-major in (x, y, theta): dW = K dX. Must be symmetric, "
         "positive definite and achievable at the current pose. Default: the arm's passive stiffness at home.",
         units="N/m (x,y rows/cols), N/rad (x-theta, y-theta), N m/rad (theta-theta)",
-        length=9, constraints="symmetric, positive definite, achievable",
+        # far beyond any arm's springs; keeps every product of the achievability check finite
+        length=9, min_value=-1.0e9, max_value=1.0e9, constraints="symmetric, positive definite, achievable",
     ),
     ParameterSpec(
         "stiffness_ramp_time", "double", 0.5,
@@ -175,7 +176,12 @@ STIFFNESS_ESTIMATOR_PARAMETERS: tuple[ParameterSpec, ...] = (
 
 
 def _finite_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an int beyond any float
+        return False
 
 
 def check_value(spec: ParameterSpec, value: Any) -> str | None:
@@ -194,7 +200,7 @@ def check_value(spec: ParameterSpec, value: Any) -> str | None:
         values = [value]
     else:
         try:
-            if isinstance(value, (str, bytes)):
+            if isinstance(value, (str, bytes, bytearray, Mapping)):
                 raise TypeError
             values = list(value)
         except TypeError:

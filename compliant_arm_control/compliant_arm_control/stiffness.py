@@ -28,6 +28,10 @@ DEFAULT_ENVELOPE = (0.01, 0.01, 0.05)
 # Relative asymmetry |K_ij - K_ji| / sqrt(K_ii K_jj) tolerated in a stiffness request.
 DEFAULT_SYMMETRY_TOLERANCE = 1e-6
 AXES = ("x", "y", "theta")
+# A limb's joint stiffness may exceed its spring's by this fraction before K is refused. The motors-still
+# stiffness (the controller's default) is exactly at the limit at home, and an arm at rest sits a few
+# encoder steps off it, where k_ii differs from K_act in the 5th digit: such a K is the springs' own.
+JOINT_STIFFNESS_MARGIN = 1e-3
 
 
 def _matrix(value: Any, name: str) -> np.ndarray:
@@ -213,38 +217,12 @@ def check_stiffness_request(
     try:
         B = _transmission(geometry, x, kinematics)
         check_singularity(B, max_condition)
-    except KinematicsError as exc:
+        k = joint_stiffness(B, K)
+    except (KinematicsError, np.linalg.LinAlgError) as exc:
         return StiffnessCheck(False, f"cannot control stiffness at pose {_fmt(x)}: {exc}")
-    k = joint_stiffness(B, K)
+    if not np.all(np.isfinite(k)):
+        return StiffnessCheck(False, f"cannot control stiffness at pose {_fmt(x)}: B is singular there (k is not finite)")
     kact = limbs.spring_stiffness
-    diag = np.diag(k)
-    ratio = (diag / kact).tolist()
-    worst = max(ratio)
-    if worst > 1.0 + 1e-9:
-        i = ratio.index(worst)
-        factor = 1.0 / worst
-        passive_k = np.diag(kact)
-        return StiffnessCheck(
-            False,
-            f"limb {i + 1} would need joint stiffness k{i + 1}{i + 1} = {diag[i]:.4g} N/m, more than its spring "
-            f"K_act = {kact[i]:.4g} N/m; a series-elastic limb can only soften its spring. Scale K by at most "
-            f"{factor:.3g} or move it toward the motors-still stiffness diag "
-            f"{_fmt(np.diag(B @ passive_k @ B.T))} (SI)",
-            k,
-        )
-    notes: list[str] = []
-    root = np.sqrt(kact)
-    scaled = k / root[:, None] / root[None, :]
-    top = float(np.linalg.eigvalsh(scaled)[-1])
-    if top > 1.0 + 1e-9:
-        message = (
-            f"k exceeds K_act in some combination of limb motions (largest eigenvalue of "
-            f"K_act^-1/2 k K_act^-1/2 is {top:.3g} > 1): the actuators push back there and the arm is not "
-            "passive in every direction"
-        )
-        if require_passive:
-            return StiffnessCheck(False, message + "; lower the stiffness or its coupling terms", k)
-        notes.append(message)
     env = np.asarray(envelope, dtype=float)
     if env.shape != (3,) or not all(math.isfinite(v) and v >= 0.0 for v in env.tolist()):
         raise ValueError(f"envelope must be 3 non-negative numbers (m, m, rad), got {envelope!r}")
@@ -255,19 +233,30 @@ def check_stiffness_request(
     r0 = l0 - limbs.free_length  # eq 47 at l = l_o
     if preload is not None:
         r0 = r0 + _vector(preload, "preload") / kact
-    motion = (np.eye(3) - k / kact[:, None]) @ B.T  # Delta r = (I - K_act^-1 k) B^T Delta X
-    reach = np.abs(motion) @ env
-    low, high = r0 - reach, r0 + reach
-    bad = (low < limbs.stroke_min - 1e-12) | (high > limbs.stroke_max + 1e-12)
-    if bad.any():
-        room = np.minimum(limbs.stroke_max - r0, r0 - limbs.stroke_min)
-        with np.errstate(divide="ignore"):
-            shrink = np.where(reach > 0.0, room / reach, np.inf)
-        i = int(np.argmin(shrink))
-        fraction = max(float(shrink[i]), 0.0)
+    diag = np.diag(k)
+    ratio = (diag / kact).tolist()
+    worst = max(ratio)
+    if worst > 1.0 + JOINT_STIFFNESS_MARGIN:
+        return StiffnessCheck(False, _too_stiff_reason(K, k, B, kact, ratio, r0, env, limbs), k)
+    notes: list[str] = []
+    root = np.sqrt(kact)
+    scaled = k / root[:, None] / root[None, :]
+    top = float(np.linalg.eigvalsh(0.5 * (scaled + scaled.T))[-1])
+    if top > 1.0 + 1e-9:
+        message = (
+            f"k exceeds K_act in some combination of limb motions (largest eigenvalue of "
+            f"K_act^-1/2 k K_act^-1/2 is {top:.3g} > 1): the actuators push back there and the arm is not "
+            "passive in every direction"
+        )
+        if require_passive:
+            return StiffnessCheck(False, message + "; lower the stiffness or its coupling terms", k)
+        notes.append(message)
+    beyond = _stroke_excess(k, B, kact, r0, env, limbs)
+    if beyond is not None:
+        i, low, high, fraction = beyond
         return StiffnessCheck(
             False,
-            f"limb {i + 1}'s actuator would have to move over [{low[i]:.4g}, {high[i]:.4g}] m to hold K across "
+            f"limb {i + 1}'s actuator would have to move over [{low:.4g}, {high:.4g}] m to hold K across "
             f"+-{_fmt(env)} (m, m, rad), beyond its stroke [{limbs.stroke_min:.4g}, {limbs.stroke_max:.4g}] m; "
             f"request a stiffness closer to the motors-still one or limit motion to {fraction:.0%} of that "
             "envelope",
@@ -275,6 +264,45 @@ def check_stiffness_request(
             tuple(notes),
         )
     return StiffnessCheck(True, "", k, tuple(notes))
+
+
+def _floor_significant(value: float, digits: int = 3) -> float:
+    """`value` > 0 rounded down to `digits` significant digits (a bound stated to a user stays true)."""
+    scale = 10.0 ** (digits - 1 - math.floor(math.log10(value)))
+    return math.floor(value * scale) / scale
+
+
+def _too_stiff_reason(K, k, B, kact, ratio, r0, env, limbs) -> str:
+    """Why K needs a limb stiffer than its spring, and the largest multiple of K that would do."""
+    worst = max(ratio)
+    i = ratio.index(worst)
+    factor = _floor_significant((1.0 + JOINT_STIFFNESS_MARGIN) / worst)
+    reason = (
+        f"limb {i + 1} would need joint stiffness k{i + 1}{i + 1} = {k[i, i]:.6g} N/m, more than its spring "
+        f"K_act = {kact[i]:.6g} N/m (+{JOINT_STIFFNESS_MARGIN:.1%}); a series-elastic limb can only soften its spring. "
+    )
+    motors_still = _fmt(np.diag(B @ np.diag(kact) @ B.T))
+    if _stroke_excess(factor * k, B, kact, r0, env, limbs) is None:
+        return reason + (f"Scale K by at most {factor:.3g} or move it toward the motors-still stiffness diag "
+                         f"{motors_still} (SI)")
+    return reason + (f"Scaled by {factor:.3g} it would need more stroke than the actuators have over the envelope; "
+                     f"move it toward the motors-still stiffness diag {motors_still} (SI)")
+
+
+def _stroke_excess(k, B, kact, r0, env, limbs):
+    """(limb, low, high, usable fraction of env) of the first limb whose actuator would leave its stroke
+    holding joint stiffness k over +-env about r0, or None."""
+    motion = (np.eye(3) - k / kact[:, None]) @ B.T  # Delta r = (I - K_act^-1 k) B^T Delta X (eq 47)
+    reach = np.abs(motion) @ env
+    low, high = r0 - reach, r0 + reach
+    bad = (low < limbs.stroke_min - 1e-12) | (high > limbs.stroke_max + 1e-12)
+    if not bad.any():
+        return None
+    room = np.minimum(limbs.stroke_max - r0, r0 - limbs.stroke_min)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        shrink = np.where(reach > 0.0, room / reach, np.inf)
+    i = int(np.argmin(shrink))
+    return i, float(low[i]), float(high[i]), max(float(shrink[i]), 0.0)
 
 
 def _transmission(geometry, pose: np.ndarray, kinematics: ForwardKinematics | None) -> np.ndarray:

@@ -137,6 +137,8 @@ class StiffnessControllerNode(Node):
             return SetParametersResult(successful=True)
         now = time.monotonic()
         result = self.core.request_update(changes, now)
+        if result.internal_error:  # refused by the core's last-line guard: a bug, logged at once
+            self.get_logger().error(f"bug in the parameter update path (update refused): {result.reason}")
         if result.successful:
             self._update_log.accepted(changes, now, result.reason)
         else:

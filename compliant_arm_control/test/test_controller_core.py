@@ -25,6 +25,11 @@ TABLE1 = [
 ]
 
 
+def _ns(t: float) -> int:
+    """The stamp [ns] of a limb state sampled at t [s]: the core times ramps and blends by stamps."""
+    return round(t * 1e9)
+
+
 def lengths_at(pose):
     return [float(v) for v in inverse_kinematics(CONFIG.geometry, pose)]
 
@@ -58,7 +63,7 @@ def test_default_stiffness_is_the_motors_still_stiffness_of_the_paper():
 
 def test_motors_still_stiffness_gives_zero_setpoints_at_home():
     core = settled_core()
-    out = core.step(lengths_at(HOME), [0.0, 0.0, 0.0], 1, 1.0)
+    out = core.step(lengths_at(HOME), [0.0, 0.0, 0.0], _ns(1.0), 1.0)
     assert out.setpoints == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
 
 
@@ -83,7 +88,7 @@ def test_closed_loop_static_stiffness_matches_the_request(K):
 def test_force_mode_holds_the_preload_wrench_at_home():
     w = np.array([2.0, -5.0, 0.3])
     core = settled_core(mode="force", preload_wrench=w.tolist())
-    out = core.step(lengths_at(HOME), [0.0, 0.0, 0.0], 1, 1.0)
+    out = core.step(lengths_at(HOME), [0.0, 0.0, 0.0], _ns(1.0), 1.0)
     F = limb_forces(lengths_at(HOME), out.setpoints, K_ACT, D)
     np.testing.assert_allclose(force_transmission_matrix(CONFIG.geometry, HOME) @ F, w, atol=1e-9)
 
@@ -93,7 +98,7 @@ def test_single_limb_mode_gives_each_limb_its_own_spring_law():
     core = settled_core(mode="single_limb", joint_stiffness=k)
     l0 = np.array(lengths_at(HOME))
     l = l0 + np.array([0.003, -0.002, 0.001])
-    out = core.step(l.tolist(), [0.0, 0.0, 0.0], 1, 1.0)
+    out = core.step(l.tolist(), [0.0, 0.0, 0.0], _ns(1.0), 1.0)
     F = limb_forces(l, out.setpoints, K_ACT, D)
     # 000_ce02b1a2665016a5.txt eq 24 with f_des = 0: F = -K_des (l - l_o)
     np.testing.assert_allclose(F, -np.array(k) * (l - l0), rtol=1e-9, atol=1e-9)
@@ -101,7 +106,7 @@ def test_single_limb_mode_gives_each_limb_its_own_spring_law():
 
 def test_passive_mode_keeps_the_motors_at_zero():
     core = settled_core(mode="passive")
-    out = core.step(lengths_at(HOME + [0.004, 0.0, 0.01]), [0.0, 0.0, 0.0], 1, 1.0)
+    out = core.step(lengths_at(HOME + [0.004, 0.0, 0.01]), [0.0, 0.0, 0.0], _ns(1.0), 1.0)
     assert out.setpoints == [0.0, 0.0, 0.0]
 
 
@@ -111,13 +116,13 @@ def test_first_setpoint_is_the_present_actuator_position_then_ramps_into_the_law
     r_present = np.array([0.010, -0.004, 0.002])
     l = np.array(lengths_at(HOME + [0.003, 0.002, 0.01]))
     F = limb_forces(l, r_present, K_ACT, D)
-    first = core.step(l.tolist(), F.tolist(), 0, 10.0)
+    first = core.step(l.tolist(), F.tolist(), _ns(10.0), 10.0)
     np.testing.assert_allclose(first.setpoints, r_present, atol=1e-12)
-    law = settled_core(TABLE1[0]).step(l.tolist(), F.tolist(), 1, 1.0).setpoints
+    law = settled_core(TABLE1[0]).step(l.tolist(), F.tolist(), _ns(1.0), 1.0).setpoints
     previous, t = np.array(first.setpoints), 10.0
     for n in range(1, 700):
         t = 10.0 + n * 1e-3
-        out = core.step(l.tolist(), F.tolist(), n, t)
+        out = core.step(l.tolist(), F.tolist(), _ns(t), t)
         step = np.abs(np.array(out.setpoints) - previous)
         assert np.all(step <= CONFIG.limbs.max_speed * 1e-3 + 1e-12)
         previous = np.array(out.setpoints)
@@ -150,10 +155,12 @@ def test_stiffness_update_is_ramped_in_without_a_setpoint_jump():
     core = settled_core(stiffness_ramp_time=1.0)
     pose = HOME + [0.004, -0.003, 0.02]
     l = lengths_at(pose)
-    before = core.step(l, [0.0] * 3, 1, 1.0).setpoints
+    before = core.step(l, [0.0] * 3, _ns(1.0), 1.0).setpoints
     assert core.request_update({"cartesian_stiffness": TABLE1[0].ravel().tolist()}, now=1.0).successful
-    at_update = core.step(l, [0.0] * 3, 2, 1.0).setpoints
+    at_update = core.step(l, [0.0] * 3, _ns(1.0), 1.0).setpoints
     np.testing.assert_allclose(at_update, before, atol=1e-12)
+    for n in range(1, 501):  # half the ramp of limb states, 1 ms apart
+        core.step(l, [0.0] * 3, _ns(1.0 + n * 1e-3), 1.0 + n * 1e-3)
     half = core.snapshot(1.5)
     np.testing.assert_allclose(
         half.applied_stiffness,
@@ -181,12 +188,12 @@ VALID = TABLE1[1].ravel().tolist()
 def test_invalid_stiffness_is_refused_with_a_reason_and_changes_nothing(value, words):
     core = settled_core(TABLE1[0])
     l = lengths_at(HOME + [0.002, 0.001, 0.005])
-    before = core.step(l, [0.0] * 3, 1, 1.0).setpoints
+    before = core.step(l, [0.0] * 3, _ns(1.0), 1.0).setpoints
     result = core.request_update({"cartesian_stiffness": value}, now=1.0)
     assert not result.successful
     assert words in result.reason
     assert core.snapshot(2.0).target_stiffness == pytest.approx(TABLE1[0].ravel().tolist())
-    assert core.step(l, [0.0] * 3, 2, 2.0).setpoints == pytest.approx(before, abs=1e-15)
+    assert core.step(l, [0.0] * 3, _ns(2.0), 2.0).setpoints == pytest.approx(before, abs=1e-15)
 
 
 def test_stiffness_needing_more_than_the_stroke_is_refused():
@@ -261,19 +268,23 @@ def test_stale_input_holds_the_last_setpoint_and_restarts_bumplessly():
 def test_mode_change_blends_from_the_last_setpoint():
     core = settled_core(TABLE1[0], stiffness_ramp_time=0.5)
     l = lengths_at(HOME + [0.004, 0.002, 0.01])
-    last = core.step(l, [0.0] * 3, 1, 1.0).setpoints
+    last = core.step(l, [0.0] * 3, _ns(1.0), 1.0).setpoints
     assert core.request_update({"mode": "passive"}, 1.0).successful
-    np.testing.assert_allclose(core.step(l, [0.0] * 3, 2, 1.0).setpoints, last, atol=1e-15)
-    np.testing.assert_allclose(core.step(l, [0.0] * 3, 3, 2.0).setpoints, [0.0] * 3, atol=1e-15)
+    np.testing.assert_allclose(core.step(l, [0.0] * 3, _ns(1.0), 1.0).setpoints, last, atol=1e-15)
+    # blended linearly over the 0.5 s of limb states that follow (passive: r = 0)
+    out = [core.step(l, [0.0] * 3, _ns(1.0 + n * 1e-3), 1.0 + n * 1e-3).setpoints for n in range(1, 501)]
+    np.testing.assert_allclose(out[249], 0.5 * np.array(last), atol=1e-12)
+    np.testing.assert_allclose(out[-1], [0.0] * 3, atol=1e-15)
 
 
 def test_setpoints_are_clamped_to_the_stroke_and_flagged():
-    core = settled_core(mode="passive", stiffness_ramp_time=0.0)
+    # input_timeout 1 s: the sample 5 s after the first may move the actuators 0.25 m (speed limit x 1 s)
+    core = settled_core(mode="passive", stiffness_ramp_time=0.0, input_timeout=1.0)
     core.request_update({"mode": "single_limb", "joint_stiffness": [1.0, 1.0, 1.0]}, 1.0)
     # a limb with almost no stiffness follows the length: 8 cm out needs r beyond the 5 cm stroke
     l = np.array(lengths_at(HOME))
     l[0] += 0.08
-    out = core.step(l.tolist(), [0.0] * 3, 5, 5.0)
+    out = core.step(l.tolist(), [0.0] * 3, _ns(5.0), 5.0)
     assert out.setpoints[0] == CONFIG.limbs.stroke_max
     assert out.stroke_saturated == [True, False, False]
     assert core.snapshot(5.0).stroke_saturated == [True, False, False]

@@ -141,6 +141,21 @@ class Suite:
         assert self.ros.wait_for(future.done, 10.0), "no answer from the parameter service"
         return list(future.result().values[0].double_array_value)
 
+    def get_value(self, name: str):
+        """The parameter's value as Python (any type)."""
+        from rclpy.parameter import parameter_value_to_python
+
+        future = self.params.get_parameters([name])
+        assert self.ros.wait_for(future.done, 10.0), "no answer from the parameter service"
+        value = parameter_value_to_python(future.result().values[0])
+        return list(value) if not isinstance(value, (str, bool, int, float)) else value
+
+    def setpoints_flowing(self, timeout: float = 5.0) -> bool:
+        """More than 100 new actuator_setpoints arrive within `timeout` (the loop is running)."""
+        with self.lock:
+            n = len(self.setpoints)
+        return self.ros.wait_for(lambda: len(self.setpoints) > n + 100, timeout)
+
     def driver_counts_after(self, wall_ns: int) -> dict:
         """limb_driver's first /diagnostics values stamped after `wall_ns` (waits for them)."""
         def find():
@@ -205,6 +220,53 @@ def test_refused_updates_leave_stiffness_and_setpoints_unchanged(suite):
     assert suite.set("cartesian_stiffness", K3) == (True, "")
     moved = suite.status_after(time.time_ns() + 1_000_000_000)
     assert np.abs(np.subtract(moved.actuator_setpoints, before.actuator_setpoints)).max() > 1e-4
+
+
+# The sequences of issue 12 that killed the controller (numpy LinAlgError in the set-parameters
+# callback) or were refused for the wrong reason: (name, value, accepted, words of the reason).
+CRASH_SEQUENCE = [
+    ("mode", "passive", True, ""),
+    ("home_pose", [0.0, 0.0, 0.0], False, "singular"),
+    ("joint_stiffness", [1.0, 2.0], False, "exactly 3 values"),
+    ("home_pose", [0.0, 0.0, 0.0], False, "singular"),
+    ("mode", "cartesian_stiffness", True, ""),
+    ("home_pose", [10.0, 10.0, 0.0], False, "outside its stroke"),
+    ("home_pose", [0.254, 0.508, 3.0], False, "outside its stroke"),
+    ("home_pose", [0.0, 0.0, 0.0], False, "singular"),
+]
+
+
+def test_impossible_home_poses_are_refused_for_their_real_reason_and_the_loop_runs_on(suite):
+    suite.start("limb_driver")
+    controller = suite.start("stiffness_controller")
+    suite.wait_running()
+    for name, value, accepted, words in CRASH_SEQUENCE:
+        before = suite.get_value(name)
+        ok, reason = suite.set(name, value)
+        assert ok == accepted, f"{name} = {value}: {reason}"
+        if not accepted:
+            assert words in reason and "K_act" not in reason, f"{name} = {value}: {reason}"
+            assert suite.get_value(name) == before
+        assert controller.alive(), controller.output()[-3000:]
+    assert suite.setpoints_flowing(), "actuator_setpoints stopped"
+    assert "Traceback" not in controller.output() and "bug in the parameter update path" not in controller.output()
+
+
+def test_scale_k_by_at_most_x_holds_over_ros(launch, ros_node):
+    """X from the refusal: X K accepted, 1.01 X K refused (no limb_driver: the pose stays home)."""
+    import re
+
+    suite = Suite(launch, ros_node, record_limbs=False)
+    suite.start("stiffness_controller")
+    assert suite.params.wait_for_services(timeout_sec=20.0)
+    K = [3.0 * v for v in K2]
+    ok, reason = suite.set("cartesian_stiffness", K)
+    found = re.search(r"Scale K by at most ([0-9.e+-]+) ", reason)
+    assert not ok and found, reason
+    x = float(found.group(1))
+    assert suite.set("cartesian_stiffness", [1.01 * x * v for v in K])[0] is False
+    assert suite.set("cartesian_stiffness", [x * v for v in K]) == (True, "")
+    assert suite.get("cartesian_stiffness") == [x * v for v in K]
 
 
 # Answers in flight when limb_driver takes either report (its timer runs between a state and its
