@@ -49,13 +49,15 @@ def main(argv: list[str]) -> int:
         try:
             spec.loader.exec_module(module)
             # Each benchmark runs with its defaults: the names given here are not its arguments.
-            if inspect.signature(module.main).parameters:
-                module.main([])
-            else:
-                module.main()
-        except (Exception, SystemExit) as exc:  # keep going: one broken benchmark must not hide the others
+            code = module.main([]) if inspect.signature(module.main).parameters else module.main()
+        except SystemExit as exc:
+            code = exc.code
+        except Exception as exc:  # keep going: one broken benchmark must not hide the others
+            code = f"{type(exc).__name__}: {exc}"
+        # like a process's exit status: None or 0 is success, anything else (1, a message) a failure
+        if code not in (None, 0):
             failures += 1
-            print(f"FAILED: {type(exc).__name__}: {exc}")
+            print(f"FAILED: {code if isinstance(code, str) else f'returned {code}'}")
         print(f"({time.perf_counter() - start:.1f} s)")
     return 1 if failures else 0
 

@@ -388,3 +388,52 @@ def test_pose_wrench_from_a_limb_state_checks_it_as_the_controller_does():
         with pytest.raises(InvalidLimbState) as err:
             estimator.from_limb_state(names, lens, forces[:len(lens)])
         assert err.value.kind == kind
+
+
+def _run_with_wall_clock(wall_of, count=800):
+    """Feed 1 kHz limb states (stamps 1 ms apart) under Table 1 exp 2, arriving at wall_of(n); at
+    sample 100 K changes (0.5 s ramp) and at 300 the mode (blend). Returns the setpoints."""
+    core = StiffnessControllerCore(CONFIG, {"stiffness_ramp_time": 0.5})
+    r_present = np.array([0.006, -0.004, 0.003])  # a restart away from the law: the start-up blend has work
+    l = np.array(lengths_at(HOME + [0.003, 0.002, 0.01]))
+    F = limb_forces(l, r_present, K_ACT, D)
+    out = []
+    for n in range(count):
+        if n == 100:
+            assert core.request_update({"cartesian_stiffness": TABLE1[1].ravel().tolist()}, wall_of(n)).successful
+        if n == 300:
+            assert core.request_update({"mode": "single_limb"}, wall_of(n)).successful
+        out.append(core.step(l.tolist(), F.tolist(), _ns(5.0 + n * 1e-3), wall_of(n)).setpoints)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("stall_at", [20, 150, 320], ids=["restart_blend", "stiffness_ramp", "mode_blend"])
+def test_a_controller_stalled_10_ms_resumes_without_a_step(stall_at):
+    """The limb states keep their 1 ms stamps while the controller stalls 10 ms and then works off its
+    queue (0.1 ms each): ramps, blends and speed clamp follow the samples, so the setpoints are those of
+    a controller that never stalled, bit for bit, and no sample moves more than max_speed x 1 ms."""
+    def steady(n):
+        return 5.0 + n * 1e-3
+
+    def stalled(n):
+        if n < stall_at:
+            return steady(n)
+        behind = max(0.0, 0.010 - 0.0009 * (n - stall_at))  # 10 ms late, catching up 0.9 ms a sample
+        return steady(n) + behind
+
+    expected, got = _run_with_wall_clock(steady), _run_with_wall_clock(stalled)
+    assert repr(got.tolist()) == repr(expected.tolist())
+    steps = np.abs(np.diff(got, axis=0)).max()
+    assert steps <= CONFIG.limbs.max_speed * 1e-3 + 1e-15
+    assert np.abs(got[stall_at + 20] - got[stall_at - 1]).max() > 1e-6  # something was being blended
+
+
+def test_unstamped_input_is_timed_by_the_wall_clock():
+    """A source that stamps every state alike (unstamped): the ramp and the speed clamp use the
+    wall-clock time between samples instead, so the arm still moves."""
+    core = StiffnessControllerCore(CONFIG, {"stiffness_ramp_time": 0.2})
+    l = lengths_at(HOME + [0.003, 0.002, 0.01])
+    F = limb_forces(l, [0.006, -0.004, 0.003], K_ACT, D)
+    out = [core.step(l, F.tolist(), 0, 1.0 + n * 1e-3).setpoints for n in range(300)]
+    law = settled_core().step(l, F.tolist(), _ns(1.0), 1.0).setpoints
+    np.testing.assert_allclose(out[-1], law, atol=1e-12)
