@@ -31,9 +31,13 @@ HOME = ARM.geometry.home_pose
 # (whose offline identification gets 1.2 %); the estimator's 4 s window of operator motion gets 0.4 %
 # when the loop keeps perfect time (batch simulation), and 0.3-0.4 % over ROS with the loop real-time, one
 # core each (5 runs on the 2-core CI machine, 2026-12-16). At normal priority the same machine's timing
-# jitter cost up to 16 %. The default (motors-still) K would be off by 400 %.
-ESTIMATE_TOLERANCE = 0.10
+# jitter cost up to 16 %. The default (motors-still) K would be off by 400 %. The demo's bar: 3 %.
+ESTIMATE_TOLERANCE = 0.03
 ESTIMATES_OVER = 2.0  # [s] of consecutive estimates whose median is checked
+# The claimed standard errors against the spread of estimates over windows that share no sample
+# (4 s each): pooled over the six distinct entries of K, their ratio must be within a factor of 2.
+INDEPENDENT_WINDOWS = 6
+STDERR_FACTOR = 2.0
 
 
 def _files(executable: str):
@@ -84,6 +88,12 @@ def suite(launch, ros_node):
 
     processes = [launch(name, param_files=_files(name), scheduling=_loop_scheduling(name))
                  for name in ("limb_driver", "wrench_estimator", "stiffness_controller", "stiffness_estimator")]
+    for p in processes:
+        if p.name in ("limb_driver", "stiffness_controller"):
+            got = suite_processes.scheduling_of(p.popen.pid)
+            if not got.startswith("SCHED_FIFO"):
+                pytest.skip(f"the live estimate needs SCHED_FIFO for {p.name} (root or CAP_SYS_NICE), "
+                            f"which this machine did not grant: {got}")
     messages = Messages(ros_node.node)
     up = ros_node.wait_for(lambda: messages.last("status", lambda m: m.cycles > 500) is not None
                            and messages.last("estimates") is not None, 40.0)
@@ -170,11 +180,54 @@ def test_status_and_estimate_messages_carry_the_controlled_stiffness(suite):
         assert np.all(np.isfinite(stderr)) and np.all(stderr > 0.0)
         assert est.samples > 2000 and 3.5 < (_ns(est.window_end) - _ns(est.window_start)) * 1e-9 <= 4.01
         assert all(e > 1e-3 for e in est.excitation) and est.message == ""
-    # the errors it claims are small, as the spread of the estimates says
+    # the errors it claims are small (whether they are right: the test below)
     assert _scaled_error(K1 + np.median([m.stderr for m in estimates], axis=0).reshape(3, 3), K1) < 0.05
     moving = messages.last("status")
     assert moving.dropped_inputs == 0 and moving.fault == "" and not any(moving.stroke_saturated)
     assert all(p.alive() for p in processes)
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "stiffness_estimator's standard errors assume independent residuals; at 1 kHz they are correlated, "
+    "and estimates over disjoint 4 s windows spread 6.3 times more than claimed (2026-12-18)"))
+def test_live_estimate_standard_errors_match_the_spread_over_disjoint_windows(suite):
+    ros_node, messages, clients, processes = suite
+    _set(ros_node, clients["stiffness_controller"], "cartesian_stiffness", [float(v) for v in K1.ravel()])
+    _set(ros_node, clients["limb_driver"], "environment.mode", "operator")
+    disjoint = _disjoint_estimates(ros_node, messages, time.time_ns() + 1_200_000_000, INDEPENDENT_WINDOWS)
+    ratio, per_entry = _spread_over_claimed(disjoint)
+    assert 1.0 / STDERR_FACTOR <= ratio <= STDERR_FACTOR, (
+        f"spread of {len(disjoint)} estimates over disjoint windows / claimed standard error = {ratio:.2f} "
+        f"(per entry xx, xy, xt, yy, yt, tt: {np.round(per_entry, 2).tolist()})")
+    assert all(p.alive() for p in processes)
+
+
+def _disjoint_estimates(ros_node, messages, since_ns: int, count: int) -> list:
+    """`count` valid estimates whose windows share no sample, the first starting after `since_ns`."""
+    def pick():
+        chosen, end = [], since_ns
+        with messages.lock:
+            for m in messages.estimates:
+                if m.valid and _ns(m.window_start) > end:
+                    chosen.append(m)
+                    end = _ns(m.window_end)
+        return chosen
+
+    window = 4.0
+    assert ros_node.wait_for(lambda: len(pick()) >= count, (count + 2) * window + 10.0), (
+        f"only {len(pick())} valid estimates over disjoint windows")
+    return pick()[:count]
+
+
+def _spread_over_claimed(estimates) -> tuple[float, np.ndarray]:
+    """sqrt of the mean, over the 6 distinct entries of K, of sample variance / mean claimed variance
+    (and the ratio of each entry)."""
+    K = np.array([np.reshape(m.stiffness, (3, 3)) for m in estimates])
+    claimed = np.array([np.reshape(m.stderr, (3, 3)) for m in estimates])
+    rows, cols = np.triu_indices(3)
+    variance = K.var(axis=0, ddof=1)[rows, cols]
+    expected = (claimed ** 2).mean(axis=0)[rows, cols]
+    return float(np.sqrt(np.mean(variance / expected))), np.sqrt(variance / expected)
 
 
 def _ns(msg_or_time) -> int:
