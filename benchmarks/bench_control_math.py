@@ -2,7 +2,9 @@
 
     python benchmarks/bench_control_math.py
 The controller runs this math once per limb-state sample (1 kHz on the hardware); the baseline is the
-cheapest numpy linear-algebra call a cycle could make, measured in the same run.
+cheapest numpy linear-algebra call a cycle could make, measured in the same run. Also the whole
+per-sample step of the controller core (the law plus the K ramp, the blend, the sample clock and the
+stroke and speed clamps): what the node's limb_states callback costs besides decoding and publishing.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ except ImportError:  # run from a source checkout without the package installed
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "compliant_arm_control"))
 
 from compliant_arm_control.arm_config import ArmConfig  # noqa: E402
+from compliant_arm_control.controller_core import StiffnessControllerCore  # noqa: E402
 from compliant_arm_control.kinematics import forward_kinematics, inverse_kinematics  # noqa: E402
 from compliant_arm_control.stiffness import StiffnessLaw, actuator_setpoints, joint_stiffness  # noqa: E402
 from compliant_arm_control.transmission import force_transmission_matrix  # noqa: E402
@@ -62,14 +65,26 @@ def main() -> None:
 
     pipeline = _best_per_call(numpy_cycle, lengths[: CYCLES // 5])
 
+    core = StiffnessControllerCore(config, {"cartesian_stiffness": K})
+    stamp = iter(range(10**9))  # limb states 1 ms apart, across every pass
+    zero = (0.0, 0.0, 0.0)
+
+    def core_step(lens):
+        n = next(stamp)
+        return core.step(lens, zero, n * 1_000_000, n * 1e-3)
+
+    step = _best_per_call(core_step, lengths)
+
     A = force_transmission_matrix(geometry, geometry.home_pose)
     rhs = [np.array(item) for item in lengths]
     baseline = _best_per_call(lambda b: np.linalg.solve(A, b), rhs)
 
     print(f"StiffnessLaw.setpoints (FK + B + k + r_des, plain floats): {ours:8.2f} us/cycle")
     print(f"same math through the numpy API functions:                 {pipeline:8.2f} us/cycle")
+    print(f"StiffnessControllerCore.step (law + ramp, blend, clamps):   {step:8.2f} us/cycle")
     print(f"baseline: one np.linalg.solve of a 3x3:                    {baseline:8.2f} us/call")
-    print(f"ratio ours / baseline: {ours / baseline:.2f}   numpy pipeline / baseline: {pipeline / baseline:.2f}")
+    print(f"ratio ours / baseline: {ours / baseline:.2f}   numpy pipeline / baseline: {pipeline / baseline:.2f}   "
+          f"core step / baseline: {step / baseline:.2f}")
     print(f"budget at 1 kHz: {ours / 1000.0:.1%} of a 1 ms cycle")
 
 
