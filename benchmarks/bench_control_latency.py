@@ -144,8 +144,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.role == "probe":
         return run_probe(args.samples, args.block)
 
-    sys.path.insert(0, str(ROOT / "tools"))
-    import suite_processes
+    import suite_processes  # tools/, on PYTHONPATH by tools/env.sh
 
     domain = int(os.environ.get("ROS_DOMAIN_ID", "77"))
     env = suite_processes.ros_environment(domain)

@@ -9,22 +9,15 @@ stroke and speed clamps): what the node's limb_states callback costs besides dec
 
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-try:
-    import compliant_arm_control.stiffness  # noqa: F401
-except ImportError:  # run from a source checkout without the package installed
-    sys.path.insert(0, str(Path(__file__).resolve().parent.parent / "compliant_arm_control"))
-
-from compliant_arm_control.arm_config import ArmConfig  # noqa: E402
-from compliant_arm_control.controller_core import StiffnessControllerCore  # noqa: E402
-from compliant_arm_control.kinematics import forward_kinematics, inverse_kinematics  # noqa: E402
-from compliant_arm_control.stiffness import StiffnessLaw, actuator_setpoints, joint_stiffness  # noqa: E402
-from compliant_arm_control.transmission import force_transmission_matrix  # noqa: E402
+from compliant_arm_control.arm_config import ArmConfig
+from compliant_arm_control.controller_core import StiffnessControllerCore
+from compliant_arm_control.kinematics import forward_kinematics, inverse_kinematics
+from compliant_arm_control.stiffness import StiffnessLaw, actuator_setpoints, joint_stiffness
+from compliant_arm_control.transmission import force_transmission_matrix
 
 CYCLES = 5000
 REPEATS = 5

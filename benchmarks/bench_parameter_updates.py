@@ -13,7 +13,6 @@ Rate 0, measured first in the same run, is the baseline: what the loop misses wi
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import os
 import sys
 import threading
@@ -23,15 +22,6 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parent.parent
 # Answers in flight when limb_driver takes either report: not misses.
 IN_FLIGHT = 5
-
-
-def _load_suite_processes():
-    """tools/suite_processes.py (the suite's process runner), loaded from its file."""
-    spec = importlib.util.spec_from_file_location("suite_processes", ROOT / "tools" / "suite_processes.py")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules.setdefault("suite_processes", module)
-    spec.loader.exec_module(module)
-    return module
 
 
 def _cpu_seconds(pid: int) -> float:
@@ -84,10 +74,10 @@ def measure(rates: list[float], seconds: float) -> list[dict]:
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter_client import AsyncParameterClient
 
+    import suite_processes  # tools/, on PYTHONPATH by tools/env.sh
     from compliant_arm_analysis.paper_table1 import TABLE1
     from compliant_arm_control.suite_layout import simulated_arm_nodes
 
-    suite_processes = _load_suite_processes()
     values = [[float(v) for v in TABLE1[i].desired.ravel()] for i in (1, 2)]
     domain = int(os.environ.get("ROS_DOMAIN_ID", "78"))
     group = suite_processes.ProcessGroup(domain)

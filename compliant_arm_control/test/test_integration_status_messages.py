@@ -188,8 +188,10 @@ def test_status_and_estimate_messages_carry_the_controlled_stiffness(suite):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "stiffness_estimator's standard errors assume independent residuals; at 1 kHz they are correlated, "
-    "and estimates over disjoint 4 s windows spread 6.3 times more than claimed (2026-12-18)"))
+    "the estimator's claimed standard errors do not describe the spread of its estimates: over 6 disjoint "
+    "4 s windows of the default operator motion the spread is 4.0 times the claimed error (x and y "
+    "entries 4.5-5x, theta 1.2-1.6x; 7.6x with the iid formula before the HAC errors). With motion of "
+    "1, 2 and 3 cycles per window the spread is 0.41 of it (2026-12-18)"))
 def test_live_estimate_standard_errors_match_the_spread_over_disjoint_windows(suite):
     ros_node, messages, clients, processes = suite
     _set(ros_node, clients["stiffness_controller"], "cartesian_stiffness", [float(v) for v in K1.ravel()])
