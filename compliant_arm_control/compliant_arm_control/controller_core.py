@@ -33,6 +33,9 @@ from .transmission import SingularityError, condition_number, force_transmission
 from .update_checks import HomePoseChecker, HomeTerms, plain_value
 
 _SPECS = spec_table(STIFFNESS_CONTROLLER_PARAMETERS)
+# A stamp gap advances the sample clock by at most this many sample periods (see _sample_step).
+GAP_PERIODS = 2.0
+PERIOD_GROWTH = 1.01
 __all__ = ["StiffnessControllerCore", "StiffnessRamp", "PoseWrenchEstimator", "default_parameters", "joint_preload"]
 
 
@@ -168,6 +171,7 @@ class StiffnessControllerCore:
         self._holding = False
         self._last_input_time: float | None = None
         self._last_stamp: int | None = None
+        self._period: float | None = None  # sample period of the input, from its stamps [s]
         self._prev: list[float] | None = None
         self._blend_from: list[float] | None = None
         self._blend_t0 = 0.0
@@ -318,16 +322,23 @@ class StiffnessControllerCore:
         self._blend_from = start
         self._blend_t0 = t
 
-    def _sample_step(self, stamp_ns: int, now: float) -> float:
-        """Sample-clock step [s] of a sample: its stamp's step from the last accepted one; the wall
-        clock's when the stamp repeats (unstamped input); 0 after a (re)start; at most input_timeout."""
-        last = self._last_stamp
+    def _sample_step(self, stamp_ns: int, now: float) -> tuple[float, float | None]:
+        """Sample-clock step [s] of a sample: its stamp's step from the last accepted one, but a gap
+        (samples lost, or skipped by a source that fell behind) counts as at most GAP_PERIODS sample
+        periods, so it never makes a blend or ramp jump; the wall clock's step when the stamp repeats
+        (unstamped input); 0 after a (re)start; at most input_timeout. Also the updated period."""
+        last, period = self._last_stamp, self._period
         if last is None:
-            return 0.0
+            return 0.0, period
         dt = (stamp_ns - last) * 1e-9
-        if dt <= 0.0:
+        if dt > 0.0:
+            # the sample period: the smallest recent stamp step, let grow 1 % a sample (a slower source)
+            period = dt if period is None or dt < period * PERIOD_GROWTH else period * PERIOD_GROWTH
+            if dt > GAP_PERIODS * period:
+                dt = GAP_PERIODS * period
+        else:
             dt = now - self._last_input_time if self._last_input_time is not None else 0.0
-        return 0.0 if dt < 0.0 else self._timeout if dt > self._timeout else dt
+        return (0.0 if dt < 0.0 else self._timeout if dt > self._timeout else dt), period
 
     def step(
         self, lengths: Sequence[float], forces: Sequence[float], stamp_ns: int, now: float
@@ -338,7 +349,7 @@ class StiffnessControllerCore:
         if safety.is_out_of_order(stamp_ns, self._last_stamp):
             self.drop("out_of_order")
             return None
-        dt = self._sample_step(stamp_ns, now)
+        dt, period = self._sample_step(stamp_ns, now)
         t = self._t + dt
         try:
             law, pose = self._law(lengths, t)
@@ -348,7 +359,7 @@ class StiffnessControllerCore:
         except KinematicsError:
             self.drop("no_assembly")
             return None
-        self._t = t
+        self._t, self._period = t, period
         self._pose = pose
         self._last_stamp = stamp_ns
         self._last_input_time = now

@@ -79,8 +79,10 @@ STIFFNESS_CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "home_pose", "double_array", FROM_ARM,
         "Pose (x, y, theta) about which the stiffness acts (l_o of eq 47 is its inverse kinematics). "
+        "It must be an assembly on the branch the controller solves, with every actuator inside its stroke "
+        "there (r = l_o - d) and B not singular (|det B| above the limit at which limb states are dropped). "
         "Default: arm.home_pose.",
-        units="m, m, rad", length=3,
+        units="m, m, rad", length=3, constraints="reachable, within the stroke, not singular",
     ),
     ParameterSpec(
         "joint_stiffness", "double_array", FROM_ARM,

@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from compliant_arm_control.arm_config import ArmConfig
-from compliant_arm_control.controller_core import StiffnessControllerCore, StiffnessRamp, default_parameters
+from compliant_arm_control.controller_core import (
+    GAP_PERIODS,
+    PERIOD_GROWTH,
+    StiffnessControllerCore,
+    StiffnessRamp,
+    default_parameters,
+)
 from compliant_arm_control.kinematics import inverse_kinematics
 from compliant_arm_control.stiffness import limb_forces
 from compliant_arm_control.stiffness_controller_node import UpdateLog
@@ -390,7 +396,7 @@ def test_pose_wrench_from_a_limb_state_checks_it_as_the_controller_does():
         assert err.value.kind == kind
 
 
-def _run_with_wall_clock(wall_of, count=800):
+def _run_with_wall_clock(wall_of, count=800, stamp_of=lambda n: 5.0 + n * 1e-3):
     """Feed 1 kHz limb states (stamps 1 ms apart) under Table 1 exp 2, arriving at wall_of(n); at
     sample 100 K changes (0.5 s ramp) and at 300 the mode (blend). Returns the setpoints."""
     core = StiffnessControllerCore(CONFIG, {"stiffness_ramp_time": 0.5})
@@ -403,7 +409,7 @@ def _run_with_wall_clock(wall_of, count=800):
             assert core.request_update({"cartesian_stiffness": TABLE1[1].ravel().tolist()}, wall_of(n)).successful
         if n == 300:
             assert core.request_update({"mode": "single_limb"}, wall_of(n)).successful
-        out.append(core.step(l.tolist(), F.tolist(), _ns(5.0 + n * 1e-3), wall_of(n)).setpoints)
+        out.append(core.step(l.tolist(), F.tolist(), _ns(stamp_of(n)), wall_of(n)).setpoints)
     return np.array(out)
 
 
@@ -426,6 +432,26 @@ def test_a_controller_stalled_10_ms_resumes_without_a_step(stall_at):
     steps = np.abs(np.diff(got, axis=0)).max()
     assert steps <= CONFIG.limbs.max_speed * 1e-3 + 1e-15
     assert np.abs(got[stall_at + 20] - got[stall_at - 1]).max() > 1e-6  # something was being blended
+
+
+@pytest.mark.parametrize("gap_at", [20, 150, 320], ids=["restart_blend", "stiffness_ramp", "mode_blend"])
+def test_a_gap_in_the_stamps_moves_the_setpoints_at_most_two_samples_worth(gap_at):
+    """A source that fell 9 ms behind and skipped those samples (as limb_driver does past its catch-up
+    limit): one stamp step of 10 ms. It counts as two sample periods (the period estimate may have grown
+    1 % since the last step), not ten, so the blend does not jump."""
+    def steady(n):
+        return 5.0 + n * 1e-3
+
+    def skipping(n):
+        return steady(n) + (0.009 if n >= gap_at else 0.0)
+
+    regular = _run_with_wall_clock(steady)
+    gapped = _run_with_wall_clock(skipping, stamp_of=skipping)
+    largest = np.abs(np.diff(regular, axis=0)).max()
+    at_gap = np.abs(gapped[gap_at] - gapped[gap_at - 1]).max()
+    bound = GAP_PERIODS * PERIOD_GROWTH * largest + 1e-12
+    assert GAP_PERIODS == 2.0 and at_gap <= bound, f"{at_gap} m at the gap, {largest} m per sample otherwise"
+    assert np.abs(np.diff(gapped, axis=0)).max() <= bound
 
 
 def test_unstamped_input_is_timed_by_the_wall_clock():

@@ -390,16 +390,19 @@ def test_controller_restart_moves_the_actuators_without_a_jump(suite):
     assert np.abs(held).max() > 5e-4, f"the load should move the actuators, they are at {held}"
     np.testing.assert_allclose(held, old_last, rtol=0, atol=2e-5)  # the servos hold the last setpoint
 
+    restarted_at = time.time_ns()  # limb_driver stamps follow the wall clock
     suite.start("stiffness_controller")
 
     def new():
+        # Answers to states published after the restart: Fast DDS may first hand the new controller a
+        # backlog of states from while it was down (seconds old; their answers move nothing yet).
         with suite.lock:
-            return sorted(s for s, _ in suite.setpoints if s > stopped_at)
+            return sorted(s for s, _ in suite.setpoints if s > restarted_at)
 
     assert suite.ros.wait_for(lambda: len(new()) > 800, 40.0), "the restarted controller is silent"
     with suite.lock:
         first_answer = new()[0]
-        stamps = sorted(s for s in suite.states if s >= stopped_at and s <= first_answer + 800_000_000)
+        stamps = sorted(s for s in suite.states if first_answer - 1_000_000 <= s <= first_answer + 800_000_000)
         r = np.array([_actuator_positions(suite.states[s]) for s in stamps])
     # The new law (motors-still K about home) wants the actuators elsewhere; the restart blends them
     # there over the 0.5 s ramp, starting from where they are, so no 1 ms sample moves them much: a start
