@@ -400,10 +400,13 @@ def test_controller_restart_moves_the_actuators_without_a_jump(suite):
             return sorted(s for s, _ in suite.setpoints if s > restarted_at)
 
     assert suite.ros.wait_for(lambda: len(new()) > 800, 40.0), "the restarted controller is silent"
+    first_answer = new()[0]
+    end = first_answer + 800_000_000
+    assert suite.ros.wait_for(lambda: max(suite.states) >= end, 10.0), "limb_states stopped"
     with suite.lock:
-        first_answer = new()[0]
-        stamps = sorted(s for s in suite.states if first_answer - 1_000_000 <= s <= first_answer + 800_000_000)
+        stamps = sorted(s for s in suite.states if first_answer - 1_000_000 <= s <= end)
         r = np.array([_actuator_positions(suite.states[s]) for s in stamps])
+    assert len(stamps) > 700, f"only {len(stamps)} limb states recorded in the 0.8 s after the first answer"
     # The new law (motors-still K about home) wants the actuators elsewhere; the restart blends them
     # there over the 0.5 s ramp, starting from where they are, so no 1 ms sample moves them much: a start
     # at the law itself would run the servos at their 0.25 m/s speed limit (0.25 mm per sample) for many
