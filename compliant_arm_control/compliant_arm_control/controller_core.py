@@ -322,23 +322,26 @@ class StiffnessControllerCore:
         self._blend_from = start
         self._blend_t0 = t
 
-    def _sample_step(self, stamp_ns: int, now: float) -> tuple[float, float | None]:
+    def _sample_step(self, stamp_ns: int, now: float) -> float:
         """Sample-clock step [s] of a sample: its stamp's step from the last accepted one, but a gap
         (samples lost, or skipped by a source that fell behind) counts as at most GAP_PERIODS sample
         periods, so it never makes a blend or ramp jump; the wall clock's step when the stamp repeats
-        (unstamped input); 0 after a (re)start; at most input_timeout. Also the updated period."""
-        last, period = self._last_stamp, self._period
+        (unstamped input); 0 after a (re)start; at most input_timeout. Updates the period estimate
+        (also from a sample then dropped for its kinematics: its stamp is as good)."""
+        last = self._last_stamp
         if last is None:
-            return 0.0, period
+            return 0.0
         dt = (stamp_ns - last) * 1e-9
         if dt > 0.0:
             # the sample period: the smallest recent stamp step, let grow 1 % a sample (a slower source)
+            period = self._period
             period = dt if period is None or dt < period * PERIOD_GROWTH else period * PERIOD_GROWTH
+            self._period = period
             if dt > GAP_PERIODS * period:
                 dt = GAP_PERIODS * period
-        else:
-            dt = now - self._last_input_time if self._last_input_time is not None else 0.0
-        return (0.0 if dt < 0.0 else self._timeout if dt > self._timeout else dt), period
+        elif self._last_input_time is not None:
+            dt = now - self._last_input_time
+        return 0.0 if dt < 0.0 else self._timeout if dt > self._timeout else dt
 
     def step(
         self, lengths: Sequence[float], forces: Sequence[float], stamp_ns: int, now: float
@@ -349,7 +352,7 @@ class StiffnessControllerCore:
         if safety.is_out_of_order(stamp_ns, self._last_stamp):
             self.drop("out_of_order")
             return None
-        dt, period = self._sample_step(stamp_ns, now)
+        dt = self._sample_step(stamp_ns, now)
         t = self._t + dt
         try:
             law, pose = self._law(lengths, t)
@@ -359,7 +362,7 @@ class StiffnessControllerCore:
         except KinematicsError:
             self.drop("no_assembly")
             return None
-        self._t, self._period = t, period
+        self._t = t
         self._pose = pose
         self._last_stamp = stamp_ns
         self._last_input_time = now
