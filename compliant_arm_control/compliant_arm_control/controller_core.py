@@ -27,6 +27,7 @@ from .controller_parameters import (
     check_value,
     spec_table,
 )
+from .controller_streams import StreamedTargets
 from .kinematics import KinematicsError
 from .stiffness_ramp import Rows, StiffnessRamp
 from .transmission import SingularityError, condition_number, force_transmission_matrix
@@ -137,7 +138,7 @@ class ControllerSnapshot:
     drops: dict[str, int] = field(default_factory=dict)
 
 
-class StiffnessControllerCore:
+class StiffnessControllerCore(StreamedTargets):
     """The controller of Sugar & Kumar 2002, sec 3.2 with the safety layer around it."""
 
     def __init__(self, config: ArmConfig, parameters: Mapping[str, Any] | None = None) -> None:
@@ -158,7 +159,7 @@ class StiffnessControllerCore:
         self._pose: tuple[float, float, float] = self._home_tuple
         self._cond_pose: tuple[float, float, float] | None = None
         self._cond = math.inf
-        result, terms = self._validate(params, params)
+        result, terms = self._check_update(params, params)
         if not result.successful:
             raise ValueError(result.reason)
         self._t = 0.0  # sample clock [s]: advanced by each accepted limb state (see step)
@@ -180,6 +181,7 @@ class StiffnessControllerCore:
         self._k: Rows = ((math.nan,) * 3,) * 3  # type: ignore[assignment]
         self._stroke_hit = [False, False, False]
         self._speed_hit = [False, False, False]
+        self._init_streams()
 
     # ---- parameters -------------------------------------------------------------------------
     def _commit(self, params: dict[str, Any], changes: Mapping[str, Any], terms: HomeTerms | None) -> None:
@@ -213,7 +215,11 @@ class StiffnessControllerCore:
             self._cond_pose = self._pose
         return self._cond
 
-    def _validate(
+    def _validate(self, candidate: Mapping[str, Any], changes: Mapping[str, Any]) -> UpdateResult:
+        """The verdict of _check_update alone (the streamed targets validate with it)."""
+        return self._check_update(candidate, changes)[0]
+
+    def _check_update(
         self, candidate: Mapping[str, Any], changes: Mapping[str, Any]
     ) -> tuple[UpdateResult, HomeTerms | None]:
         """Check a candidate parameter set; `changes` names what differs from the current one.
@@ -308,9 +314,10 @@ class StiffnessControllerCore:
         changes = {name: plain_value(value) for name, value in changes.items()}
         candidate = dict(self.params)
         candidate.update(changes)
-        result, terms = self._validate(candidate, changes)
+        result, terms = self._check_update(candidate, changes)
         if result.successful:
             self._commit(candidate, changes, terms)
+            self._streams_follow_parameters(changes)  # streamed targets: a parameter set overrides them
         return result
 
     # ---- control cycle ----------------------------------------------------------------------
@@ -354,6 +361,8 @@ class StiffnessControllerCore:
             return None
         dt = self._sample_step(stamp_ns, now)
         t = self._t + dt
+        if self._streams_moving:  # streamed targets: equilibrium and preload ramp toward them
+            self._advance_streams(t)  # by the sample clock, as every ramp here
         try:
             law, pose = self._law(lengths, t)
         except SingularityError:
