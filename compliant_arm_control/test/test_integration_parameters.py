@@ -366,8 +366,11 @@ def test_controller_restart_moves_the_actuators_without_a_jump(suite):
     (a loaded machine, the hypervisor) works off its queue without running ahead."""
     from geometry_msgs.msg import WrenchStamped
 
-    suite.start("limb_driver")
-    suite.start("stiffness_controller")
+    # the loop as on a robot set up for it (real-time, a core each): late answers, which limb_driver
+    # then applies in a burst, would be a step of the loop's timing, not of the blend
+    for name in ("limb_driver", "stiffness_controller"):
+        suite.start(name, scheduling=suite_processes.measured_loop_scheduling(name))
+        _assert_real_time(suite.processes[name], name)
     suite.wait_running()
     # Load the arm under K2 so the actuators sit away from where the restarted controller's default
     # (motors-still) stiffness wants them: the restart then has a real transfer to make.
@@ -390,28 +393,33 @@ def test_controller_restart_moves_the_actuators_without_a_jump(suite):
     assert np.abs(held).max() > 5e-4, f"the load should move the actuators, they are at {held}"
     np.testing.assert_allclose(held, old_last, rtol=0, atol=2e-5)  # the servos hold the last setpoint
 
-    restarted_at = time.time_ns()  # limb_driver stamps follow the wall clock
-    suite.start("stiffness_controller")
-
-    def new():
-        # Answers to states published after the restart: Fast DDS may first hand the new controller a
-        # backlog of states from while it was down (seconds old; their answers move nothing yet).
+    _assert_real_time(suite.start("stiffness_controller", scheduling=suite_processes.measured_loop_scheduling(
+        "stiffness_controller")), "stiffness_controller")
+    # Judged from the limb states alone (where the actuators are, eq 23), from the first state in which
+    # they have left the held position: this process, recording 2 kHz in Python on a loaded machine,
+    # lags and may drop messages, so neither its clock nor its copy of the setpoints can anchor the
+    # window; a step is judged only between states one 1 ms step apart.
+    def moved_at():
         with suite.lock:
-            return sorted(s for s, _ in suite.setpoints if s > restarted_at)
+            later = sorted(s for s in suite.states if s > stopped_at)
+            return next((s for s in later if np.abs(_actuator_positions(suite.states[s]) - held).max() > 2e-5), None)
 
-    assert suite.ros.wait_for(lambda: len(new()) > 800, 40.0), "the restarted controller is silent"
-    first_answer = new()[0]
-    end = first_answer + 800_000_000
+    assert suite.ros.wait_for(lambda: moved_at() is not None, 40.0), "the restarted controller moves nothing"
+    start = moved_at() - 50_000_000
+    end = start + 850_000_000
     assert suite.ros.wait_for(lambda: max(suite.states) >= end, 10.0), "limb_states stopped"
     with suite.lock:
-        stamps = sorted(s for s in suite.states if first_answer - 1_000_000 <= s <= end)
+        stamps = np.array(sorted(s for s in suite.states if start <= s <= end))
         r = np.array([_actuator_positions(suite.states[s]) for s in stamps])
-    assert len(stamps) > 700, f"only {len(stamps)} limb states recorded in the 0.8 s after the first answer"
+    consecutive = np.diff(stamps) == 1_000_000
+    assert consecutive.sum() > 600, (
+        f"this process recorded only {consecutive.sum()} pairs of consecutive limb states of the 0.85 s judged "
+        "(too loaded to judge the steps)")
     # The new law (motors-still K about home) wants the actuators elsewhere; the restart blends them
     # there over the 0.5 s ramp, starting from where they are, so no 1 ms sample moves them much: a start
     # at the law itself would run the servos at their 0.25 m/s speed limit (0.25 mm per sample) for many
     # samples; the blend needs about 15 µm per sample here, plus a few encoder steps (5.08 µm).
     change = np.abs(r[-1] - r[0]).max()
-    steps = np.abs(np.diff(r, axis=0)).max(axis=1)
+    steps = np.abs(np.diff(r, axis=0)).max(axis=1)[consecutive]
     assert change > 5e-4, f"the actuators moved only {change} m after the restart"
     assert steps.max() < 1e-4, f"actuators jumped {steps.max()} m in one sample ({change} m in all)"

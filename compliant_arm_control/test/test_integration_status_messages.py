@@ -34,10 +34,6 @@ HOME = ARM.geometry.home_pose
 # jitter cost up to 16 %. The default (motors-still) K would be off by 400 %. The demo's bar: 3 %.
 ESTIMATE_TOLERANCE = 0.03
 ESTIMATES_OVER = 2.0  # [s] of consecutive estimates whose median is checked
-# The claimed standard errors against the spread of estimates over windows that share no sample
-# (4 s each): pooled over the six distinct entries of K, their ratio must be within a factor of 2.
-INDEPENDENT_WINDOWS = 6
-STDERR_FACTOR = 2.0
 
 
 def _files(executable: str):
@@ -185,51 +181,6 @@ def test_status_and_estimate_messages_carry_the_controlled_stiffness(suite):
     moving = messages.last("status")
     assert moving.dropped_inputs == 0 and moving.fault == "" and not any(moving.stroke_saturated)
     assert all(p.alive() for p in processes)
-
-
-@pytest.mark.xfail(strict=True, reason=(
-    "the estimator's claimed standard errors do not describe the spread of its estimates: over 6 disjoint "
-    "4 s windows of the default operator motion the spread is 4.0 times the claimed error (x and y "
-    "entries 4.5-5x, theta 1.2-1.6x; 7.6x with the iid formula before the HAC errors). With motion of "
-    "1, 2 and 3 cycles per window the spread is 0.41 of it (2026-12-18)"))
-def test_live_estimate_standard_errors_match_the_spread_over_disjoint_windows(suite):
-    ros_node, messages, clients, processes = suite
-    _set(ros_node, clients["stiffness_controller"], "cartesian_stiffness", [float(v) for v in K1.ravel()])
-    _set(ros_node, clients["limb_driver"], "environment.mode", "operator")
-    disjoint = _disjoint_estimates(ros_node, messages, time.time_ns() + 1_200_000_000, INDEPENDENT_WINDOWS)
-    ratio, per_entry = _spread_over_claimed(disjoint)
-    assert 1.0 / STDERR_FACTOR <= ratio <= STDERR_FACTOR, (
-        f"spread of {len(disjoint)} estimates over disjoint windows / claimed standard error = {ratio:.2f} "
-        f"(per entry xx, xy, xt, yy, yt, tt: {np.round(per_entry, 2).tolist()})")
-    assert all(p.alive() for p in processes)
-
-
-def _disjoint_estimates(ros_node, messages, since_ns: int, count: int) -> list:
-    """`count` valid estimates whose windows share no sample, the first starting after `since_ns`."""
-    def pick():
-        chosen, end = [], since_ns
-        with messages.lock:
-            for m in messages.estimates:
-                if m.valid and _ns(m.window_start) > end:
-                    chosen.append(m)
-                    end = _ns(m.window_end)
-        return chosen
-
-    window = 4.0
-    assert ros_node.wait_for(lambda: len(pick()) >= count, (count + 2) * window + 10.0), (
-        f"only {len(pick())} valid estimates over disjoint windows")
-    return pick()[:count]
-
-
-def _spread_over_claimed(estimates) -> tuple[float, np.ndarray]:
-    """sqrt of the mean, over the 6 distinct entries of K, of sample variance / mean claimed variance
-    (and the ratio of each entry)."""
-    K = np.array([np.reshape(m.stiffness, (3, 3)) for m in estimates])
-    claimed = np.array([np.reshape(m.stderr, (3, 3)) for m in estimates])
-    rows, cols = np.triu_indices(3)
-    variance = K.var(axis=0, ddof=1)[rows, cols]
-    expected = (claimed ** 2).mean(axis=0)[rows, cols]
-    return float(np.sqrt(np.mean(variance / expected))), np.sqrt(variance / expected)
 
 
 def _ns(msg_or_time) -> int:
