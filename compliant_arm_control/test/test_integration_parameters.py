@@ -213,6 +213,10 @@ def test_refused_updates_leave_stiffness_and_setpoints_unchanged(suite):
     after = suite.status_after(time.time_ns() + 200_000_000)
     assert list(after.target_stiffness) == K2 and list(after.applied_stiffness) == K2
     assert after.cycles > before.cycles + 100
+    with suite.lock:
+        between = [m for m in suite.status if _stamp_ns(before.header) <= _stamp_ns(m.header) <= _stamp_ns(after.header)]
+    stale = [m for m in between if m.input_stale]
+    assert not stale, f"the loop stalled meanwhile (a restart blends the setpoints anew): {stale[0].fault}"
     # the arm is clamped, so unchanged K means bit-identical setpoints
     assert list(after.actuator_setpoints) == list(before.actuator_setpoints)
 
