@@ -97,12 +97,15 @@ class TopicData:
 
 
 class BagData(dict):
-    """topic -> TopicData; relative names resolve to '/name'. `warnings` lists data lost on reading."""
+    """topic -> TopicData; relative names resolve to '/name'. `warnings` lists data lost on reading,
+    `topics_seen` every topic the bag's channels name (read or not)."""
 
-    def __init__(self, *args: Any, warnings_: Sequence[str] = (), files: Sequence[Path] = ()):
+    def __init__(self, *args: Any, warnings_: Sequence[str] = (), files: Sequence[Path] = (),
+                 topics_seen: Iterable[str] = ()):
         super().__init__(*args)
         self.warnings = list(warnings_)
         self.files = list(files)
+        self.topics_seen = sorted(topics_seen)
 
     def __missing__(self, key: str) -> TopicData:
         by_topic = {v.topic: v for v in self.values()}
@@ -218,6 +221,8 @@ class _ChunkRef:
     data_start: int
     data_len: int
     indexes: dict[int, np.ndarray] | None  # None: the chunk has no message index
+    record_len: int = 0  # of the whole chunk record, opcode and length included
+    index_offsets: dict[int, int] | None = None  # channel -> message index record (from a chunk index)
 
 
 def _parse_chunk_header(b: Any, offset: int, size: int) -> _ChunkRef:
@@ -227,7 +232,35 @@ def _parse_chunk_header(b: Any, offset: int, size: int) -> _ChunkRef:
     n = r.u64()
     if r.p + n > offset + 9 + size:
         raise BagError(f"chunk at byte {offset}: records run past the end of the chunk record")
-    return _ChunkRef(offset, start, end, usize, crc, compression, r.p, n, None)
+    return _ChunkRef(offset, start, end, usize, crc, compression, r.p, n, None, 9 + size)
+
+
+def _parse_chunk_index(b: Any, p: int) -> _ChunkRef:
+    """A summary's chunk index record: where the chunk is and how to read it (its CRC is in the chunk)."""
+    r = _Buf(b, p)
+    start, end, offset, length = r.u64(), r.u64(), r.u64(), r.u64()
+    n = r.u32()
+    stop = r.p + n
+    offsets = {}
+    while r.p < stop:
+        cid = r.u16()
+        offsets[cid] = r.u64()
+    index_len = r.u64()
+    compression = r.string()
+    compressed, uncompressed = r.u64(), r.u64()
+    data_start = offset + 9 + 28 + 4 + len(compression.encode()) + 8
+    return _ChunkRef(offset, start, end, uncompressed, 0, compression, data_start, compressed, None, length,
+                     offsets if offsets or index_len else None)
+
+
+def _checked_message_index(b: Any, p: int, cid: int, end: int) -> np.ndarray | None:
+    """The (log_time, offset) entries of the message index record at `p`, or None if it is not one."""
+    if p < 8 or p + 15 > end or b[p] != OP_MESSAGE_INDEX:
+        return None
+    ln, own, n = struct.unpack_from("<QHI", b, p + 1)
+    if own != cid or ln != 6 + n or n % 16 or p + 9 + ln > end:
+        return None
+    return _parse_message_index(b, p + 9)[1]
 
 
 def _parse_message_index(b: Any, p: int) -> tuple[int, np.ndarray]:
@@ -592,6 +625,11 @@ class _FileReader:
         self.last_time: int | None = None
         self.chunks_read = 0
         self.from_summary = False
+        self.lost: list[tuple[_ChunkRef, str]] = []  # chunks the summary lists that cannot be read
+        self.orphans: dict[int, int] = {}  # channel id -> messages seen without a channel record
+        self.undefined: dict[int, _Channel] = {}  # channels seen before (or without) their schema
+        self.salvaged_schemas: set[int] = set()  # read from a damaged summary: replaced by any other copy
+        self.salvaged_channels: set[int] = set()
 
     def read(self) -> None:
         with open(self.path, "rb") as fh:
@@ -599,18 +637,22 @@ class _FileReader:
             if size == 0:
                 raise BagError(f"{self.path}: file is empty, not an MCAP bag")
             with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-                if mm[:8] != MAGIC:
-                    raise BagError(f"{self.path}: not an MCAP file (magic bytes {mm[:8]!r})")
-                summary = self._read_summary(mm, size)
-                if summary is not None:
-                    chunk_refs, loose = summary
-                    self.from_summary = True
-                    if loose:
-                        self._linear_scan(mm, size)
-                    else:
-                        self._run_chunks(mm, chunk_refs)
-                else:
+                self._check_magic(mm, size)
+                refs = self._read_summary(mm, size)
+                if refs is None:  # no summary, a damaged one, or one without chunk indexes
                     self._linear_scan(mm, size)
+                else:
+                    self.from_summary = True
+                    self._run_chunks(mm, refs)
+                self._warn_orphans()
+
+    def _check_magic(self, mm: mmap.mmap, size: int) -> None:
+        if mm[:8] == MAGIC:
+            return
+        if size >= 8 + 9 and (mm[size - 8:size] == MAGIC or mm[8] == 0x01):  # header record follows
+            self._warn(f"{self.path}: the leading magic bytes are damaged; reading the records anyway")
+            return
+        raise BagError(f"{self.path}: not an MCAP file (magic bytes {mm[:8]!r})")
 
     def _run_chunks(self, mm: mmap.mmap, refs: list[_ChunkRef]) -> None:
         """Decompress chunks on worker threads (zstd and crc32 release the GIL), decode them in order."""
@@ -630,135 +672,248 @@ class _FileReader:
 
     # -- summary path
 
-    def _read_summary(self, mm: mmap.mmap, size: int) -> tuple[list[_ChunkRef], bool] | None:
-        """Chunk refs from the summary (schemas/channels registered), or None when it is missing."""
-        if size < 8 + 9 + 20 + 8 or mm[size - 8:size] != MAGIC:
+    def _read_summary(self, mm: mmap.mmap, size: int) -> list[_ChunkRef] | None:
+        """Chunks from the summary's chunk index (schemas/channels registered), or None when the file has
+        no usable summary (none written, no chunk index in it, or damaged: then it is read record by record)."""
+        if size < 8 + 9 + 20 + 8 or mm[size - 8:size] != MAGIC or mm[size - 8 - 29] != OP_FOOTER:
             return None
         foot = size - 8 - 29
-        if mm[foot] != OP_FOOTER:
+        summary_start, _offsets_start, crc = struct.unpack_from("<QQI", mm, foot + 9)
+        if summary_start == 0:
+            return None  # written without a summary: the records say everything
+        if summary_start < 8 or summary_start >= foot:
+            self._warn(f"{self.path}: the footer is damaged (summary at byte {summary_start}); reading the records")
             return None
-        summary_start, _offsets_start, _crc = struct.unpack_from("<QQI", mm, foot + 9)
-        if summary_start == 0 or summary_start >= foot:
+        if crc and zlib.crc32(memoryview(mm)[summary_start:foot + 25]) != crc:
+            self._warn(f"{self.path}: the summary is damaged (CRC mismatch); reading the records one by one")
+            self._salvage_definitions(mm, summary_start, foot)
             return None
-        refs: list[_ChunkRef] = []
-        msg_count = 0
-        pos = summary_start
         try:
-            while pos < foot:
-                op = mm[pos]
-                (ln,) = struct.unpack_from("<Q", mm, pos + 1)
-                body = pos + 9
-                if body + ln > foot:
-                    return None
-                if op == OP_SCHEMA:
-                    s = _parse_schema_record(mm, body)
-                    self.schemas[s.id] = s
-                elif op == OP_CHANNEL:
-                    self._add_channel(_parse_channel_record(mm, body))
-                elif op == OP_CHUNK_INDEX:
-                    refs.append(self._chunk_ref_from_index(mm, body))
-                elif op == 0x0B:  # statistics
-                    msg_count = struct.unpack_from("<Q", mm, body)[0]
-                pos = body + ln
-        except (struct.error, IndexError, ValueError):
+            indexes = self._summary_records(mm, summary_start, foot)
+        except BagError:
+            raise  # a readable summary that says the bag is not what was asked for
+        except (struct.error, IndexError, ValueError) as exc:
+            self._warn(f"{self.path}: the summary is unreadable ({exc}); reading the records one by one")
             self.schemas.clear()
             self.channels.clear()
             self.targets.clear()
             return None
-        refs.sort(key=lambda r: r.offset)
-        # messages outside chunks (an unchunked file): read everything linearly
-        loose = not refs and msg_count > 0
-        return refs, loose
+        if not indexes:
+            return None  # no chunk index (or an unchunked file): the records say where the messages are
+        refs = []
+        for chunk in sorted(indexes, key=lambda c: c.offset):
+            problem = self._check_indexed_chunk(mm, chunk, summary_start)
+            if problem:
+                self._note_time(chunk.start_time, chunk.start_time)
+                self.lost.append((chunk, problem))
+            else:
+                refs.append(chunk)
+        for chunk, problem in self.lost:
+            self._warn_lost_chunk(chunk, problem)
+        return refs
 
-    def _chunk_ref_from_index(self, mm: mmap.mmap, body: int) -> _ChunkRef:
-        r = _Buf(mm, body)
-        r.p += 16  # message start and end time
-        chunk_offset = r.u64()
-        r.p += 8  # chunk length
-        n = r.u32()
-        offsets = {}
-        end = r.p + n
-        while r.p < end:
-            cid = r.u16()
-            offsets[cid] = r.u64()
-        index_len = r.u64()
-        if mm[chunk_offset] != OP_CHUNK:
-            raise BagError(f"chunk index points at byte {chunk_offset}, which is not a chunk")
-        (ln,) = struct.unpack_from("<Q", mm, chunk_offset + 1)
-        ref = _parse_chunk_header(mm, chunk_offset, ln)
-        if offsets or index_len:
-            ref.indexes = {}
-            for cid, off in offsets.items():
-                if self._wanted_channel(cid) or cid not in self.channels:
-                    c, entries = _parse_message_index(mm, off + 9)
-                    ref.indexes[c] = entries
-        return ref
+    def _salvage_definitions(self, mm: mmap.mmap, start: int, foot: int) -> None:
+        """The schema and channel records at the head of a damaged summary, up to the first that is not
+        whole: the data section's own copies may sit in a damaged chunk. A copy read later from the data
+        section replaces them (they may hold garbage that still parses)."""
+        pos = start
+        while (span := _record_span(mm, pos, foot)) is not None and span[0] in (OP_SCHEMA, OP_CHANNEL):
+            op, ln = span
+            pos += 9 + ln
+            try:
+                if op == OP_SCHEMA:
+                    schema = _parse_schema_record(mm, pos - ln)
+                    parse_schema(normalize_type_name(schema.name), schema.data.decode("utf-8"))
+                    if schema.id not in self.schemas:
+                        self.schemas[schema.id] = schema
+                        self.salvaged_schemas.add(schema.id)
+                    continue
+                channel = _parse_channel_record(mm, pos - ln)
+                if channel.schema_id in self.schemas and channel.id not in self.channels:
+                    self._add_channel(channel)
+                    self.salvaged_channels.add(channel.id)
+            except (struct.error, IndexError, UnicodeError, CdrError):
+                continue
+            except BagError:  # a damaged definition that asks for what cannot be read: forget it
+                self._forget_channel(channel.id)
 
-    # -- linear path (no summary: truncated or written without one)
+    def _forget_channel(self, cid: int) -> None:
+        """Undo a salvaged channel (its messages not read yet) so the data section's copy can define it."""
+        ch = self.channels.pop(cid, None)
+        self.targets.pop(cid, None)
+        self.salvaged_channels.discard(cid)
+        if ch is None or any(c.topic == ch.topic for c in self.channels.values()):
+            return
+        self.seen_topics.discard(ch.topic)
+        acc = self.acc.get(ch.topic)
+        if acc is not None and acc.n == 0:
+            del self.acc[ch.topic]
 
-    def _linear_scan(self, mm: mmap.mmap, size: int) -> None:
-        pos = 8
-        current: _ChunkRef | None = None
+    def _summary_records(self, mm: mmap.mmap, start: int, foot: int) -> list[_ChunkRef]:
         refs: list[_ChunkRef] = []
-        truncated_at = None
-        complete = False
-        while True:
-            if pos + 9 > size:
-                truncated_at = pos if pos < size else None
-                break
+        pos = start
+        while pos < foot:
             op = mm[pos]
             (ln,) = struct.unpack_from("<Q", mm, pos + 1)
             body = pos + 9
-            if body + ln > size:
-                truncated_at = pos
-                break
-            if op == OP_MESSAGE_INDEX and current is not None:
-                cid, entries = _parse_message_index(mm, body)
-                current.indexes = current.indexes or {}
-                current.indexes[cid] = entries
+            if body + ln > foot:
+                raise ValueError(f"record at byte {pos} runs past the footer")
+            if op == OP_SCHEMA:
+                s = _parse_schema_record(mm, body)
+                self.schemas[s.id] = s
+            elif op == OP_CHANNEL:
+                self._add_channel(_parse_channel_record(mm, body))
+            elif op == OP_CHUNK_INDEX:
+                refs.append(_parse_chunk_index(mm, body))
+            pos = body + ln
+        return refs
+
+    def _check_indexed_chunk(self, mm: mmap.mmap, ref: _ChunkRef, data_end: int) -> str:
+        """'' when the chunk the index points at can be read, else what is wrong; reads its CRC and message
+        indexes (wanted channels only; a damaged message index is dropped: the records are walked instead)."""
+        header = 9 + 28 + 4 + len(ref.compression.encode()) + 8
+        if ref.offset < 8 or ref.offset + ref.record_len > data_end or ref.record_len != header + ref.data_len:
+            return "the chunk index does not fit the file"
+        if ref.compression not in ("", "zstd", "lz4"):
+            return f"unknown compression {ref.compression!r}"
+        ref.crc = struct.unpack_from("<I", mm, ref.offset + 9 + 24)[0]
+        if not ref.crc:  # without a CRC the header is all there is to check the chunk by
+            try:
+                own = _parse_chunk_header(mm, ref.offset, struct.unpack_from("<Q", mm, ref.offset + 1)[0])
+            except (BagError, struct.error, IndexError):
+                return "its header is damaged"
+            if (mm[ref.offset] != OP_CHUNK or own.data_start != ref.data_start or own.data_len != ref.data_len
+                    or own.compression != ref.compression or own.uncompressed_size != ref.uncompressed_size):
+                return "its header does not match the chunk index"
+        offsets = ref.index_offsets
+        if offsets is None:
+            return ""
+        indexes = {}
+        for cid, off in offsets.items():
+            if not (self._wanted_channel(cid) or cid not in self.channels):
+                indexes[cid] = np.zeros((0, 2), np.uint64)  # present, not needed
+                continue
+            entries = _checked_message_index(mm, off, cid, data_end)
+            if entries is None:
+                return ""  # damaged: walk the chunk's records instead
+            indexes[cid] = entries
+        ref.indexes = indexes
+        return ""
+
+    def _warn_lost_chunk(self, ref: _ChunkRef, problem: str) -> None:
+        self._warn(f"{self.path}: chunk at byte {ref.offset} is corrupt ({problem}); skipped, losing "
+                   f"t = {self._relative_time(ref.start_time):.3f} … {self._relative_time(ref.end_time):.3f} s")
+
+    # -- linear path (no summary: truncated, damaged, or written without one)
+
+    def _linear_scan(self, mm: mmap.mmap, size: int) -> None:
+        """Walk the records from the start; past damage, resynchronise on the next valid record."""
+        pos = 8
+        current: _ChunkRef | None = None
+        refs: list[_ChunkRef] = []
+        gaps: list[tuple[int, int, int]] = []  # (first damaged byte, next valid record, chunks before it)
+        truncated_at = None
+        complete = False
+        while pos + 9 <= size:
+            record = _valid_record(mm, pos, size)
+            if record is None:
+                resume = _resync(mm, pos + 1, size)
+                if resume is None:
+                    truncated_at = pos
+                    break
+                if current is not None:  # its message index may be incomplete: walk its records
+                    current.indexes = None
+                    refs.append(current)
+                    current = None
+                gaps.append((pos, resume, len(refs)))
+                pos = resume
+                continue
+            op, ln = record
+            body = pos + 9
+            if op == OP_MESSAGE_INDEX:
+                if current is not None:
+                    cid, entries = _parse_message_index(mm, body)
+                    current.indexes = current.indexes or {}
+                    current.indexes[cid] = entries
                 pos = body + ln
                 continue
             if current is not None:
                 refs.append(current)
                 current = None
             if op == OP_CHUNK:
-                try:
-                    current = _parse_chunk_header(mm, pos, ln)
-                except (BagError, struct.error):
-                    self._warn(f"{self.path}: chunk at byte {pos} has a corrupt header; skipped")
+                current = _parse_chunk_header(mm, pos, ln)
             elif op == OP_SCHEMA:
-                s = _parse_schema_record(mm, body)
-                self.schemas[s.id] = s
+                self._add_schema(_parse_schema_record(mm, body))
             elif op == OP_CHANNEL:
                 self._add_channel(_parse_channel_record(mm, body))
             elif op == OP_MESSAGE:
                 self._loose_message(mm, pos, ln)
-            elif op in (OP_DATA_END, OP_FOOTER):
+            elif op in _END_OF_DATA:
                 complete = True
                 break
-            elif op == 0 or op > 0x0F:
-                self._warn(f"{self.path}: unknown record opcode {op:#x} at byte {pos}; stopped reading there")
-                break
             pos = body + ln
+        else:
+            truncated_at = pos if pos < size else None
         if current is not None:
             refs.append(current)
         self._run_chunks(mm, refs)
+        self._warn_gaps(gaps, refs, size if truncated_at is None else truncated_at)
         if not complete:
             t = self._relative_time(self.last_time)
             where = f"at byte {truncated_at}" if truncated_at is not None else "at its end"
-            self._warn(f"{self.path}: file is truncated {where} (no summary or footer): read "
-                       f"{self.chunks_read} complete chunks; data truncated after t = {t:.3f} s "
-                       f"(after the first message), the rest is lost")
+            if self.first_time is None:
+                self._warn(f"{self.path}: file is truncated {where} (no summary or footer): it holds no "
+                           f"complete chunk or message")
+            else:
+                self._warn(f"{self.path}: file is truncated {where} (no summary or footer): read "
+                           f"{self.chunks_read} complete chunks; data truncated after t = {t:.3f} s "
+                           f"(after the first message), the rest is lost")
+
+    def _warn_gaps(self, gaps: list[tuple[int, int, int]], refs: list[_ChunkRef], end: int) -> None:
+        for start, resume, before in gaps:
+            t0 = self._relative_time(refs[before - 1].end_time) if before else 0.0
+            t1 = self._relative_time(refs[before].start_time) if before < len(refs) else None
+            span = f"t = {t0:.3f} … {t1:.3f} s" if t1 is not None else f"what follows t = {t0:.3f} s"
+            self._warn(f"{self.path}: bytes {start} … {resume} are damaged (no valid record); skipped, "
+                       f"losing {span}")
 
     def _relative_time(self, t: int | None) -> float:
         if t is None or self.first_time is None:
             return 0.0
         return (t - self.first_time) * 1e-9
 
+    def _warn_orphans(self) -> None:
+        """Messages whose channel record was lost to damage cannot be decoded: say how many."""
+        for cid, ch in sorted(self.undefined.items()):
+            if cid not in self.channels:
+                self.seen_topics.add(ch.topic)
+                self._warn(f"{self.path}: topic {ch.topic} skipped ({self.orphans.get(cid, 0)} messages): its "
+                           f"schema (id {ch.schema_id}) is not in the file")
+        for cid, n in sorted(self.orphans.items()):
+            if cid not in self.channels and cid not in self.undefined:
+                self._warn(f"{self.path}: {n} messages on channel {cid} skipped: its channel record was lost")
+
     # -- channels
+
+    def _add_schema(self, schema: _Schema) -> None:
+        """A schema from the data section; it replaces one salvaged from a damaged summary."""
+        old = self.schemas.get(schema.id)
+        if old is not None and schema.id not in self.salvaged_schemas:
+            return
+        self.schemas[schema.id] = schema
+        self.salvaged_schemas.discard(schema.id)
+        if old is not None and old != schema:
+            for cid in [c for c in self.salvaged_channels if self.channels[c].schema_id == schema.id]:
+                self._forget_channel(cid)
 
     def _add_channel(self, ch: _Channel) -> None:
         if ch.id in self.channels:
+            if ch.id not in self.salvaged_channels or self.channels[ch.id] == ch:
+                return
+            self._forget_channel(ch.id)
+        if ch.schema_id not in self.schemas and ch.schema_id != 0:
+            # its schema record lost to damage (or not yet read: a copy in a later chunk may define both)
+            self.undefined.setdefault(ch.id, ch)
             return
         self.channels[ch.id] = ch
         self.seen_topics.add(ch.topic)
@@ -767,7 +922,8 @@ class _FileReader:
             return
         schema = self.schemas.get(ch.schema_id)
         if schema is None:
-            raise BagError(f"{self.path}: topic {ch.topic}: schema {ch.schema_id} is not defined before its channel")
+            self._unsupported(ch, "no schema (schema id 0)")
+            return
         if ch.encoding != "cdr":
             self._unsupported(ch, f"message encoding {ch.encoding!r} (only 'cdr' is supported)")
             return
@@ -832,12 +988,17 @@ class _FileReader:
         headers = self._indexed_headers(raw, buf, ref)
         if headers is None:  # no usable message index: walk the records
             offsets = self._scan_records(raw, 0, len(raw), collect=True)
+            for cid, o in offsets.items():
+                if cid not in self.channels:
+                    self.orphans[cid] = self.orphans.get(cid, 0) + len(o)
             headers = {cid: (o, _headers(buf, o)) for cid, o in offsets.items() if self._wanted_channel(cid)}
         self._note_time(ref.start_time, ref.end_time)
         for cid, (offs, h) in headers.items():
             acc = self.targets.get(cid)
             if acc is not None:
                 _add_channel_messages(acc, buf, offs, h)
+            elif cid not in self.channels:
+                self.orphans[cid] = self.orphans.get(cid, 0) + len(offs)
 
     def _indexed_headers(self, raw: bytes, buf: np.ndarray, ref: _ChunkRef
                          ) -> dict[int, tuple[np.ndarray, np.ndarray]] | None:
@@ -890,12 +1051,72 @@ class _FileReader:
                     (cid,) = struct.unpack_from("<H", raw, body)
                     found.setdefault(cid, []).append(pos)
             elif op == OP_SCHEMA:
-                s = _parse_schema_record(raw, body)
-                self.schemas.setdefault(s.id, s)
+                self._add_schema(_parse_schema_record(raw, body))
             elif op == OP_CHANNEL:
                 self._add_channel(_parse_channel_record(raw, body))
             pos = body + ln
         return {cid: np.array(v, np.int64) for cid, v in found.items()}
+
+
+_KNOWN_COMPRESSION = ("", "zstd", "lz4")
+# Records that end the data section: the data end, the footer, or any record of the summary section.
+_END_OF_DATA = frozenset({OP_DATA_END, OP_FOOTER, OP_CHUNK_INDEX, 0x0A, 0x0B, 0x0D, 0x0E})
+_RESYNC_WINDOW = 1 << 16
+
+
+def _record_span(b: Any, pos: int, size: int) -> tuple[int, int] | None:
+    """(opcode, body length) of a record at `pos` whose opcode is known and whose length fits the file."""
+    if pos + 9 > size:
+        return None
+    op = b[pos]
+    if op == 0 or op > 0x0F:
+        return None
+    (ln,) = struct.unpack_from("<Q", b, pos + 1)
+    return (op, ln) if pos + 9 + ln <= size else None
+
+
+def _valid_record(b: Any, pos: int, size: int) -> tuple[int, int] | None:
+    """_record_span, and for the records whose structure is fixed, a body that agrees with its length."""
+    span = _record_span(b, pos, size)
+    if span is None:
+        return None
+    op, ln = span
+    if op == OP_CHUNK:
+        if ln < 28 + 4 + 8:
+            return None
+        (clen,) = struct.unpack_from("<I", b, pos + 9 + 28)
+        if clen > 8 or pos + 9 + 32 + clen + 8 > size:
+            return None
+        compression = bytes(b[pos + 41:pos + 41 + clen])
+        (n,) = struct.unpack_from("<Q", b, pos + 41 + clen)
+        if compression.decode("latin-1") not in _KNOWN_COMPRESSION or 28 + 4 + clen + 8 + n != ln:
+            return None
+    elif op == OP_MESSAGE and ln < 22:
+        return None
+    elif op == OP_MESSAGE_INDEX and (ln < 6 or (ln - 6) % 16 or struct.unpack_from("<I", b, pos + 11)[0] != ln - 6):
+        return None
+    elif op == OP_DATA_END and ln != 4:
+        return None
+    return span
+
+
+def _resync(b: Any, start: int, size: int) -> int | None:
+    """The first position from `start` where a valid record begins and the file continues with another
+    (or ends): where reading resumes after damage. Garbage passes both tests with odds of about 2^-40."""
+    ops = np.array(sorted({OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK, OP_MESSAGE_INDEX, OP_DATA_END,
+                           0x09, 0x0C}), np.uint8)
+    view = np.frombuffer(b, np.uint8)
+    for lo in range(start, size - 8, _RESYNC_WINDOW):
+        hi = min(lo + _RESYNC_WINDOW, size - 8)
+        for k in np.flatnonzero(np.isin(view[lo:hi], ops)):
+            pos = lo + int(k)
+            record = _valid_record(b, pos, size)
+            if record is None:
+                continue
+            after = pos + 9 + record[1]
+            if after == size or _record_span(b, after, size) is not None:
+                return pos
+    return None
 
 
 def _decompress(path: Path, mm: mmap.mmap, ref: _ChunkRef) -> tuple[bytes | None, str]:
@@ -987,7 +1208,7 @@ def bag_files(path: str | Path | Sequence[str | Path]) -> list[Path]:
 
 
 def read_bag(path: str | Path | Sequence[str | Path],
-             topics: Iterable[str] | Mapping[str, str] | None = None) -> BagData:
+             topics: Iterable[str] | Mapping[str, str] | None = None, *, missing_ok: bool = False) -> BagData:
     """Read a rosbag2 MCAP bag into numpy arrays, one TopicData per topic.
 
     - `path`: a `.mcap` file, a rosbag2 bag directory (its `*.mcap` files in split order), or a list
@@ -995,7 +1216,8 @@ def read_bag(path: str | Path | Sequence[str | Path],
     - `topics`: None (every topic), names (`["limb_states", "/ee_wrench"]`; a relative name matches
       `/name` or a unique `…/name`), or a mapping name -> expected type (`{"limb_states":
       "sensor_msgs/msg/JointState"}`). The result is keyed by the names asked for (by topic name
-      when None); looking up `"limb_states"` or `"/limb_states"` works either way.
+      when None); looking up `"limb_states"` or `"/limb_states"` works either way. With
+      `missing_ok=True` a name the bag does not have is left out of the result instead of raising.
     - Every TopicData has `topic`, `type_name`, `log_time` (int64 ns, receive time), `publish_time`
       (int64 ns, send time) and `fields`: one array per leaf field by dotted path
       (`header.stamp.sec`, `wrench.force.x`, …), one row per message, rows in log_time order (file
@@ -1042,15 +1264,18 @@ def read_bag(path: str | Path | Sequence[str | Path],
             acc.add_empty_layout()
             found[t] = acc.finish()
     if wanted is None:
-        return BagData(found, warnings_=messages, files=files)
-    out = BagData(warnings_=messages, files=files)
+        return BagData(found, warnings_=messages, files=files, topics_seen=seen_topics)
+    out = BagData(warnings_=messages, files=files, topics_seen=seen_topics)
     names = list(found)
     for w in wanted:
         try:
             out[w] = found[_resolve_topic(w, names)]
         except MissingTopicError:
+            if missing_ok:
+                continue
+            damage = f" (the bag is damaged: {'; '.join(messages)})" if messages else ""
             raise MissingTopicError(f"{', '.join(str(f) for f in files)}: no topic {w!r} in the bag; its topics: "
-                                    f"{', '.join(sorted(seen_topics)) or 'none'}") from None
+                                    f"{', '.join(sorted(seen_topics)) or 'none'}{damage}") from None
     return out
 
 

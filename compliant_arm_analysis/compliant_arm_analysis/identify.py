@@ -140,31 +140,6 @@ class Recording:
     stamps: np.ndarray | None = None  # limb_states header stamps (the sample clock), same origin as t
 
 
-def _bag_topics(files: Sequence[Path]) -> list[str] | None:
-    """Topic names from the MCAP summaries; None when a file has none (truncated) or cannot be read."""
-    from mcap.reader import make_reader
-
-    topics: set[str] = set()
-    for f in files:
-        try:
-            with open(f, "rb") as fh:
-                summary = make_reader(fh).get_summary()
-        except Exception:  # noqa: BLE001 - any failure: fall back to reading every topic
-            return None
-        if summary is None:
-            return None
-        topics |= {c.topic for c in summary.channels.values()}
-    return sorted(topics)
-
-
-def _find(topics: Sequence[str], name: str) -> str | None:
-    if name in topics:
-        return name
-    suffix = name if name.startswith("/") else "/" + name
-    matches = [t for t in topics if t == suffix or t.endswith(suffix)]
-    return matches[0] if len(matches) == 1 else None
-
-
 def _joint_columns(data: Any, topic: str, field: str) -> np.ndarray:
     names = list(data.names)
     missing = [n for n in LIMB_NAMES if n not in names]
@@ -200,35 +175,27 @@ def _parameter_events(data: Any, t: np.ndarray) -> list[tuple[float, str, str, S
 def load_recording(path: str | Path, progress: Progress | None = None) -> Recording:
     """Read limb_states and the optional command/setpoint topics of a bag."""
     files = bag_files(path)
-    topics = _bag_topics(files)
     wanted = [LIMB_STATES, CONTROLLER_STATUS, PARAMETER_EVENTS, ACTUATOR_SETPOINTS]
-    if topics is not None:
-        if _find(topics, LIMB_STATES) is None:
-            raise IdentifyError(f"{path}: the bag has no {LIMB_STATES} topic (sensor_msgs/JointState); "
-                                f"its topics: {', '.join(topics) or 'none'}")
-        request = {w: _find(topics, w) for w in wanted}
-        request = {k: v for k, v in request.items() if v is not None}
-    else:
-        request = None
     if progress:
-        progress.note(f"reading {', '.join(request.values()) if request else 'all topics'} from {path}")
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", BagWarning)
-        bag = read_bag(files, None if request is None else list(request.values()))
-    messages = [str(w.message) for w in caught if issubclass(w.category, BagWarning)]
+        progress.note(f"reading {', '.join(wanted)} from {path}")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", BagWarning)  # listed in bag.warnings, printed by the caller
+        bag = read_bag(files, wanted, missing_ok=True)
+    messages = list(bag.warnings)
 
     def get(name: str) -> Any | None:
-        if request is not None:
-            return bag[request[name]] if name in request else None
-        found = _find(list(bag.keys()), name)
-        return bag[found] if found else None
+        return bag[name] if name in bag else None
 
     limb = get(LIMB_STATES)
     if limb is None:
-        raise IdentifyError(f"{path}: the bag has no {LIMB_STATES} topic (sensor_msgs/JointState); "
-                            f"its topics: {', '.join(sorted(bag)) or 'none'}")
+        topics = f"its topics: {', '.join(bag.topics_seen) or 'none'}"
+        if messages:
+            raise IdentifyError(f"{path}: no {LIMB_STATES} topic could be read, the bag is damaged: "
+                                f"{'; '.join(messages)}; {topics}")
+        raise IdentifyError(f"{path}: the bag has no {LIMB_STATES} topic (sensor_msgs/JointState); {topics}")
     if len(limb) == 0:
-        raise IdentifyError(f"{path}: {limb.topic} has no messages")
+        damage = f"; the bag is damaged: {'; '.join(messages)}" if messages else ""
+        raise IdentifyError(f"{path}: {limb.topic} has no messages{damage}")
     if limb.type_name != "sensor_msgs/msg/JointState":
         raise IdentifyError(f"{path}: {limb.topic} is {limb.type_name}, expected sensor_msgs/msg/JointState")
     parts = [d for d in (get(n) for n in wanted) if d is not None and len(d)]

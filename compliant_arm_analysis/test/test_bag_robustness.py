@@ -2,6 +2,7 @@
 the bag does not have."""
 from __future__ import annotations
 
+import json
 import shutil
 import warnings
 from pathlib import Path
@@ -195,3 +196,131 @@ def test_truncated_split_bag_reads_the_complete_files(bag, tmp_path):
     complete = sum(len(read_bag(f)["limb_states"]) for f in files[:-1])
     assert len(data["limb_states"]) >= complete and any("truncated" in m for m in messages)
     np.testing.assert_array_equal(np.diff(data["limb_states"].log_time), 1_000_000)
+
+
+# ----------------------------------------------------------------- garbage anywhere in a sample bag
+
+SAMPLE = Path(__file__).resolve().parents[2] / "bags" / "table1_experiment_2" / "table1_experiment_2_0.mcap"
+
+
+def _messages_by_chunk(path: Path) -> list[tuple[int, int, dict[str, np.ndarray]]]:
+    """(start byte, end byte, topic -> log times) of every chunk, from the summary of an intact bag."""
+    with open(path, "rb") as f:
+        summary = make_reader(f).get_summary()
+    out = []
+    for c in sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset):
+        times = {summary.channels[cid].topic: _index_entries(path, off)[:, 0].astype(np.int64)
+                 for cid, off in c.message_index_offsets.items()}
+        # a chunk's message indexes follow it: damage there costs nothing (the records are walked)
+        out.append((c.chunk_start_offset, c.chunk_start_offset + c.chunk_length, times))
+    return out
+
+
+def _damage(raw: bytearray, seed: int, count: int = 10, longest: int = 20_000) -> list[tuple[int, int]]:
+    rng = np.random.default_rng(seed)
+    spans = []
+    for _ in range(count):
+        start = int(rng.integers(8, len(raw) - 1))
+        stop = min(len(raw), start + int(rng.integers(1, longest)))
+        raw[start:stop] = rng.integers(0, 256, stop - start, dtype=np.uint8).tobytes()
+        spans.append((start, stop))
+    return spans
+
+
+def _check_damaged_read(full, data, messages, chunks, spans) -> None:
+    """Every message of an untouched chunk comes back, nothing comes back that was not sent, and every
+    chunk whose messages are missing is named by its byte position or inside a named damaged range."""
+    for topic, ours in data.items():
+        original = full[topic]
+        assert np.isin(ours.log_time, original.log_time).all(), f"{topic}: messages that were never written"
+        if topic == "/limb_states":
+            kept = np.isin(original.log_time, ours.log_time)
+            np.testing.assert_array_equal(ours.position, original.position[kept])
+    for start, end, times in chunks:
+        touched = any(a < end and b > start for a, b in spans)
+        missing = {t: ~np.isin(v, data[t].log_time) if t in data else np.ones(len(v), bool)
+                   for t, v in times.items()}
+        if not touched:  # unless every copy of the topic's definition was destroyed, and that is said
+            lost = [t for t, m in missing.items() if m.any() and not any(
+                f"topic {t} skipped" in w or "channel record was lost" in w for w in messages)]
+            assert not lost, f"intact chunk at byte {start} lost messages of {lost}"
+        elif any(m.any() for m in missing.values()):
+            named = any(f"chunk at byte {start} " in m for m in messages) or any(
+                _range_covers(m, start) for m in messages)
+            assert named, f"chunk at byte {start} lost messages silently: {messages}"
+
+
+def _range_covers(message: str, offset: int) -> bool:
+    import re
+
+    m = re.search(r"bytes (\d+) … (\d+) are damaged", message)
+    return bool(m) and int(m.group(1)) <= offset + 9 and offset < int(m.group(2))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_garbage_at_ten_places_loses_only_the_chunks_it_hits(tmp_path, seed):
+    raw = bytearray(SAMPLE.read_bytes())
+    spans = _damage(raw, seed)
+    path = tmp_path / "damaged.mcap"
+    path.write_bytes(bytes(raw))
+    data, messages = _read_with_warnings(path)
+    assert messages, "damage that nothing reports"
+    assert not any("truncated" in m for m in messages if "at byte" in m and str(len(raw)) not in m) or \
+        any(b >= len(raw) - 40 for _, b in spans)
+    _check_damaged_read(read_bag(SAMPLE), data, messages, _messages_by_chunk(SAMPLE), spans)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_garbage_and_a_damaged_summary_resynchronise_on_the_next_record(tmp_path, seed):
+    raw = bytearray(SAMPLE.read_bytes())
+    spans = _damage(raw, 100 + seed)
+    tail = len(raw) - 200  # the summary and footer: the reader must walk the records
+    raw[tail:tail + 150] = bytes(150)
+    spans.append((tail, tail + 150))
+    path = tmp_path / "damaged.mcap"
+    path.write_bytes(bytes(raw))
+    data, messages = _read_with_warnings(path)
+    _check_damaged_read(read_bag(SAMPLE), data, messages, _messages_by_chunk(SAMPLE), spans)
+
+
+def test_20_kb_across_a_chunk_boundary_with_the_summary_intact(tmp_path):
+    """The case of the bug report: the summary's chunk index says where every other chunk is."""
+    chunks = _messages_by_chunk(SAMPLE)
+    boundary = chunks[len(chunks) // 2][0]
+    raw = bytearray(SAMPLE.read_bytes())
+    rng = np.random.default_rng(7)
+    raw[boundary - 10_000:boundary + 10_000] = rng.integers(0, 256, 20_000, dtype=np.uint8).tobytes()
+    path = tmp_path / "damaged.mcap"
+    path.write_bytes(bytes(raw))
+    data, messages = _read_with_warnings(path)
+    assert not any("truncated" in m for m in messages), messages
+    assert f"chunk at byte {boundary} " in " ".join(messages)
+    _check_damaged_read(read_bag(SAMPLE), data, messages, chunks, [(boundary - 10_000, boundary + 10_000)])
+    full = read_bag(SAMPLE)["limb_states"]
+    assert len(data["limb_states"]) > 0.85 * len(full)  # two chunks of 26 at most
+    assert data["limb_states"].log_time[-1] == full.log_time[-1]  # the end of the bag is there
+
+
+def test_a_100_byte_stub_says_it_is_truncated(tmp_path):
+    path = _cut(SAMPLE, tmp_path / "stub.mcap", 100)
+    with pytest.raises(MissingTopicError, match="truncated at byte"):
+        _read_with_warnings(path, ["limb_states"])
+
+
+def test_identify_names_what_was_lost_and_fails_only_when_nothing_is_left(tmp_path, capsys):
+    from compliant_arm_analysis.identify import main
+
+    chunks = _messages_by_chunk(SAMPLE)
+    raw = bytearray(SAMPLE.read_bytes())
+    lost = chunks[5][0]
+    raw[lost + 200:lost + 2200] = bytes(2000)
+    damaged = tmp_path / "damaged.mcap"
+    damaged.write_bytes(bytes(raw))
+    assert main([str(damaged), "--json"]) == 0
+    out = capsys.readouterr()
+    assert f"chunk at byte {lost} is corrupt" in out.err and "losing t = " in out.err
+    assert json.loads(out.out)["segments"][0]["samples"] > 10_000
+    stub = _cut(SAMPLE, tmp_path / "stub.mcap", 100)
+    assert main([str(stub)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "truncated at byte" in err[0], err
