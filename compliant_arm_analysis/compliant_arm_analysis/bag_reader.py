@@ -10,7 +10,6 @@ has one, else by walking the records (a file cut off mid-write), and decompresse
 from __future__ import annotations
 
 import mmap
-import re
 import struct
 import warnings
 import zlib
@@ -23,6 +22,8 @@ from typing import Any
 
 import numpy as np
 
+from .bag_errors import BagError, BagWarning, MissingTopicError
+from .bag_folder import bag_files, bag_files_and_notes
 from .cdr import (
     CdrError,
     Layout,
@@ -49,21 +50,6 @@ _VECTOR_TYPES = {
 }
 _JOINT_STATE = "sensor_msgs/msg/JointState"
 _JOINT_ARRAYS = ("position", "velocity", "effort")
-
-
-class BagError(ValueError):
-    """A bag that cannot be read as asked; the message names the file, topic or type at fault."""
-
-
-class MissingTopicError(BagError, KeyError):
-    """A topic asked for that the bag does not have."""
-
-    def __str__(self) -> str:
-        return str(self.args[0]) if self.args else ""
-
-
-class BagWarning(UserWarning):
-    """Data lost to truncation or corruption; the rest of the bag was read."""
 
 
 @dataclass
@@ -1187,26 +1173,6 @@ def _add_channel_messages(acc: _TopicAccumulator, buf: np.ndarray, offs: np.ndar
 
 # ------------------------------------------------------------------------------------ the API
 
-def bag_files(path: str | Path | Sequence[str | Path]) -> list[Path]:
-    """The MCAP files of a bag: one file, a list, or a rosbag2 directory's files in split order."""
-    if isinstance(path, (str, Path)):
-        p = Path(path)
-        if p.is_dir():
-            files = list(p.glob("*.mcap"))
-            if not files:
-                raise BagError(f"{p}: bag directory holds no .mcap files")
-
-            def split_index(f: Path) -> tuple[int, str]:
-                m = re.search(r"_(\d+)$", f.stem)
-                return (int(m.group(1)) if m else -1, f.name)
-
-            return sorted(files, key=split_index)
-        if not p.exists():
-            raise BagError(f"{p}: no such bag file or directory")
-        return [p]
-    return [Path(f) for f in path]
-
-
 def read_bag(path: str | Path | Sequence[str | Path],
              topics: Iterable[str] | Mapping[str, str] | None = None, *, missing_ok: bool = False) -> BagData:
     """Read a rosbag2 MCAP bag into numpy arrays, one TopicData per topic.
@@ -1246,13 +1212,15 @@ def read_bag(path: str | Path | Sequence[str | Path],
       truncated after t = … s"; a corrupt chunk (CRC, size or decompression error) is skipped with a
       warning giving its byte position and time span. Warnings are also listed in `.warnings`.
     """
-    files = bag_files(path)
+    files, notes = bag_files_and_notes(path)
     expected: dict[str, str] = dict(topics) if isinstance(topics, Mapping) else {}
     wanted = None if topics is None else list(topics)
     if wanted is not None and not wanted:
         raise BagError("no topics asked for (topics=[]); pass None to read every topic")
     accumulators: dict[str, _TopicAccumulator] = {}
-    messages: list[str] = []
+    messages: list[str] = list(notes)
+    for note in notes:
+        warnings.warn(BagWarning(note), stacklevel=2)
     seen_topics: set[str] = set()
     for f in files:
         reader = _FileReader(f, wanted, expected, accumulators, messages)

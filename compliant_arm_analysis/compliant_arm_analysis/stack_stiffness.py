@@ -1,4 +1,4 @@
-"""stack_stiffness FILE [--json]: stiffness of a serial stack of planar compliant stages (003_af672e0b5c2e1110.txt)."""
+"""stack_stiffness FILE [--json]: stiffness of a serial stack of planar compliant stages (Jung, Crane & Roberts)."""
 
 from __future__ import annotations
 
@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from compliant_arm_analysis.cli_arguments import EXIT_INTERNAL, OneLineParser, number, one_line
 from compliant_arm_analysis.serial_stack import (
     BodyResidual,
     SerialStack,
@@ -73,19 +74,34 @@ def load_document(path: Path) -> Any:
         raise InputError(f"{path}: cannot read file ({exc.strerror or exc})") from exc
     except UnicodeDecodeError as exc:
         raise InputError(f"{path}: not a UTF-8 text file") from exc
+    kind = "JSON" if path.suffix.lower() == ".json" else "YAML"
     try:
-        if path.suffix.lower() == ".json":
-            return json.loads(text)
-        return yaml.safe_load(text)
+        document = json.loads(text) if kind == "JSON" else yaml.safe_load(text)
     except (json.JSONDecodeError, yaml.YAMLError) as exc:
-        raise InputError(f"{path}: not valid {'JSON' if path.suffix.lower() == '.json' else 'YAML'}: "
-                         f"{exc}") from exc
+        raise InputError(f"{path}: not valid {kind}: {' '.join(str(exc).split())}") from exc
+    except (ValueError, TypeError, RecursionError) as exc:  # a value that does not construct (a bad date, …)
+        raise InputError(f"{path}: not readable {kind}: {exc}") from exc
+    if document is None:
+        raise InputError(f"{path}: the file is empty; expected a mapping with a \"stages\" list (see --help)")
+    return document
+
+
+def kind_of(value: Any) -> str:
+    """What a parsed value is, in the words of the file format."""
+    if value is None:
+        return "nothing (null)"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, (int, float)):
+        return "a number"
+    return {str: "a string", list: "a list", dict: "a mapping"}.get(type(value), type(value).__name__)
 
 
 def require_mapping(value: Any, where: str, keys: Sequence[str], required: Sequence[str]) -> dict:
     """A dict with all required keys and no unknown ones."""
     if not isinstance(value, dict):
-        raise InputError(f"{where}: expected a mapping, got {type(value).__name__}")
+        raise InputError(f"{where}: expected a mapping with {', '.join(repr(k) for k in required)}, got "
+                         f"{kind_of(value)}")
     unknown = [key for key in value if key not in keys]
     if unknown:
         raise InputError(f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(keys)})")
@@ -98,7 +114,7 @@ def require_mapping(value: Any, where: str, keys: Sequence[str], required: Seque
 def require_list(value: Any, where: str) -> list:
     """A non-empty list."""
     if not isinstance(value, list) or not value:
-        got = "an empty list" if isinstance(value, list) else type(value).__name__
+        got = "an empty list" if isinstance(value, list) else kind_of(value)
         raise InputError(f"{where}: expected a non-empty list, got {got}")
     return value
 
@@ -106,14 +122,20 @@ def require_list(value: Any, where: str) -> list:
 def require_number(value: Any, where: str) -> float:
     """A real number (booleans are not numbers here)."""
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise InputError(f"{where}: expected a number, got {type(value).__name__} {value!r}")
-    return float(value)
+        raise InputError(f"{where}: expected a number, got {kind_of(value)} {value!r:.40}")
+    try:
+        number = float(value)
+    except OverflowError:
+        raise InputError(f"{where}: {value:.3e} is too large for a number") from None
+    if not np.isfinite(number):
+        raise InputError(f"{where}: expected a finite number, got {value!r}")
+    return number
 
 
 def require_point(value: Any, where: str) -> np.ndarray:
     """An [x, y] pair of numbers."""
     if not isinstance(value, list) or len(value) != 2:
-        raise InputError(f"{where}: expected [x, y], got {value!r}")
+        raise InputError(f"{where}: expected [x, y], got {value!r:.60}")
     return np.array([require_number(v, f"{where}[{i}]") for i, v in enumerate(value)])
 
 
@@ -131,7 +153,7 @@ def parse_stack(document: Any) -> SerialStack:
     top = require_mapping(document, "file", TOP_LEVEL_KEYS, ("stages",))
     for key in ("units", "description"):
         if key in top and not isinstance(top[key], str):
-            raise InputError(f"{key}: expected a string, got {type(top[key]).__name__}")
+            raise InputError(f"{key}: expected a string, got {kind_of(top[key])}")
     stages = []
     for j, stage in enumerate(require_list(top["stages"], "stages")):
         where = f"stages[{j}] (stage {j + 1})"
@@ -147,8 +169,8 @@ def parse_stack(document: Any) -> SerialStack:
 
 
 def json_report(stiffness: np.ndarray, wrench: np.ndarray) -> str:
-    """Exactly {"stiffness": 3x3, "wrench": [fx, fy, m]}."""
-    return json.dumps({"stiffness": stiffness.tolist(), "wrench": wrench.tolist()})
+    """Exactly {"stiffness": 3x3, "wrench": [fx, fy, m]} (strict JSON: the caller checks they are finite)."""
+    return json.dumps({"stiffness": stiffness.tolist(), "wrench": wrench.tolist()}, allow_nan=False)
 
 
 def matrix_rows(matrix: np.ndarray, labels: Sequence[str]) -> list[str]:
@@ -191,34 +213,44 @@ def text_report(stack: SerialStack, stiffness: np.ndarray, wrench: np.ndarray,
 
 def build_parser() -> argparse.ArgumentParser:
     """Command line: FILE [--json] [--tolerance PERCENT]."""
-    parser = argparse.ArgumentParser(prog="stack_stiffness", description=DESCRIPTION,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = OneLineParser(prog="stack_stiffness", description=DESCRIPTION,
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("file", metavar="FILE", type=Path, help="stack description (JSON or YAML)")
     parser.add_argument("--json", action="store_true",
                         help='print only {"stiffness": [[...],[...],[...]], "wrench": [fx, fy, m]}')
-    parser.add_argument("--tolerance", type=float, default=DEFAULT_TOLERANCE_PERCENT, metavar="PERCENT",
+    parser.add_argument("--tolerance", type=number(at_least=0.0), default=DEFAULT_TOLERANCE_PERCENT, metavar="PERCENT",
                         help="largest residual of an intermediate body, in %% of the largest spring "
                              "force on it (moment: times its pivot radius); default %(default)s")
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the CLI; return the exit code (0 ok, 2 invalid input)."""
+    """Run the CLI; return the exit code (0 ok, 1 internal error, 2 invalid input), errors on one line."""
     try:
         args = build_parser().parse_args(argv)
-    except SystemExit as exc:  # --help (0) or a usage error (2)
+    except SystemExit as exc:  # --help (0) or a usage error (2, already said on one line)
         return exc.code if isinstance(exc.code, int) else EXIT_INVALID
     try:
-        if not args.tolerance >= 0.0:
-            raise InputError(f"--tolerance must be >= 0, got {args.tolerance}")
-        document = load_document(args.file)
-        stack = parse_stack(document)
-        tolerance = args.tolerance / 100.0
-        residuals = check_stack(stack, tolerance)
-        stiffness, wrench = serial_stiffness(stack), holding_wrench(stack)
+        return run(args)
     except (InputError, StackError) as exc:
-        print(f"stack_stiffness: {exc}", file=sys.stderr)
+        print(f"stack_stiffness: error: {one_line(exc)}", file=sys.stderr)
         return EXIT_INVALID
+    except Exception as exc:  # noqa: BLE001 - a bug must still be one line, not a traceback
+        print(f"stack_stiffness: internal error: {type(exc).__name__}: {one_line(exc)} (please report it with the file)",
+              file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+def run(args: argparse.Namespace) -> int:
+    """Read, check and solve the stack of `args.file`; print the result."""
+    document = load_document(args.file)
+    stack = parse_stack(document)
+    tolerance = args.tolerance / 100.0
+    residuals = check_stack(stack, tolerance)
+    stiffness, wrench = serial_stiffness(stack), holding_wrench(stack)
+    if not (np.isfinite(stiffness).all() and np.isfinite(wrench).all()):
+        raise InputError("the stiffness of this stack is not a finite number (values too large or too small "
+                         "for double precision?)")
     if args.json:
         print(json_report(stiffness, wrench))
     else:

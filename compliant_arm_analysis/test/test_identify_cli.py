@@ -325,13 +325,12 @@ def test_frequency_response_flag_names_the_limb(sweep_bag, capsys):
     assert code == 0, err
     assert doc["segments"] == [] and doc["frequency_response"]["limb"] == 1
     assert main([str(sweep_bag), "--frequency-response", "2"]) == 2
-    assert "limb 2: neither its setpoint nor its length moves" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "limb 2 is not the swept limb, limb 1 is" in err and len(err.splitlines()) == 1, err
 
 
 def test_help_documents_json_segments_and_frequency_response(capsys):
-    with pytest.raises(SystemExit) as exc:
-        main(["--help"])
-    assert exc.value.code == 0
+    assert main(["--help"]) == 0
     text = capsys.readouterr().out
     for phrase in ("--json", "--out DIR", "--frequency-response LIMB", "--settle-time", "controller_status",
                    "/parameter_events", "\"segments\"", "exit status"):
@@ -340,10 +339,8 @@ def test_help_documents_json_segments_and_frequency_response(capsys):
 
 def test_bad_options_exit_2(status_bag, capsys):
     assert main([str(status_bag), "--decimate", "0"]) == 2
-    assert "--decimate must be >= 1" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as exc:
-        main([str(status_bag), "--frequency-response", "4"])
-    assert exc.value.code == 2
+    assert "argument --decimate: expected an integer >= 1, got '0'" in capsys.readouterr().err
+    assert main([str(status_bag), "--frequency-response", "4"]) == 2
 
 
 def test_sweep_times_put_each_setpoint_where_the_driver_applied_it():

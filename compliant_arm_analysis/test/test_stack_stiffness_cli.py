@@ -156,11 +156,11 @@ def test_parallel_stage_is_refused(tmp_path, capsys):
     (lambda d: d["stages"][1]["springs"][0].pop("k"),
      "stages[1].springs[0] (stage 2 spring 1): missing key 'k'"),
     (lambda d: d["stages"][0]["springs"][2].update(free_length="5 cm"),
-     "stages[0].springs[2] (stage 1 spring 3).free_length: expected a number, got str"),
+     "stages[0].springs[2] (stage 1 spring 3).free_length: expected a number, got a string"),
     (lambda d: d["stages"][0]["springs"][1].update(base=[1.5]),
      "stages[0].springs[1] (stage 1 spring 2).base: expected [x, y], got [1.5]"),
     (lambda d: d["stages"][0]["springs"][1].update(moving=[1.5, True]),
-     "stages[0].springs[1] (stage 1 spring 2).moving[1]: expected a number, got bool"),
+     "stages[0].springs[1] (stage 1 spring 2).moving[1]: expected a number, got a boolean"),
     (lambda d: d["stages"][1]["springs"][0].update(damping=1.0),
      "unknown key 'damping'"),
     (lambda d: d["stages"][1].update(springs=[]),
@@ -183,7 +183,10 @@ def test_unreadable_and_malformed_files(tmp_path, capsys):
     assert "broken.json: not valid JSON" in refusal(capsys, broken)
     scalar = tmp_path / "scalar.yaml"
     scalar.write_text("42\n")
-    assert "file: expected a mapping, got int" in refusal(capsys, scalar)
+    assert "file: expected a mapping with 'stages', got a number" in refusal(capsys, scalar)
+    empty = tmp_path / "empty.yaml"
+    empty.write_text("")
+    assert 'the file is empty; expected a mapping with a "stages" list' in refusal(capsys, empty)
 
 
 def test_usage_error_exits_2(capsys):

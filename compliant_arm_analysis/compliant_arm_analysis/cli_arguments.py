@@ -1,0 +1,84 @@
+"""Command-line plumbing of the offline tools: a usage error is one line on stderr and exit code 2, numbers
+are checked where they are parsed (finite, in range), output folders are checked before any work."""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import tempfile
+from collections.abc import Callable
+from pathlib import Path
+from typing import NoReturn
+
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, 2
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """argparse whose errors are one line (`prog: error: …`, exit 2) instead of the usage block."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def one_line(message: object) -> str:
+    """A message on one line: a YAML parser's multi-line report (with its ^ marker) joined up."""
+    parts = [line.strip() for line in str(message).splitlines()]
+    return " ".join(p for p in parts if p and set(p) != {"^"})
+
+
+def number(*, above: float | None = None, at_least: float | None = None) -> Callable[[str], float]:
+    """An argparse type: a finite float, > `above` / >= `at_least` when given (nan and inf refused)."""
+    bound = f" > {above:g}" if above is not None else f" >= {at_least:g}" if at_least is not None else ""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected a number{bound}, got {text!r}") from None
+        if not math.isfinite(value) or (above is not None and not value > above) or \
+                (at_least is not None and not value >= at_least):
+            raise argparse.ArgumentTypeError(f"expected a finite number{bound}, got {text!r}")
+        return value
+
+    return parse
+
+
+def integer(*, at_least: int) -> Callable[[str], int]:
+    """An argparse type: an int >= `at_least`."""
+
+    def parse(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {at_least}, got {text!r}") from None
+        if value < at_least:
+            raise argparse.ArgumentTypeError(f"expected an integer >= {at_least}, got {text!r}")
+        return value
+
+    return parse
+
+
+def output_directory(option: str, text: str) -> Path:
+    """The folder `text` names, checked to be creatable and writable (ValueError saying why not)."""
+    if not text.strip():
+        raise ValueError(f"{option} is empty; give the folder to write the report into")
+    path = Path(text)
+    if path.exists() and not path.is_dir():
+        raise ValueError(f"{option} {text}: is a file, not a folder")
+    ancestor = path
+    while not ancestor.exists():
+        ancestor = ancestor.parent
+    if not ancestor.is_dir():
+        raise ValueError(f"{option} {text}: {ancestor} is a file, so no folder can be made under it")
+    if not os.access(ancestor, os.W_OK | os.X_OK):
+        raise ValueError(f"{option} {text}: {ancestor} is not writable")
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ValueError(f"{option} {text}: cannot create it ({exc.strerror or exc})") from None
+    try:
+        with tempfile.TemporaryFile(dir=path):
+            pass
+    except OSError as exc:
+        raise ValueError(f"{option} {text}: cannot write into it ({exc.strerror or exc})") from None
+    return path
