@@ -21,7 +21,7 @@ sys.path.insert(0, str(ROOT / "compliant_arm_analysis"))
 from compliant_arm_analysis import ros2_schemas  # noqa: E402
 from compliant_arm_analysis.bag_reader import read_bag  # noqa: E402
 from compliant_arm_analysis.bag_writer import Ros2BagWriter  # noqa: E402
-from compliant_arm_analysis.cdr import message_size, parse_schema  # noqa: E402
+from compliant_arm_control.cdr import message_size, parse_schema  # noqa: E402
 
 TYPE = "sensor_msgs/msg/JointState"
 TOPIC = "/limb_states"

@@ -47,7 +47,7 @@ def joint_state_template():
     from sensor_msgs.msg import JointState
 
     from compliant_arm_analysis import ros2_schemas
-    from compliant_arm_analysis.cdr import message_size, parse_schema
+    from compliant_arm_control.cdr import message_size, parse_schema
 
     marks = [float(1000 + i) + 0.123456789 for i in range(9)]
     msg = JointState(name=NAMES, position=marks[0:3], velocity=marks[3:6], effort=marks[6:9])

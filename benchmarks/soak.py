@@ -47,8 +47,8 @@ sys.path.insert(0, str(ROOT / "tools"))
 
 import suite_processes  # noqa: E402
 from compliant_arm_analysis.bag_reader import read_bag  # noqa: E402
-from compliant_arm_analysis.cdr import header_stamp_ns  # noqa: E402
 from compliant_arm_analysis.paper_table1 import TABLE1  # noqa: E402
+from compliant_arm_control.cdr import header_stamp_ns  # noqa: E402
 from compliant_arm_control.polled_subscription import PolledSubscription  # noqa: E402
 from compliant_arm_control.suite_layout import simulated_arm_nodes  # noqa: E402
 from suite_client import SuiteClient  # noqa: E402

@@ -19,8 +19,16 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-zstandard</exec_depend>
+  <exec_depend>python3-lz4</exec_depend>  <!-- lz4 chunks (bag reader) -->
+  <!-- mcap (the MCAP writer of bag_writer.py) has no distribution package: it comes from pip
+       (pip install mcap); the key follows rosdep's "-pip" convention -->
+  <exec_depend>python3-mcap-pip</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>python3-hypothesis</test_depend>
+  <!-- from pip, like mcap: the interoperability tests read our bags with other tools -->
+  <test_depend>python3-mcap-ros2-support-pip</test_depend>
+  <test_depend>python3-rosbags-pip</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

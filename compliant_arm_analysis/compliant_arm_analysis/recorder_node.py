@@ -33,11 +33,11 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
+from compliant_arm_control.cdr import CdrError, header_stamp_ns, parse_schema, starts_with_header
 from compliant_arm_control.polled_subscription import PolledSubscription
 
 from . import ros2_schemas
 from .bag_writer import Ros2BagWriter
-from .cdr import CdrError, header_stamp_ns, parse_schema, starts_with_header
 
 DEFAULT_TOPICS = (
     "limb_states", "actuator_setpoints", "ee_pose", "ee_wrench", "sim/ee_pose", "sim/external_wrench",

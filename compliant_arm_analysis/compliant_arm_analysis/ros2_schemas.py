@@ -25,7 +25,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
-from .cdr import SEPARATOR, normalize_type_name
+from compliant_arm_control.cdr import SEPARATOR, normalize_type_name
 
 # Field type tokens at the start of a line, as rosbag2 matches them ("foo_msgs/Bar" in "foo_msgs/Bar[] bar").
 _FIELD_TYPE_RE = re.compile(r"(?:^|\n)\s*([a-zA-Z0-9_/]+)(?:\[[^\]]*\])?\s+")

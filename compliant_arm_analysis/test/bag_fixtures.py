@@ -8,7 +8,7 @@ import numpy as np
 from rclpy.serialization import serialize_message
 
 from compliant_arm_analysis import ros2_schemas
-from compliant_arm_analysis.cdr import message_size, parse_schema
+from compliant_arm_control.cdr import message_size, parse_schema
 
 BASE_NS = 1_700_000_000_123_456_789
 

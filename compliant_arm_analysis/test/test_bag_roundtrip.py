@@ -189,3 +189,60 @@ def test_writer_refuses_bad_use(tmp_path):
             w.add_topic("/x", "geometry_msgs/msg/PoseStamped")
     with pytest.raises(FileExistsError):
         Ros2BagWriter(tmp_path / "c.mcap")
+
+
+# ------------------------------------------------------------------ the one codec, in both directions
+
+def _as_mapping(msg):
+    """An rclpy message as the nested mappings cdr.encode_message takes."""
+    out = {}
+    for name in msg.get_fields_and_field_types():
+        value = getattr(msg, name)
+        if hasattr(value, "get_fields_and_field_types"):
+            out[name] = _as_mapping(value)
+        elif isinstance(value, (list, tuple)) and value and hasattr(value[0], "get_fields_and_field_types"):
+            out[name] = [_as_mapping(v) for v in value]
+        elif isinstance(value, bytes):
+            out[name] = value[0] if len(value) == 1 else list(value)
+        else:
+            out[name] = list(value) if hasattr(value, "__len__") and not isinstance(value, str) else value
+    return out
+
+
+@pytest.mark.parametrize("type_name", SUITE_TYPES)
+def test_the_codec_encodes_what_rclpy_reads_back(type_name):
+    """cdr.encode_message (the encoder the suite's nodes use for JointState) against rclpy."""
+    from rclpy.serialization import deserialize_message
+
+    from compliant_arm_analysis import ros2_schemas
+    from compliant_arm_control.cdr import encode_message, parse_schema
+
+    _needs(type_name)
+    defs = parse_schema(type_name, ros2_schemas.message_definition(type_name))
+    for msg, wire in fx.serialized(type_name, 30, seed=11):
+        data = encode_message(defs, type_name, _as_mapping(msg))
+        assert len(data) == len(wire)
+        assert deserialize_message(data, fx.message_class(type_name)) == msg
+
+
+def test_joint_states_the_nodes_publish_read_back_from_a_bag(tmp_path):
+    """The nodes' JointStateEncoder bytes, recorded, come out of read_bag as the numbers encoded."""
+    from compliant_arm_control.joint_state_cdr import JointStateDecoder, JointStateEncoder
+
+    names = ("limb_1", "limb_2", "limb_3")
+    encode, decode = JointStateEncoder(names, "arm_base", lengths=(3, 3, 3)), JointStateDecoder()
+    rng = np.random.default_rng(5)
+    values = rng.normal(size=(500, 3, 3))
+    path = tmp_path / "states.mcap"
+    with Ros2BagWriter(path) as w:
+        w.add_topic("/limb_states", "sensor_msgs/msg/JointState")
+        for i, v in enumerate(values):
+            data = encode(fx.BASE_NS + i * 1_000_000, *v)
+            assert decode(data).position == tuple(v[0])
+            w.write("/limb_states", data, fx.BASE_NS + i * 1_000_000 + 50)
+    states = read_bag(path)["limb_states"]
+    assert states.names == names and set(states.frame_id) == {"arm_base"}
+    np.testing.assert_array_equal(states.position, values[:, 0])
+    np.testing.assert_array_equal(states.velocity, values[:, 1])
+    np.testing.assert_array_equal(states.effort, values[:, 2])
+    np.testing.assert_array_equal(states["header.stamp.nanosec"], (fx.BASE_NS + np.arange(500) * 1_000_000) % 10**9)

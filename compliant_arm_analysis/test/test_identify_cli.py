@@ -1,7 +1,6 @@
 """`identify` on bags written with the suite's bag writer from batch simulations of the controlled arm."""
 
 import json
-import struct
 
 import matplotlib
 
@@ -14,11 +13,11 @@ import pytest
 
 from compliant_arm_analysis import ros2_schemas
 from compliant_arm_analysis.bag_writer import Ros2BagWriter
-from compliant_arm_analysis.cdr import PRIMITIVES, parse_schema
 from compliant_arm_analysis.identification import relative_error
 from compliant_arm_analysis.identify import main
 from compliant_arm_analysis.paper_table1 import TABLE1, to_paper_units
 from compliant_arm_control.arm_config import ArmConfig
+from compliant_arm_control.cdr import encode_message, parse_schema
 from compliant_arm_control.kinematics import inverse_kinematics
 from compliant_arm_control.stiffness import StiffnessLaw
 from compliant_arm_sim import batch
@@ -33,7 +32,7 @@ NAMES = ["limb_1", "limb_2", "limb_3"]
 
 
 class Encoder:
-    """CDR (little endian, XCDR1) encoder for one message type, from the schema text the bag will carry."""
+    """The suite's CDR encoder (cdr.encode_message) for one type, from the schema text the bag will carry."""
 
     def __init__(self, type_name: str):
         self.type_name = type_name
@@ -41,47 +40,7 @@ class Encoder:
         self.defs = parse_schema(type_name, self.text)
 
     def encode(self, msg: dict) -> bytes:
-        out = bytearray(b"\x00\x01\x00\x00")
-        self._struct(out, self.type_name, msg)
-        return bytes(out)
-
-    @staticmethod
-    def _align(out: bytearray, n: int) -> None:
-        out += b"\x00" * ((-(len(out) - 4)) % n)
-
-    def _array(self, out: bytearray, type_name: str, values) -> None:
-        code = PRIMITIVES[type_name]
-        size = np.dtype(code).itemsize
-        if len(values):
-            self._align(out, size)
-        out += np.asarray(values, dtype=("<" + code) if size > 1 else code).tobytes()
-
-    def _value(self, out: bytearray, type_name: str, value) -> None:
-        if type_name in PRIMITIVES:
-            self._array(out, type_name, [value])
-        elif type_name == "string":
-            raw = value.encode() + b"\x00"
-            self._align(out, 4)
-            out += struct.pack("<I", len(raw)) + raw
-        else:
-            self._struct(out, type_name, value)
-
-    def _struct(self, out: bytearray, type_name: str, msg: dict) -> None:
-        for f in self.defs[type_name].fields:
-            v = msg.get(f.name)
-            if f.array_size is None and not f.is_sequence:
-                default = {} if f.type in self.defs else ("" if f.type == "string" else 0)
-                self._value(out, f.type, default if v is None else v)
-                continue
-            v = [] if v is None else v
-            if f.is_sequence:
-                self._align(out, 4)
-                out += struct.pack("<I", len(v))
-            if f.is_primitive:
-                self._array(out, f.type, v if len(v) or f.is_sequence else [0] * f.array_size)
-            else:
-                for item in v:
-                    self._value(out, f.type, item)
+        return encode_message(self.defs, self.type_name, msg)
 
 
 def stamp(t: float) -> dict:

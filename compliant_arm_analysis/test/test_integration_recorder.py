@@ -106,7 +106,7 @@ def _wire_size_of_limb_state() -> int:
     from sensor_msgs.msg import JointState
 
     from compliant_arm_analysis import ros2_schemas
-    from compliant_arm_analysis.cdr import message_size, parse_schema
+    from compliant_arm_control.cdr import message_size, parse_schema
 
     name = "sensor_msgs/msg/JointState"
     msg = JointState(name=["limb_1", "limb_2", "limb_3"], position=[0.0] * 3, velocity=[0.0] * 3,

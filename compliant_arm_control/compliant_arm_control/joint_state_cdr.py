@@ -1,18 +1,35 @@
-"""Decode and encode a serialized sensor_msgs/JointState (CDR, as raw subscriptions and publishers
-pass it) without rclpy.
+"""sensor_msgs/JointState as raw subscriptions and publishers pass it (CDR), without rclpy: the suite's CDR
+codec (cdr.py) specialised for the 1 kHz limb streams.
 
-A raw take plus this decoder costs a fraction of rclpy's conversion to a Python message, which
-builds a Header, a Time, a list of str and three array objects per sample. A raw publish of this
-encoder's bytes costs about half the publish call of the message (49 against 101 us of thread CPU at
-1 kHz), 0.74-0.91 of the publishing process's CPU (benchmarks/bench_publication_cpu.py).
-Classic CDR (XCDR1): a 4-byte encapsulation header (byte 1: 0x01 little endian, 0x00 big endian),
-then the fields in order, each primitive aligned to its size relative to the end of that header.
+A raw take plus this decoder costs a fraction of rclpy's conversion to a Python message, which builds a
+Header, a Time, a list of str and three array objects per sample; a raw publish of the encoder's bytes
+costs about half the publish call of the message (benchmarks/bench_publication_cpu.py). The layout of a
+message (where its numbers lie, which bytes fix that) comes from cdr.message_layout, the bytes from
+cdr.encode_message: one set of CDR rules for the nodes, the recorder and the bag reader.
 """
 
 from __future__ import annotations
 
 import struct
 from typing import NamedTuple
+
+from .cdr import CdrError, Layout, encode_message, message_layout, parse_schema
+
+JOINT_STATE = "sensor_msgs/msg/JointState"
+# sensor_msgs/msg/JointState and std_msgs/msg/Header as rosbag2 stores them (builtin Time is built in).
+JOINT_STATE_SCHEMA = """std_msgs/Header header
+string[] name
+float64[] position
+float64[] velocity
+float64[] effort
+================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+"""
+DEFINITIONS = parse_schema(JOINT_STATE, JOINT_STATE_SCHEMA)
+_ARRAYS = ("position", "velocity", "effort")
+_ENCAPSULATION = 4
 
 
 class JointStateSample(NamedTuple):
@@ -28,13 +45,9 @@ class JointStateDecodeError(ValueError):
     """The bytes are not a CDR-encoded JointState (truncated, or lengths that do not fit)."""
 
 
-_ENCAPSULATION = 4
-_MAX_COUNT = 1 << 16  # far more joints than any arm: a larger count is corrupt data
-
-
 def decode_joint_state(data: bytes | memoryview) -> JointStateSample:
     """The fields of one serialized JointState; JointStateDecodeError if it is malformed."""
-    return _decode(memoryview(data))[0]
+    return _decode(data)[0]
 
 
 class JointStateDecoder:
@@ -46,34 +59,47 @@ class JointStateDecoder:
     """
 
     def __init__(self) -> None:
-        self._layout: _Layout | None = None
+        self._layout: _FastLayout | None = None
 
     def __call__(self, data: bytes | memoryview) -> JointStateSample:
         layout = self._layout
         if layout is not None and layout.matches(data):
             return layout.read(data)
-        sample, self._layout = _decode(memoryview(data))
+        sample, self._layout = _decode(data)
         return sample
 
 
-class _Layout:
-    """Where the numbers of one message layout lie, and the bytes that fix that layout."""
+class _FastLayout:
+    """One message layout as a struct: the bytes that fix it (encapsulation, string lengths and texts,
+    sequence counts; not the alignment padding, which the serializer leaves uninitialised) and one
+    struct that reads the stamp and the three arrays."""
 
-    def __init__(self, data: memoryview, sample: JointStateSample, order: str, arrays: list[tuple[int, int]],
-                 fixed: list[tuple[int, int]]) -> None:
-        self.size = len(data)
-        # The bytes that fix the layout: encapsulation, string lengths and texts, sequence counts (not
-        # the alignment padding, which the serializer leaves uninitialised).
-        self.fixed = [(a, b, bytes(data[a:b])) for a, b in [(0, _ENCAPSULATION), *fixed]]
-        # where each array's doubles start: after its count, aligned to 8 unless it is empty
-        self.starts = [at + 4 + (-(at + 4 - _ENCAPSULATION) % 8 if n else 0) for at, n in arrays]
-        self.lengths = [n for _, n in arrays]
-        fmt, pos = order + "iI", _ENCAPSULATION + 8
-        for start, n in zip(self.starts, self.lengths, strict=True):
+    def __init__(self, layout: Layout, data: bytes | memoryview) -> None:
+        self.size = layout.size
+        index = [int(i) for i in layout.structure_index]
+        runs: list[tuple[int, int]] = []
+        for i in index:
+            if runs and runs[-1][1] == i:
+                runs[-1] = (runs[-1][0], i + 1)
+            else:
+                runs.append((i, i + 1))
+        self.fixed = [(a, b, bytes(data[a:b])) for a, b in [(0, _ENCAPSULATION), *runs]]
+        leaves = {leaf.path: leaf for leaf in layout.numeric}
+        order = "<" if data[1] & 1 else ">"
+        fmt, pos = order + "iI", _ENCAPSULATION + 8  # header.stamp.sec, .nanosec
+        self.lengths = []
+        self.starts = []
+        for name in _ARRAYS:
+            leaf = leaves[name]
+            n = int(leaf.count or 0)
+            start = leaf.offset if n else pos
             fmt += f"{start - pos}x{n}d"
             pos = start + 8 * n
+            self.lengths.append(n)
+            self.starts.append(leaf.offset)
         self.numbers = struct.Struct(fmt)
-        self.frame_id, self.name = sample.frame_id, sample.name
+        self.frame_id = layout.constants["header.frame_id"]
+        self.name = tuple(layout.constants["name"])
 
     def matches(self, data: bytes | memoryview) -> bool:
         return len(data) == self.size and all(data[a:b] == word for a, b, word in self.fixed)
@@ -86,95 +112,24 @@ class _Layout:
                                 values[2:a], values[a:b], values[b:b + n_eff])
 
 
-def _decode(buf: memoryview) -> tuple[JointStateSample, _Layout]:
-    if len(buf) < _ENCAPSULATION + 8 or buf[0] != 0:
-        raise JointStateDecodeError(f"not a CDR message: {len(buf)} bytes")
-    order = "<" if buf[1] & 1 else ">"
-    u32 = struct.Struct(order + "I")
-    pos = _ENCAPSULATION
-    arrays: list[tuple[int, int]] = []  # (offset of the count, count) of position, velocity, effort
-    fixed: list[tuple[int, int]] = []  # byte ranges of every count and string
-
-    def uint32() -> int:
-        nonlocal pos
-        pos += -(pos - _ENCAPSULATION) % 4
-        if pos + 4 > len(buf):
-            raise JointStateDecodeError(f"truncated at byte {pos} of {len(buf)}")
-        (value,) = u32.unpack_from(buf, pos)
-        pos += 4
-        return value
-
-    def count() -> int:
-        n = uint32()
-        if n > _MAX_COUNT:
-            raise JointStateDecodeError(f"sequence length {n} at byte {pos - 4} is implausible")
-        fixed.append((pos - 4, pos))
-        return n
-
-    def string() -> str:
-        nonlocal pos
-        n = count()
-        if n == 0 or pos + n > len(buf):
-            raise JointStateDecodeError(f"string of {n} bytes at byte {pos} does not fit")
-        text = bytes(buf[pos:pos + n - 1]).decode("utf-8", errors="replace")  # n counts the NUL
-        fixed.append((pos, pos + n))
-        pos += n
-        return text
-
-    def doubles() -> tuple[float, ...]:
-        nonlocal pos
-        n = count()
-        arrays.append((pos - 4, n))
-        if n:
-            pos += -(pos - _ENCAPSULATION) % 8
-        if pos + 8 * n > len(buf):
-            raise JointStateDecodeError(f"{n} doubles at byte {pos} do not fit in {len(buf)} bytes")
-        values = struct.unpack_from(f"{order}{n}d", buf, pos)
-        pos += 8 * n
-        return values
-
-    sec = uint32()
-    sec = sec - (1 << 32) if sec >= 1 << 31 else sec  # builtin_interfaces/Time.sec is int32
-    nanosec = uint32()
-    frame_id = string()
-    names = tuple(string() for _ in range(count()))
-    position = doubles()
-    velocity = doubles()
-    effort = doubles()
-    # (the serializer may leave a few bytes after the last field: its size estimate is an upper bound)
-    sample = JointStateSample(sec * 1_000_000_000 + nanosec, frame_id, names, position, velocity, effort)
-    return sample, _Layout(buf, sample, order, arrays, fixed)
+def _decode(data: bytes | memoryview) -> tuple[JointStateSample, _FastLayout]:
+    if len(data) < _ENCAPSULATION + 8:
+        raise JointStateDecodeError(f"not a CDR message: {len(data)} bytes")
+    try:
+        layout = message_layout(DEFINITIONS, JOINT_STATE, data)
+    except CdrError as exc:
+        raise JointStateDecodeError(f"not a JointState: {exc}") from None
+    fast = _FastLayout(layout, data)  # (the serializer may leave spare bytes after the last field)
+    return fast.read(data), fast
 
 
 def encode_joint_state(stamp_ns: int, frame_id: str, names, position=(), velocity=(), effort=()) -> bytes:
     """One JointState as little-endian CDR: the fields as rclpy's serializer writes them (padding zeroed,
     none of the spare bytes it may leave at the end)."""
-    out = bytearray(b"\x00\x01\x00\x00")
-
-    def align(size: int) -> None:
-        out.extend(bytes(-(len(out) - _ENCAPSULATION) % size))
-
-    def uint32(value: int) -> None:
-        align(4)
-        out.extend(struct.pack("<I", value))
-
-    def string(text: str) -> None:
-        data = text.encode("utf-8") + b"\x00"
-        uint32(len(data))
-        out.extend(data)
-
     sec, nanosec = divmod(int(stamp_ns), 1_000_000_000)
-    out.extend(struct.pack("<iI", sec, nanosec))
-    string(frame_id)
-    uint32(len(names))
-    for name in names:
-        string(name)
-    for values in (position, velocity, effort):
-        uint32(len(values))
-        if values:
-            align(8)
-            out.extend(struct.pack(f"<{len(values)}d", *values))
-    return bytes(out)
+    return encode_message(DEFINITIONS, JOINT_STATE, {
+        "header": {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": frame_id}, "name": list(names),
+        "position": list(position), "velocity": list(velocity), "effort": list(effort)})
 
 
 class JointStateEncoder:
@@ -185,7 +140,7 @@ class JointStateEncoder:
 
     def __init__(self, names, frame_id: str = "", lengths: tuple[int, int, int] = (0, 0, 0)) -> None:
         template = encode_joint_state(0, frame_id, names, *([0.0] * n for n in lengths))
-        layout = _decode(memoryview(template))[1]
+        layout = _decode(template)[1]
         self._buffer = bytearray(template)
         self._stamp = struct.Struct("<iI")
         self._arrays = [(start, struct.Struct(f"<{n}d")) for start, n in zip(layout.starts, lengths, strict=True)]

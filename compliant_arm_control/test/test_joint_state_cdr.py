@@ -69,9 +69,9 @@ def test_fast_path_ignores_the_alignment_padding():
 
 def test_truncated_and_corrupt_bytes_are_refused_with_a_reason():
     data = serialize_message(_message())
-    with pytest.raises(JointStateDecodeError, match="truncated at byte"):
+    with pytest.raises(JointStateDecodeError, match="implausible|message ends at byte"):
         decode_joint_state(data[:-30])
-    with pytest.raises(JointStateDecodeError, match="doubles at byte .* do not fit"):
+    with pytest.raises(JointStateDecodeError, match="sequence length 3 at byte .* is implausible"):
         decode_joint_state(data[:-12])
     with pytest.raises(JointStateDecodeError, match="not a CDR message"):
         decode_joint_state(b"\x00\x01")

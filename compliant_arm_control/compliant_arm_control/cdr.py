@@ -1,12 +1,13 @@
-"""ROS 2 message definitions (`ros2msg` schema text) and CDR decoding, numpy only.
+"""ROS 2 message definitions (`ros2msg` schema text) and the suite's one CDR codec, numpy only (no rclpy).
 
-Three jobs, all driven by the schema text stored in a bag (no installed message packages needed):
+Four jobs, all driven by schema text (a bag's, or a type's own; no installed message packages needed):
 - `parse_schema` turns rosbag2's `ros2msg` text (root definition, then `====…` / `MSG: pkg/Name`
   sections) into `MsgDef`s;
 - `decode_message` is the generic per-message decoder (nested dicts), for any layout;
 - `message_layout` walks one serialized message and returns where every numeric leaf lives and which
   bytes fix the layout (lengths, strings), so messages with the same layout can be decoded as a
-  block with numpy instead of one by one.
+  block with numpy instead of one by one (and joint_state_cdr's fast path per message);
+- `encode_message` writes one message from nested dicts, as rclpy's serializer does (padding zeroed).
 
 Encoding: classic CDR (XCDR1) as rmw_fastrtps writes it — a 4-byte encapsulation header
 (0x00 0x01 = little endian, 0x00 0x00 = big endian), then fields in order, each primitive aligned to
@@ -18,6 +19,7 @@ from __future__ import annotations
 
 import re
 import struct
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Any
 
@@ -165,14 +167,21 @@ class _Cursor:
         self.pos += 4
         return value
 
+    def count(self, element_size: int = 1) -> int:
+        """A sequence or string length, refused when the elements cannot fit in what is left."""
+        n = self.uint32()
+        if n * element_size > self.end - self.pos:
+            raise CdrError(f"sequence length {n} at byte {self.pos - 4} is implausible: only "
+                           f"{self.end - self.pos} bytes follow")
+        return n
+
 
 def _dtype(code: str, little: bool) -> np.dtype:
     return np.dtype(code if code in ("?", "u1", "i1") else ("<" if little else ">") + code)
 
 
 def _read_string(cur: _Cursor) -> str:
-    n = cur.uint32()
-    cur.need(n)
+    n = cur.count()
     raw = bytes(cur.buf[cur.pos:cur.pos + n])
     cur.pos += n
     return raw[:-1].decode("utf-8", errors="replace") if n else ""
@@ -197,7 +206,7 @@ def _read_value(cur: _Cursor, defs: dict[str, MsgDef], ftype: str) -> Any:
 def _read_field(cur: _Cursor, defs: dict[str, MsgDef], f: Field) -> Any:
     if f.array_size is None and not f.is_sequence:
         return _read_value(cur, defs, f.type)
-    count = cur.uint32() if f.is_sequence else f.array_size
+    count = cur.count(_min_size(f.type)) if f.is_sequence else f.array_size
     if f.is_primitive:
         code = PRIMITIVES[f.type]
         dt = _dtype(code, cur.little)
@@ -208,6 +217,13 @@ def _read_field(cur: _Cursor, defs: dict[str, MsgDef], f: Field) -> Any:
         cur.pos += count * dt.itemsize
         return arr
     return [_read_value(cur, defs, f.type) for _ in range(count)]
+
+
+def _min_size(ftype: str) -> int:
+    """Fewest bytes one element of a sequence of `ftype` takes (a string: its length word)."""
+    if ftype in PRIMITIVES:
+        return np.dtype(PRIMITIVES[ftype]).itemsize
+    return 4 if ftype in ("string", "wstring") else 1
 
 
 def _read_struct(cur: _Cursor, defs: dict[str, MsgDef], msgdef: MsgDef) -> dict[str, Any]:
@@ -250,14 +266,13 @@ class _LayoutWalker:
         self.constants: dict[str, Any] = {}
         self.structure: list[range] = [range(0, 2)]
 
-    def _u32(self) -> int:
+    def _u32(self, element_size: int = 1) -> int:
         self.cur.align(4)
         self.structure.append(range(self.cur.pos, self.cur.pos + 4))
-        return self.cur.uint32()
+        return self.cur.count(element_size)
 
     def _string(self) -> str:
         n = self._u32()
-        self.cur.need(n)
         self.structure.append(range(self.cur.pos, self.cur.pos + n))
         raw = bytes(self.cur.buf[self.cur.pos:self.cur.pos + n])
         self.cur.pos += n
@@ -276,7 +291,7 @@ class _LayoutWalker:
                 elif not self.walk(self.defs[f.type], path + "."):
                     return False
                 continue
-            count = self._u32() if f.is_sequence else f.array_size
+            count = self._u32(_min_size(f.type)) if f.is_sequence else f.array_size
             if f.is_primitive:
                 self._numeric(path, f.type, count)
             elif f.type == "string":
@@ -307,30 +322,65 @@ def message_layout(defs: dict[str, MsgDef], type_name: str, data: bytes | memory
 
 def default_message(defs: dict[str, MsgDef], type_name: str) -> bytes:
     """CDR bytes (little endian) of a message with zero numbers, empty strings and sequences."""
+    return encode_message(defs, type_name, {})
+
+
+def encode_message(defs: dict[str, MsgDef], type_name: str, value: Mapping[str, Any]) -> bytes:
+    """One message as little-endian CDR from nested mappings (missing fields: zero, empty), laid out as
+    rclpy's serializer writes it, with the padding zeroed and no spare bytes at the end."""
     out = bytearray(b"\x00\x01\x00\x00")
 
     def align(size: int) -> None:
-        out.extend(b"\x00" * (-(len(out) - ENCAPSULATION_SIZE) % size))
+        out.extend(bytes(-(len(out) - ENCAPSULATION_SIZE) % size))
 
-    def value(ftype: str) -> None:
+    def primitive(ftype: str, v: Any) -> None:
+        code = PRIMITIVES[ftype]
+        align(np.dtype(code).itemsize)
+        out.extend(struct.pack("<" + _STRUCT_CODES[code], v))
+
+    def string(text: str) -> None:
+        data = text.encode("utf-8") + b"\x00"
+        align(4)
+        out.extend(struct.pack("<I", len(data)) + data)
+
+    def element(ftype: str, v: Any) -> None:
         if ftype in PRIMITIVES:
-            size = np.dtype(PRIMITIVES[ftype]).itemsize
-            align(size)
-            out.extend(b"\x00" * size)
-        elif ftype in ("string", "wstring"):
-            align(4)
-            out.extend(struct.pack("<I", 1) + b"\x00" if ftype == "string" else b"\x00" * 4)
+            primitive(ftype, v)
+        elif ftype == "string":
+            string(v)
+        elif ftype == "wstring":
+            raise CdrError("wstring fields are not supported")
         else:
-            for f in defs[ftype].fields:
-                if f.is_sequence:
-                    align(4)
-                    out.extend(b"\x00" * 4)
-                else:
-                    for _ in range(f.array_size or 1):
-                        value(f.type)
+            message(defs[ftype], v)
 
-    value(type_name)
+    def message(msgdef: MsgDef, v: Mapping[str, Any]) -> None:
+        for f in msgdef.fields:
+            given = v.get(f.name)
+            if f.array_size is None and not f.is_sequence:
+                element(f.type, _zero(f.type) if given is None else given)
+                continue
+            items = list(given) if given is not None else [_zero(f.type)] * (f.array_size or 0)
+            if f.is_sequence:
+                align(4)
+                out.extend(struct.pack("<I", len(items)))
+            elif len(items) != f.array_size:
+                raise CdrError(f"{msgdef.name}.{f.name} needs {f.array_size} elements, got {len(items)}")
+            if f.is_primitive and items:
+                code = PRIMITIVES[f.type]
+                align(np.dtype(code).itemsize)
+                out.extend(struct.pack(f"<{len(items)}{_STRUCT_CODES[code]}", *items))
+            else:
+                for item in items:
+                    element(f.type, item)
+
+    message(defs[type_name], value)
     return bytes(out)
+
+
+def _zero(ftype: str) -> Any:
+    if ftype in PRIMITIVES:
+        return False if ftype == "bool" else 0
+    return "" if ftype in ("string", "wstring") else {}
 
 
 def starts_with_header(defs: dict[str, MsgDef], type_name: str) -> bool:

@@ -1,0 +1,33 @@
+"""package.xml declares every library compliant_arm_analysis imports (a full ROS install resolves them
+with rosdep; a missing one only shows on a clean machine)."""
+from __future__ import annotations
+
+import ast
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+PACKAGE = Path(__file__).resolve().parents[1]
+# import name -> the package.xml key that provides it
+KEYS = {"numpy": "python3-numpy", "scipy": "python3-scipy", "yaml": "python3-yaml",
+        "matplotlib": "python3-matplotlib", "zstandard": "python3-zstandard", "lz4": "python3-lz4",
+        "mcap": "python3-mcap-pip", "ament_index_python": "ament_index_python"}
+
+
+def _imported_top_level_names() -> set[str]:
+    names = set()
+    for path in (PACKAGE / "compliant_arm_analysis").glob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text(), str(path))):
+            if isinstance(node, ast.Import):
+                names |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                names.add(node.module.split(".")[0])
+    return names - set(sys.stdlib_module_names) - {"compliant_arm_analysis", "__future__"}
+
+
+def test_every_imported_library_is_declared():
+    declared = {e.text for e in ET.parse(PACKAGE / "package.xml").getroot()
+                if e.tag in ("depend", "exec_depend")}
+    missing = sorted(f"{name} ({KEYS.get(name, name)})" for name in _imported_top_level_names()
+                     if KEYS.get(name, name) not in declared)
+    assert not missing, f"imported but not declared in package.xml: {', '.join(missing)}"
