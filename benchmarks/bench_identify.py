@@ -7,21 +7,27 @@ through /parameter_events; lengths from the inverse kinematics on the encoder gr
 F = -B^-1 K ΔX plus noise. Timed: the `identify BAG --json` executable (a fresh process), and in this
 process its stages: reading, kinematics (batched forward kinematics) and the fits. Times are CPU
 seconds (wall time too for the executable): on a shared, loaded machine wall time mostly measures
-the wait for a core. Baselines measured in
-the same run: the per-sample forward-kinematics loop the kinematics stage used to be
-(ForwardKinematics.solve, on --baseline-samples samples, scaled to the bag) and mcap_ros2 decoding.
+the wait for a core, so the load average is printed beside it. Baselines measured in the same run: the
+per-sample forward-kinematics loop the kinematics stage used to be (ForwardKinematics.solve, on
+--baseline-samples samples, scaled to the bag) and mcap_ros2 decoding of the same bag's limb states.
+Targets (issue: identify a 1-hour bag): end to end under 5 s wall on two cores, and at least 25 times
+faster than mcap_ros2's decoding alone. The in-process stages run with one BLAS thread, as the
+executable does (offline_tools.py).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
-import numpy as np
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as the identify executable, before numpy loads
+
+import numpy as np  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "compliant_arm_analysis"))
@@ -219,7 +225,15 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
           f"for the bag; batched FK {batched * 1e6:.2f} us/sample ({result['fk_speedup']:.0f}x); the whole "
           f"kinematics stage (FK, B, W = -B F, dX/dt) is {result['kinematics_speedup']:.1f}x faster than the loop alone")
     print(f"baseline mcap_ros2 decode alone: {mcap_rate:,.0f} msgs/s (timed on {m:,}) -> {n / mcap_rate:.0f} s "
-          f"for the bag, {n / mcap_rate / cpu:.1f}x the whole identify run")
+          f"for the bag, {n / mcap_rate / cpu:.1f}x the whole identify run's CPU, {n / mcap_rate / wall:.1f}x its wall")
+    load = os.getloadavg()[0]
+    print(f"targets: end to end {wall:.1f} s wall (< 5 s: {'yes' if wall < 5 else 'no'}; load average {load:.1f} on "
+          f"{os.cpu_count()} cores, so {'an idle machine' if load < 1 else 'the wait for a core'} is in it); "
+          f"mcap_ros2 / identify {n / mcap_rate / wall:.1f}x wall, {n / mcap_rate / cpu:.1f}x CPU (>= 25x: "
+          f"{'yes' if n / mcap_rate / wall >= 25 else 'no'})")
+    result["speedup_vs_mcap_ros2_wall"] = n / mcap_rate / wall
+    result["speedup_vs_mcap_ros2_cpu"] = n / mcap_rate / cpu
+    result["load_average"] = load
     return result
 
 

@@ -25,8 +25,8 @@ setup(
     entry_points={
         "console_scripts": [
             "recorder = compliant_arm_analysis.executables:recorder",
-            "identify = compliant_arm_analysis.identify:main",
-            "stack_stiffness = compliant_arm_analysis.stack_stiffness:main",
+            "identify = compliant_arm_analysis.offline_tools:identify",
+            "stack_stiffness = compliant_arm_analysis.offline_tools:stack_stiffness",
         ],
     },
 )

@@ -1,6 +1,6 @@
 """Offline least-squares identification of the Cartesian stiffness K from poses and external wrenches.
 
-Model per sample n (000_ce02b1a2665016a5.txt eq 33, plus a preload and an optional damping term):
+Model per sample n (Sugar & Kumar 2002, eq 33, plus a preload and an optional damping term):
 
     W_n = W_0 + K (X_n - X_ref) + D dX_n/dt + e_n
 
@@ -16,7 +16,8 @@ makes the symmetric fit unit-independent.
 Standard errors: residuals of 1 kHz data are strongly autocorrelated, so iid errors sigma^2 (A^T A)^-1 are
 far too small. The reported `stderr` uses the Newey-West (Bartlett-kernel) long-run covariance of the
 scores, H^-1 S H^-1, with the bandwidth from Andrews' AR(1) plug-in rule, computed as overlapping batch
-means. `stderr_iid` is the naive value; `effective_samples` = N (stderr_iid / stderr)^2 (median over K).
+means (stiffness_least_squares.py: every fit of a segment from one moments pass and one score pass).
+`stderr_iid` is the naive value; `effective_samples` = N (stderr_iid / stderr)^2 (median over K).
 
 Noise in the measured pose biases K toward zero by var(noise)/var(motion) (errors in variables); with
 encoder-resolution noise (5 um) and millimetre motions this is below 1e-4 and is ignored.
@@ -25,6 +26,7 @@ encoder-resolution noise (5 um) and millimetre motions this is below 1e-4 and is
 from __future__ import annotations
 
 from collections.abc import Callable, Iterator
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -32,14 +34,23 @@ import numpy as np
 from compliant_arm_control.arm_config import ArmGeometry
 
 from .batch_kinematics import BatchForwardKinematics, transmission_matrices
+from .stiffness_least_squares import (
+    Covariances,
+    Moments,
+    ParameterLayout,
+    RankDeficient,
+    Solution,
+    covariances,
+    row_weights,
+    solve,
+)
 
 AXES = ("x", "y", "θ")
 AXIS_UNITS = ("m", "m", "rad")
 WRENCH_UNITS = ("N", "N", "N·m")
 
-_CHUNK = 65536  # samples per regressor block: bounded memory on hour-long segments
+KINEMATICS_THREADS = 2  # numpy's loops release the GIL: the kinematics blocks use both cores
 _FK_CHUNK = 32768  # samples per kinematics block (cache-sized temporaries; progress steps)
-_MAX_BATCHES = 200_000  # stored score batches for the long-run covariance
 
 
 class IdentificationError(ValueError):
@@ -175,125 +186,55 @@ def estimate_velocity(times: np.ndarray, poses: np.ndarray, window: float = 0.02
     return savgol_filter(x, n, 2, deriv=1, delta=step, axis=0)
 
 
-class _Layout:
-    """Parameter indices: K entries, offset, damping entries."""
-
-    def __init__(self, symmetric: bool, damping: bool):
-        if symmetric:
-            pairs = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
-            self.k = np.zeros((3, 3), int)
-            for j, (r, c) in enumerate(pairs):
-                self.k[r, c] = self.k[c, r] = j
-            nk = 6
-        else:
-            self.k = np.arange(9).reshape(3, 3)
-            nk = 9
-        self.offset = nk + np.arange(3)
-        self.nk = nk
-        self.d = (nk + 3 + np.arange(9).reshape(3, 3)) if damping else None
-        self.size = nk + 3 + (9 if damping else 0)
-
-    def selections(self) -> np.ndarray:
-        """(3, nz, P): W_r = z @ M_r @ params with base columns z = [dX (3), 1, dX/dt (3)]."""
-        nz = 7 if self.d is not None else 4
-        m = np.zeros((3, nz, self.size))
-        for r in range(3):
-            for c in range(3):
-                m[r, c, self.k[r, c]] += 1.0
-                if self.d is not None:
-                    m[r, 4 + c, self.d[r, c]] += 1.0
-            m[r, 3, self.offset[r]] = 1.0
-        return m
+def _checked(poses: np.ndarray, wrenches: np.ndarray, velocities: np.ndarray | None
+             ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    x = _as_samples("poses", poses)
+    w = _as_samples("wrenches", wrenches, len(x))
+    v = None if velocities is None else _as_samples("velocities", velocities, len(x))
+    return x, w, v
 
 
-def _base_columns(dx: np.ndarray, v: np.ndarray | None) -> np.ndarray:
-    cols = [dx, np.ones((len(dx), 1))] + ([] if v is None else [v])
-    return np.hstack(cols)
+def _check_size(n: int, layout: ParameterLayout) -> None:
+    if 3 * n < 2 * layout.size or n < 10:
+        raise IdentificationError(f"{n} samples are too few for {layout.size} parameters; record longer")
 
 
-def _chunks(n: int, size: int) -> Iterator[slice]:
-    for s in range(0, n, size):
-        yield slice(s, min(s + size, n))
+def _weights(moments: Moments, w: np.ndarray, v: np.ndarray | None) -> np.ndarray:
+    try:
+        return row_weights(moments, v is not None, float(np.max(np.std(w, axis=0))))
+    except RankDeficient as exc:
+        raise IdentificationError(str(exc)) from None
 
 
-def _bartlett_bandwidth(rho: np.ndarray, n: int) -> int:
-    """Andrews (1991) AR(1) plug-in bandwidth for the Bartlett kernel (largest over score columns)."""
-    rho = np.clip(rho, -0.999, 0.999)
-    alpha = 4 * rho**2 / (1 - rho**2) ** 2
-    lag = 1.1447 * (float(np.max(alpha)) * n) ** (1 / 3)
-    return int(min(max(np.ceil(lag), 0), n // 4))
+def _solved(moments: Moments, layout: ParameterLayout, weights: np.ndarray) -> Solution:
+    try:
+        return solve(moments, layout, np.asarray(weights, float))
+    except RankDeficient as exc:
+        raise IdentificationError(str(exc)) from None
 
 
-def _weighted_fit(dx: np.ndarray, w: np.ndarray, v: np.ndarray | None, weights: np.ndarray,
-                  layout: _Layout) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, float]:
-    """WLS of the stacked rows; returns (params, cov_hac, cov_iid, residuals (N,3), lag, rss_w)."""
-    n, p = len(dx), layout.size
-    sel = layout.selections()
-    w2 = weights**2
-    # Pass 1: normal equations from the small moment matrix of the base columns (no N x P regressor).
-    zz = np.zeros((sel.shape[1], sel.shape[1]))
-    zy = np.zeros((sel.shape[1], 3))
-    for sl in _chunks(n, _CHUNK):
-        z = _base_columns(dx[sl], None if v is None else v[sl])
-        zz += z.T @ z
-        zy += z.T @ w[sl]
-    h = sum(w2[r] * sel[r].T @ zz @ sel[r] for r in range(3))
-    b = sum(w2[r] * sel[r].T @ zy[:, r] for r in range(3))
-    scale = np.sqrt(np.diag(h))
-    scale[scale == 0] = 1.0
-    hs = h / np.outer(scale, scale)
-    if np.linalg.cond(hs) > 1e12:
-        raise IdentificationError("the regressor is rank deficient (parameters not separable from the data)")
-    h_inv = np.linalg.inv(hs) / np.outer(scale, scale)
-    params = h_inv @ b
-    row_params = np.stack([sel[r] @ params for r in range(3)], axis=1)  # (nz, 3)
-
-    # Pass 2: residuals, scores g_n = sum_r w_r^2 e_nr z_n M_r (one product with the stacked M_r), AR(1)
-    # of the scores, batch sums.
-    sel_stacked = sel.reshape(-1, p)
-    batch = max(1, int(np.ceil(n / _MAX_BATCHES)))
-    chunk = (_CHUNK // batch + 1) * batch
-    residuals = np.empty_like(w)
-    sums = []
-    gg0 = np.zeros(p)
-    gg1 = np.zeros(p)
-    last = None
-    for sl in _chunks(n, chunk):
-        z = _base_columns(dx[sl], None if v is None else v[sl])
-        e = w[sl] - z @ row_params
-        residuals[sl] = e
-        g = np.hstack([z * (w2[r] * e[:, r])[:, None] for r in range(3)]) @ sel_stacked
-        gg0 += np.sum(g * g, axis=0)
-        if last is not None:
-            gg1 += last * g[0]
-        gg1 += np.sum(g[1:] * g[:-1], axis=0)
-        last = g[-1]
-        m = len(g) // batch * batch
-        sums.append(g[:m].reshape(-1, batch, p).sum(axis=1))
-        if m < len(g):
-            sums.append(g[m:].sum(axis=0, keepdims=True))
-    rss_w = float(np.sum((residuals * weights) ** 2))
-    dof = max(3 * n - p, 1)
-    cov_iid = h_inv * rss_w / dof
-    rho = np.divide(gg1, gg0, out=np.zeros(p), where=gg0 > 0)
-    lag = _bartlett_bandwidth(rho, n)
-    # Bartlett long-run covariance = overlapping batch means of window lag+1 (in whole stored batches).
-    window = max(1, int(round((lag + 1) / batch)))
-    c = np.vstack([np.zeros((1, p)), np.cumsum(np.vstack(sums), axis=0)])
-    moving = c[window:] - c[:-window]
-    span = window * batch
-    s = moving.T @ moving / span * batch * n / max(n - span + batch, 1)
-    cov_hac = h_inv @ s @ h_inv * n / max(n - p, 1)
-    return params, cov_hac, cov_iid, residuals, lag, rss_w
-
-
-def _row_weights(dx: np.ndarray, w: np.ndarray, v: np.ndarray | None) -> np.ndarray:
-    """Inverse residual RMS of each wrench row from the unweighted full-model fit."""
-    layout = _Layout(symmetric=False, damping=v is not None)
-    _, _, _, res, _, _ = _weighted_fit(dx, w, v, np.ones(3), layout)
-    sigma = np.sqrt(np.mean(res**2, axis=0))
-    floor = 1e-9 * max(float(np.max(np.std(w, axis=0))), 1e-300)
-    return 1.0 / np.maximum(sigma, floor)
+def _stiffness_fit(fit: Solution, cov: Covariances, ex: Excitation, ref: np.ndarray, n: int) -> StiffnessFit:
+    layout = fit.layout
+    se = np.sqrt(np.maximum(np.diag(cov.hac), 0))
+    se_iid = np.sqrt(np.maximum(np.diag(cov.iid), 0))
+    kse, kse_iid = se[: layout.nk], se_iid[: layout.nk]
+    ratio = np.divide(kse_iid, kse, out=np.ones_like(kse), where=kse > 0)
+    return StiffnessFit(
+        stiffness=fit.params[layout.k],
+        stderr=se[layout.k],
+        stderr_iid=se_iid[layout.k],
+        offset_wrench=fit.params[layout.offset],
+        offset_stderr=se[layout.offset],
+        damping=None if layout.d is None else fit.params[layout.d],
+        damping_stderr=None if layout.d is None else se[layout.d],
+        reference_pose=ref,
+        residual_rms=cov.residual_rms,
+        samples=n,
+        effective_samples=float(n * np.median(ratio**2)),
+        correlation_lag=cov.lag,
+        symmetric=layout.nk == 6,
+        excitation=ex,
+    )
 
 
 def fit_stiffness(poses: np.ndarray, wrenches: np.ndarray, velocities: np.ndarray | None = None, *,
@@ -304,55 +245,50 @@ def fit_stiffness(poses: np.ndarray, wrenches: np.ndarray, velocities: np.ndarra
     poses (N, 3) [m, m, rad], wrenches (N, 3) external wrench [N, N, N m], velocities (N, 3) dX/dt or None
     (no damping term).
     """
-    # 000_ce02b1a2665016a5.txt eq 33; Sec. 3.3 "a simple least squares fit ... the six parameters"
-    x = _as_samples("poses", poses)
-    w = _as_samples("wrenches", wrenches, len(x))
-    v = None if velocities is None else _as_samples("velocities", velocities, len(x))
-    layout = _Layout(symmetric, v is not None)
-    if 3 * len(x) < 2 * layout.size or len(x) < 10:
-        raise IdentificationError(f"{len(x)} samples are too few for {layout.size} parameters; record longer")
+    # Sugar & Kumar 2002, eq 33; Sec. 3.3 "a simple least squares fit ... the six parameters"
+    x, w, v = _checked(poses, wrenches, velocities)
+    layout = ParameterLayout(symmetric, v is not None)
+    _check_size(len(x), layout)
     ex = check_excitation(x, thresholds)
     ref = x.mean(axis=0)
-    dx = x - ref
-    if weights is None:
-        weights = _row_weights(dx, w, v)
-    params, cov, cov_iid, res, lag, _ = _weighted_fit(dx, w, v, np.asarray(weights, float), layout)
-    se = np.sqrt(np.maximum(np.diag(cov), 0))
-    se_iid = np.sqrt(np.maximum(np.diag(cov_iid), 0))
-    kse, kse_iid = se[: layout.nk], se_iid[: layout.nk]
-    ratio = np.divide(kse_iid, kse, out=np.ones_like(kse), where=kse > 0)
-    return StiffnessFit(
-        stiffness=params[layout.k],
-        stderr=se[layout.k],
-        stderr_iid=se_iid[layout.k],
-        offset_wrench=params[layout.offset],
-        offset_stderr=se[layout.offset],
-        damping=None if layout.d is None else params[layout.d],
-        damping_stderr=None if layout.d is None else se[layout.d],
-        reference_pose=ref,
-        residual_rms=np.sqrt(np.mean(res**2, axis=0)),
-        samples=len(x),
-        effective_samples=float(len(x) * np.median(ratio**2)),
-        correlation_lag=lag,
-        symmetric=symmetric,
-        excitation=ex,
-    )
+    moments = Moments.of(x - ref, w, v)
+    fit = _solved(moments, layout, _weights(moments, w, v) if weights is None else weights)
+    return _stiffness_fit(fit, covariances(moments, [fit])[0], ex, ref, len(x))
 
 
 def identify_stiffness(poses: np.ndarray, wrenches: np.ndarray, velocities: np.ndarray | None = None, *,
                        thresholds: MotionThresholds = MotionThresholds()) -> Identification:
-    """Symmetric and full fits of the same samples with the same row weights (see fit_stiffness)."""
-    x = _as_samples("poses", poses)
-    w = _as_samples("wrenches", wrenches, len(x))
-    v = None if velocities is None else _as_samples("velocities", velocities, len(x))
-    check_excitation(x, thresholds)
+    """Symmetric and full fits of the same samples with the same row weights (see fit_stiffness), from one
+    moments pass and one pass for both fits' standard errors."""
+    x, w, v = _checked(poses, wrenches, velocities)
+    ex = check_excitation(x, thresholds)
     if len(x) < 10:
         raise IdentificationError(f"{len(x)} samples are too few; record longer")
-    weights = _row_weights(x - x.mean(axis=0), w, v)
-    return Identification(
-        symmetric=fit_stiffness(x, w, v, symmetric=True, thresholds=thresholds, weights=weights),
-        full=fit_stiffness(x, w, v, symmetric=False, thresholds=thresholds, weights=weights),
-    )
+    ref = x.mean(axis=0)
+    moments = Moments.of(x - ref, w, v)
+    weights = _weights(moments, w, v)
+    layouts = [ParameterLayout(symmetric, v is not None) for symmetric in (True, False)]
+    for layout in layouts:
+        _check_size(len(x), layout)
+    fits = [_solved(moments, layout, weights) for layout in layouts]
+    symmetric, full = (_stiffness_fit(f, c, ex, ref, len(x)) for f, c in zip(fits, covariances(moments, fits),
+                                                                               strict=True))
+    return Identification(symmetric=symmetric, full=full)
+
+
+def _solve_transposed(b: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """x with B^T x = rhs for many 3 x 3 B (N, 3, 3) by cofactors: the rows of B^-T's inverse are cross
+    products of B's columns (a tenth of a batched LAPACK solve's time; non-finite where B is singular)."""
+    a0, a1, a2 = b[:, :, 0], b[:, :, 1], b[:, :, 2]  # the rows of B^T
+    c0, c1, c2 = np.cross(a1, a2), np.cross(a2, a0), np.cross(a0, a1)
+    det = np.einsum("ni,ni->n", a0, c0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return (c0 * rhs[:, 0:1] + c1 * rhs[:, 1:2] + c2 * rhs[:, 2:3]) / det[:, None]
+
+
+def _chunks(n: int, size: int) -> Iterator[slice]:
+    for s in range(0, n, size):
+        yield slice(s, min(s + size, n))
 
 
 def relative_error(stiffness: np.ndarray, reference: np.ndarray) -> np.ndarray:
@@ -382,7 +318,7 @@ def cartesian_samples(geometry: ArmGeometry, lengths: np.ndarray, forces: np.nda
 
     Samples whose lengths have no assembly (or are not finite) are marked invalid, not raised.
     """
-    # 000_ce02b1a2665016a5.txt eqs 1-5 (X), 41 (W = -B F at rest), 42-44 (J = B^-T)
+    # Sugar & Kumar 2002, eqs 1-5 (X), eq 41 (W = -B F at rest), eqs 42-44 (J = B^-T)
     lens = np.asarray(lengths, float)
     f = np.asarray(forces, float)
     if lens.ndim != 2 or lens.shape[1] != 3 or f.shape != lens.shape:
@@ -395,11 +331,11 @@ def cartesian_samples(geometry: ArmGeometry, lengths: np.ndarray, forces: np.nda
     first_error = None if valid.all() else "non-finite limb length or force"
     rates = None if length_rates is None else np.asarray(length_rates, float)
     velocities = None if rates is None or rates.shape != lens.shape else np.full((n, 3), np.nan)
-    previous = None
-    for sl in _chunks(n, _FK_CHUNK):  # blocks that stay in cache; the last pose continues the next block
+
+    def block(sl: slice, previous: np.ndarray | None) -> tuple[np.ndarray | None, str | None]:
+        """One block into the output arrays (disjoint rows: blocks may run on two threads)."""
         chunk_poses, chunk_valid, error = fk(lens[sl], previous)
-        if (valid[sl] & ~chunk_valid).any() and first_error is None:
-            first_error = error
+        error = error if (valid[sl] & ~chunk_valid).any() else None
         ok = valid[sl] & chunk_valid
         valid[sl] = ok
         rows = np.flatnonzero(ok) + sl.start
@@ -407,10 +343,23 @@ def cartesian_samples(geometry: ArmGeometry, lengths: np.ndarray, forces: np.nda
         b = transmission_matrices(geometry, poses[rows])
         wrenches[rows] = -np.einsum("nij,nj->ni", b, f[rows])
         if velocities is not None and len(rows):
-            velocities[rows] = np.linalg.solve(np.transpose(b, (0, 2, 1)), rates[rows][..., None])[..., 0]
-        previous = chunk_poses[-1] if len(chunk_poses) and chunk_valid[-1] else None
-        if progress is not None:
-            progress(sl.stop, n)
+            velocities[rows] = _solve_transposed(b, rates[rows])
+        return (chunk_poses[-1] if len(chunk_poses) and chunk_valid[-1] else None), error
+
+    blocks = list(_chunks(n, _FK_CHUNK))  # blocks that stay in cache
+    if fk.plan is not None:  # closed form: samples independent, the blocks run on both cores
+        with ThreadPoolExecutor(max_workers=KINEMATICS_THREADS) as pool:
+            for sl, (_, error) in zip(blocks, pool.map(lambda sl: block(sl, None), blocks), strict=True):
+                first_error = first_error or error
+                if progress is not None:
+                    progress(sl.stop, n)
+    else:  # Newton from the previous pose: in order, the last pose continues the next block
+        previous = None
+        for sl in blocks:
+            previous, error = block(sl, previous)
+            first_error = first_error or error
+            if progress is not None:
+                progress(sl.stop, n)
     if velocities is not None and not np.isfinite(velocities[valid]).all():
         velocities = None  # a rate is missing somewhere: the caller differentiates the poses instead
     return CartesianSamples(poses, wrenches, velocities, valid, first_error)

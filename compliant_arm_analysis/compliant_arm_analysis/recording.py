@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -44,6 +45,7 @@ PARAMETER_EVENTS = "/parameter_events"
 ACTUATOR_SETPOINTS = "actuator_setpoints"
 LIMB_NAMES = ("limb_1", "limb_2", "limb_3")
 MIN_SEGMENT_SAMPLES = 50
+FIT_THREADS = 2  # segments fitted at once
 PASSIVE_MODES = ("passive", "hold")  # motors still: K = B diag(K_act) B^T
 
 
@@ -200,15 +202,23 @@ def identify_recording(rec: Recording, config: Any, *, settle_time: float = DEFA
         if len(x) < MIN_SEGMENT_SAMPLES:
             result.error = (f"only {len(x)} usable samples (need {MIN_SEGMENT_SAMPLES})"
                             + (f"; {dropped} had no assembly: {cart.first_error}" if dropped else ""))
-        else:
-            try:
-                result.identification = identify_stiffness(x, w, v, thresholds=thresholds or MotionThresholds())
-            except IdentificationError as exc:
-                result.error = str(exc)
         results.append(result)
-        if progress:
-            progress("fitting", n, len(segments))
+    _fit_segments([r for r in results if r.error is None], thresholds or MotionThresholds(), progress)
     return results
+
+
+def _fit_segments(results: Sequence[SegmentResult], thresholds: MotionThresholds, progress: Progress | None) -> None:
+    """identify_stiffness of each segment, two at a time (numpy releases the GIL in its loops and BLAS)."""
+    def fit(r: SegmentResult) -> None:
+        try:
+            r.identification = identify_stiffness(r.poses, r.wrenches, r.velocities, thresholds=thresholds)
+        except IdentificationError as exc:
+            r.error = str(exc)
+
+    with ThreadPoolExecutor(max_workers=FIT_THREADS) as pool:
+        for n, _ in enumerate(pool.map(fit, results), 1):
+            if progress:
+                progress("fitting", n, len(results))
 
 
 def sample_clock_times(rec: Recording) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None]:

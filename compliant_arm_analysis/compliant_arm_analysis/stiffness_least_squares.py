@@ -1,0 +1,216 @@
+"""The weighted least-squares fits of W = W_0 + K (X - X_ref) + D dX/dt and their Newey-West standard errors,
+in two passes over the samples whatever the number of fits.
+
+Pass 1 (moments): the 10 x 10 Gram matrix of u_n = [dX_n, 1, dX/dt_n, W_n] gives every fit's normal
+equations (one BLAS product), so the unweighted fit that sets the row weights and the weighted symmetric
+and full fits need no pass of their own; the row weights take one light pass for their residuals.
+Pass 2 (scores): the Newey-West long-run covariance needs each fit's scores g_n = sum_r w_r^2 e_nr z_n M_r:
+their lag-0 and lag-1 sums (the AR(1) plug-in bandwidth) and their sums over batches of consecutive
+samples (the Bartlett estimator as overlapping batch means). All fits share one walk over the samples.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+CHUNK = 65536  # samples per block of pass 2: bounded memory on hour-long segments
+MAX_BATCHES = 200_000  # stored score batches for the long-run covariance
+
+
+class RankDeficient(ValueError):
+    """The regressor cannot separate the parameters."""
+
+
+class ParameterLayout:
+    """Parameter indices: K entries (6 symmetric or 9), the offset W_0, the damping entries (or none)."""
+
+    def __init__(self, symmetric: bool, damping: bool):
+        if symmetric:
+            pairs = [(0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)]
+            self.k = np.zeros((3, 3), int)
+            for j, (r, c) in enumerate(pairs):
+                self.k[r, c] = self.k[c, r] = j
+            nk = 6
+        else:
+            self.k = np.arange(9).reshape(3, 3)
+            nk = 9
+        self.offset = nk + np.arange(3)
+        self.nk = nk
+        self.d = (nk + 3 + np.arange(9).reshape(3, 3)) if damping else None
+        self.size = nk + 3 + (9 if damping else 0)
+
+    def selections(self) -> np.ndarray:
+        """(3, nz, P): W_r = z @ M_r @ params with base columns z = [dX (3), 1, dX/dt (3)]."""
+        nz = 7 if self.d is not None else 4
+        m = np.zeros((3, nz, self.size))
+        for r in range(3):
+            for c in range(3):
+                m[r, c, self.k[r, c]] += 1.0
+                if self.d is not None:
+                    m[r, 4 + c, self.d[r, c]] += 1.0
+            m[r, 3, self.offset[r]] = 1.0
+        return m
+
+
+@dataclass
+class Moments:
+    """Pass 1: u_n = [z_n (nz), W_n (3)] stacked (N, nz + 3), and its Gram matrix."""
+
+    u: np.ndarray
+    nz: int
+    gram: np.ndarray
+
+    @classmethod
+    def of(cls, dx: np.ndarray, w: np.ndarray, v: np.ndarray | None) -> Moments:
+        cols = [dx, np.ones((len(dx), 1))] + ([] if v is None else [v]) + [w]
+        u = np.hstack(cols)
+        return cls(u, u.shape[1] - 3, u.T @ u)
+
+    @property
+    def n(self) -> int:
+        return len(self.u)
+
+    def residual_squares(self, row_params: np.ndarray) -> np.ndarray:
+        """(3,) Sum_n e_nr^2 of the residuals e = W - z @ row_params (nz, 3), summed from the residuals
+        themselves (the moments would lose digits to cancellation when the fit is good)."""
+        out = np.zeros(3)
+        for start in range(0, self.n, CHUNK):
+            block = self.u[start:start + CHUNK]
+            e = block[:, self.nz:] - block[:, :self.nz] @ row_params
+            out += np.einsum("nr,nr->r", e, e)
+        return out
+
+
+@dataclass
+class Solution:
+    """One fit's normal-equation solution (everything pass 2 needs)."""
+
+    layout: ParameterLayout
+    weights: np.ndarray  # (3,)
+    params: np.ndarray  # (P,)
+    h_inv: np.ndarray  # (P, P)
+    row_params: np.ndarray  # (nz, 3)
+    selections: np.ndarray  # (3, nz, P)
+
+
+def solve(moments: Moments, layout: ParameterLayout, weights: np.ndarray) -> Solution:
+    """Weighted normal equations H p = b from the moments (H scaled to unit diagonal before inverting)."""
+    sel = layout.selections()
+    nz = moments.nz
+    zz, zy = moments.gram[:nz, :nz], moments.gram[:nz, nz:]
+    w2 = weights**2
+    h = sum(w2[r] * sel[r].T @ zz @ sel[r] for r in range(3))
+    b = sum(w2[r] * sel[r].T @ zy[:, r] for r in range(3))
+    scale = np.sqrt(np.diag(h))
+    scale[scale == 0] = 1.0
+    hs = h / np.outer(scale, scale)
+    if np.linalg.cond(hs) > 1e12:
+        raise RankDeficient("the regressor is rank deficient (parameters not separable from the data)")
+    h_inv = np.linalg.inv(hs) / np.outer(scale, scale)
+    params = h_inv @ b
+    row_params = np.stack([sel[r] @ params for r in range(3)], axis=1)
+    return Solution(layout, np.asarray(weights, float), params, h_inv, row_params, sel)
+
+
+@dataclass
+class Covariances:
+    """A fit's covariances and what the summary reports about it."""
+
+    hac: np.ndarray  # (P, P) Newey-West
+    iid: np.ndarray  # (P, P)
+    residual_rms: np.ndarray  # (3,)
+    lag: int
+
+
+def bartlett_bandwidth(rho: np.ndarray, n: int) -> int:
+    """Andrews (1991) AR(1) plug-in bandwidth for the Bartlett kernel (largest over score columns)."""
+    rho = np.clip(rho, -0.999, 0.999)
+    alpha = 4 * rho**2 / (1 - rho**2) ** 2
+    lag = 1.1447 * (float(np.max(alpha)) * n) ** (1 / 3)
+    return int(min(max(np.ceil(lag), 0), n // 4))
+
+
+class _ScoreSums:
+    """Pass-2 accumulators of one fit: lag-0 and lag-1 sums of the scores, and their batch sums."""
+
+    def __init__(self, fit: Solution, batch: int, batches: int):
+        self.fit = fit
+        p = fit.layout.size
+        self.a_scale = fit.weights**2
+        self.stacked = fit.selections.reshape(-1, p)  # (3 nz, P): g = q @ stacked
+        # the full model's g is q with its columns picked (each parameter one column): no product
+        one_each = np.isin(self.stacked, (0.0, 1.0)).all() and (self.stacked.sum(axis=0) == 1).all()
+        self.pick = np.argmax(self.stacked, axis=0) if one_each else None
+        self.gg0 = np.zeros(p)
+        self.gg1 = np.zeros(p)
+        self.last: np.ndarray | None = None
+        self.sums = np.zeros((batches, p))
+        self.batch = batch
+        self.squares = np.zeros(3)
+
+    def add(self, z: np.ndarray, w: np.ndarray, first_batch: int) -> None:
+        e = w - z @ self.fit.row_params
+        self.squares += np.einsum("nr,nr->r", e, e)
+        a = e * self.a_scale
+        nz = z.shape[1]
+        q = np.empty((len(z), 3 * nz))
+        for r in range(3):
+            np.multiply(z, a[:, r:r + 1], out=q[:, r * nz:(r + 1) * nz])
+        g = q[:, self.pick] if self.pick is not None else q @ self.stacked  # the scores (n, P)
+        self.gg0 += np.einsum("np,np->p", g, g)
+        if self.last is not None:
+            self.gg1 += self.last * g[0]
+        self.gg1 += np.einsum("np,np->p", g[1:], g[:-1])
+        self.last = g[-1].copy()
+        m = len(g) // self.batch * self.batch
+        k = m // self.batch
+        grouped = g[:m].reshape(k, self.batch, g.shape[1])
+        total = self.sums[first_batch:first_batch + k]
+        total[:] = grouped[:, 0]
+        for j in range(1, self.batch):  # a few strided adds: faster than a reduction over a short axis
+            total += grouped[:, j]
+        if m < len(g):
+            self.sums[first_batch + k] = g[m:].sum(axis=0)
+
+    def covariances(self, moments: Moments) -> Covariances:
+        fit, n = self.fit, moments.n
+        p = fit.layout.size
+        dof = max(3 * n - p, 1)
+        cov_iid = fit.h_inv * float(self.squares @ self.a_scale) / dof
+        rho = np.divide(self.gg1, self.gg0, out=np.zeros(p), where=self.gg0 > 0)
+        lag = bartlett_bandwidth(rho, n)
+        # Bartlett long-run covariance = overlapping batch means of window lag+1 (in whole stored batches).
+        batch = self.batch
+        window = max(1, int(round((lag + 1) / batch)))
+        c = np.vstack([np.zeros((1, p)), np.cumsum(self.sums, axis=0)])
+        moving = c[window:] - c[:-window]
+        span = window * batch
+        s = moving.T @ moving / span * batch * n / max(n - span + batch, 1)
+        cov_hac = fit.h_inv @ s @ fit.h_inv * n / max(n - p, 1)
+        return Covariances(cov_hac, cov_iid, np.sqrt(self.squares / n), lag)
+
+
+def covariances(moments: Moments, fits: Sequence[Solution]) -> list[Covariances]:
+    """Pass 2 for all `fits` at once: one walk over the samples in blocks."""
+    n, nz = moments.n, moments.nz
+    batch = max(1, int(np.ceil(n / MAX_BATCHES)))
+    chunk = (CHUNK // batch + 1) * batch  # whole batches per block
+    batches = -(-n // batch)
+    sums = [_ScoreSums(fit, batch, batches) for fit in fits]
+    for start in range(0, n, chunk):
+        block = moments.u[start:start + chunk]
+        z, w = block[:, :nz], block[:, nz:]
+        for s in sums:
+            s.add(z, w, start // batch)
+    return [s.covariances(moments) for s in sums]
+
+
+def row_weights(moments: Moments, damping: bool, wrench_spread: float) -> np.ndarray:
+    """Inverse residual RMS of each wrench row from the unweighted full-model fit (its residuals only)."""
+    fit = solve(moments, ParameterLayout(symmetric=False, damping=damping), np.ones(3))
+    sigma = np.sqrt(moments.residual_squares(fit.row_params) / moments.n)
+    floor = 1e-9 * max(wrench_spread, 1e-300)
+    return 1.0 / np.maximum(sigma, floor)
