@@ -7,7 +7,7 @@ IN_WORKSPACE := tools/isolated.sh bash -c
 OWN_DOMAIN := export ROS_DOMAIN_ID=$${ROS_DOMAIN_ID:-$$((RANDOM % 200 + 1))}
 PYTEST_ARGS ?=
 
-.PHONY: all setup build test unit lint demo bench soak bags clean
+.PHONY: all setup build test unit lint demo demo-mobile bench soak bags clean
 
 all: test
 
@@ -25,10 +25,13 @@ test: setup lint
 	  if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests; that is a failure" >&2; exit 1; fi; exit $$rc'
 
 unit: setup
-	@. tools/env.sh && python -m pytest -m "not soak" -k "not integration" $(PYTEST_ARGS)
+	@. tools/env.sh && CA_UNIT_ONLY=1 python -m pytest -m "not soak and not integration" $(PYTEST_ARGS)
 
 demo: setup
 	@$(IN_WORKSPACE) '$(OWN_DOMAIN) && . tools/env.sh && python tools/demo.py $(DEMO_ARGS)'
+
+demo-mobile: setup
+	@$(IN_WORKSPACE) '$(OWN_DOMAIN) && . tools/env.sh && python tools/demo_mobile.py $(DEMO_ARGS)'
 
 bench: setup
 	@$(IN_WORKSPACE) '$(OWN_DOMAIN) && . tools/env.sh && python benchmarks/run_all.py $(BENCH_ARGS)'

@@ -20,18 +20,13 @@ import argparse
 import json
 import os
 import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # as the identify executable, before numpy loads
 
-import numpy as np  # noqa: E402
-
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "compliant_arm_analysis"))
-sys.path.insert(0, str(ROOT / "tools"))
+import numpy as np  # noqa: E402 - after the BLAS setting
 
 from compliant_arm_analysis.bag_writer import Ros2BagWriter  # noqa: E402
 from compliant_arm_analysis.batch_kinematics import BatchForwardKinematics, inverse_kinematics_many  # noqa: E402

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -12,6 +11,8 @@ import pytest
 
 from compliant_arm_analysis.bag_reader import read_bag
 from compliant_arm_analysis.paper_table1 import TABLE1
+
+pytestmark = pytest.mark.integration  # starts processes
 
 ROOT = Path(__file__).resolve().parents[2]
 BAGS = ROOT / "bags"
@@ -23,8 +24,7 @@ MAX_BAG_BYTES = 5_500_000
 
 
 def identify(*args: str) -> dict:
-    sys.path.insert(0, str(ROOT / "tools"))
-    import suite_processes
+    import suite_processes  # tools/ is on pytest's pythonpath
 
     result = subprocess.run([str(suite_processes.executable_path("identify")), *map(str, args), "--json"],
                             capture_output=True, text=True, timeout=120)
