@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-CHUNK = 65536  # samples per block of pass 2: bounded memory on hour-long segments
+CHUNK = 16384  # samples per block of pass 2: its temporaries stay in cache (65536: a fifth slower)
 MAX_BATCHES = 200_000  # stored score batches for the long-run covariance
 
 
