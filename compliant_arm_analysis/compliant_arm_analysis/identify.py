@@ -249,7 +249,7 @@ def _write_report(out: Path, args: argparse.Namespace, config: Any, rec: Recordi
         preamble = [f"Bag: `{Path(args.bag).name}`; time origin {rec.origin_ns * 1e-9:.3f} s (epoch); "
                     f"settle time {args.settle_time} s; damping term {'off' if args.no_damping else 'on'}."]
         write_report(out, found.results, preamble=preamble, extra_sections=sections, json_doc=doc,
-                     html_report=not args.no_html)
+                     html_report=not args.no_html, config=config)
     except OSError as exc:
         raise IdentifyError(f"--out {args.out}: cannot write the report ({exc.strerror or exc})") from None
 

@@ -180,9 +180,9 @@ def identify_recording(rec: Recording, config: Any, *, settle_time: float = DEFA
     for s in segments:
         keep |= s.mask(rec.t)
     idx = np.flatnonzero(keep)[::max(1, decimate)]
-    cart = cartesian_samples(config.geometry, rec.lengths[idx], rec.forces[idx], rec.rates[idx],
+    t, lengths, forces = rec.t[idx], rec.lengths[idx], rec.forces[idx]
+    cart = cartesian_samples(config.geometry, lengths, forces, rec.rates[idx],
                              progress=(lambda d, n: progress("kinematics", d, n)) if progress else None)
-    t = rec.t[idx]
     results = []
     for n, seg in enumerate(segments, 1):
         m = seg.mask(t) & cart.valid
@@ -197,7 +197,8 @@ def identify_recording(rec: Recording, config: Any, *, settle_time: float = DEFA
         if damping and len(x):
             v = cart.velocities[m] if cart.velocities is not None else estimate_velocity(t[m], x)
         table1 = match_table1_experiment(desired) if desired is not None else None
-        result = SegmentResult(n, seg, None, desired, dsource, table1, None, x, w, v)
+        result = SegmentResult(n, seg, None, desired, dsource, table1, None, x, w, v, times=t[m],
+                               lengths=lengths[m], forces=forces[m])
         dropped = int(np.sum(seg.mask(t) & ~cart.valid))
         if len(x) < MIN_SEGMENT_SAMPLES:
             result.error = (f"only {len(x)} usable samples (need {MIN_SEGMENT_SAMPLES})"
