@@ -32,7 +32,8 @@ def read_bag(path: str | Path | Sequence[str | Path],
              topics: Iterable[str] | Mapping[str, str] | None = None, *, missing_ok: bool = False) -> BagData:
     """Read a rosbag2 MCAP bag into numpy arrays, one TopicData per topic.
 
-    - `path`: a `.mcap` file, a rosbag2 bag directory (its `*.mcap` files in split order), or a list
+    - `path`: a `.mcap` file, a rosbag2 bag directory (the files its metadata.yaml lists; without one
+      its `*.mcap` files in split order; see bag_folder), or a list
       of files.
     - `topics`: None (every topic), names (`["limb_states", "/ee_wrench"]`; a relative name matches
       `/name` or a unique `…/name`), or a mapping name -> expected type (`{"limb_states":
@@ -64,8 +65,11 @@ def read_bag(path: str | Path | Sequence[str | Path],
       bag has), a type other than the one expected, a schema or encoding that is not ros2msg / cdr,
       a file that is not MCAP.
     - Damage: a file cut off mid-write yields every complete chunk and warns (BagWarning) "… data
-      truncated after t = … s"; a corrupt chunk (CRC, size or decompression error) is skipped with a
-      warning giving its byte position and time span. Warnings are also listed in `.warnings`.
+      truncated after t = … s"; a corrupt chunk (CRC, header, size or decompression error) is skipped
+      with a warning giving its byte position and time span, every other chunk is read: through the
+      summary's chunk index when the summary is intact (its CRC checked), else by walking the records
+      and resynchronising on the next valid one past garbage ("bytes A … B are damaged …, losing t =
+      … s"). Warnings are also listed in `.warnings`; `.topics_seen` names every topic the channels do.
     """
     files, notes = bag_files_and_notes(path)
     expected: dict[str, str] = dict(topics) if isinstance(topics, Mapping) else {}
