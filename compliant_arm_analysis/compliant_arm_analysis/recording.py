@@ -184,8 +184,9 @@ def identify_recording(rec: Recording, config: Any, *, settle_time: float = DEFA
     cart = cartesian_samples(config.geometry, lengths, forces, rec.rates[idx],
                              progress=(lambda d, n: progress("kinematics", d, n)) if progress else None)
     results = []
+    ordered = len(t) < 2 or bool(np.all(np.diff(t) >= 0))
     for n, seg in enumerate(segments, 1):
-        m = seg.mask(t) & cart.valid
+        m = _rows_of(seg, t, cart.valid, ordered)
         x, w = cart.poses[m], cart.wrenches[m]
         desired, dsource = seg.desired, (source if seg.desired is not None else None)
         if seg.mode in PASSIVE_MODES and len(x):
@@ -199,13 +200,23 @@ def identify_recording(rec: Recording, config: Any, *, settle_time: float = DEFA
         table1 = match_table1_experiment(desired) if desired is not None else None
         result = SegmentResult(n, seg, None, desired, dsource, table1, None, x, w, v, times=t[m],
                                lengths=lengths[m], forces=forces[m])
-        dropped = int(np.sum(seg.mask(t) & ~cart.valid))
+        dropped = int(np.sum(seg.mask(t))) - len(x)
         if len(x) < MIN_SEGMENT_SAMPLES:
             result.error = (f"only {len(x)} usable samples (need {MIN_SEGMENT_SAMPLES})"
                             + (f"; {dropped} had no assembly: {cart.first_error}" if dropped else ""))
         results.append(result)
     _fit_segments([r for r in results if r.error is None], thresholds or MotionThresholds(), progress)
     return results
+
+
+def _rows_of(seg: Segment, t: np.ndarray, valid: np.ndarray, ordered: bool) -> slice | np.ndarray:
+    """The segment's usable samples: a slice (views, no copies of hour-long arrays) when the times are
+    in order and all of them have an assembly, else a boolean mask."""
+    if ordered:
+        lo, hi = (int(i) for i in np.searchsorted(t, [seg.t_start, seg.t_end], side="left"))
+        if valid[lo:hi].all():
+            return slice(lo, hi)
+    return seg.mask(t) & valid
 
 
 def _fit_segments(results: Sequence[SegmentResult], thresholds: MotionThresholds, progress: Progress | None) -> None:
