@@ -30,10 +30,19 @@ PACKAGE_OF = {
     "stiffness_estimator": "compliant_arm_control",
     "arm_markers": "compliant_arm_control",
     "param": "compliant_arm_control",
+    "arm_container": "compliant_arm_control",
     "recorder": "compliant_arm_analysis",
     "identify": "compliant_arm_analysis",
     "stack_stiffness": "compliant_arm_analysis",
 }
+
+
+_SHARED_ARM_KEY = ("compliant_arm_control", "arm.yaml")
+
+
+def _config_file(package: str, file_name: str) -> Path:
+    """A parameter file of the source tree (what the installed share/PACKAGE/config holds)."""
+    return ROOT / package / "config" / file_name
 
 
 def executable_path(name: str) -> Path:
@@ -92,7 +101,7 @@ class SuiteProcess:
 # positive nice would starve them behind the caller's own node). Whole processes, DDS threads included:
 # a real-time executor waiting on a mutex of a normal-priority DDS thread would wait for that thread.
 # Priorities below the kernel's threaded interrupts (50).
-REALTIME_PRIORITY = {"limb_driver": 20, "stiffness_controller": 20, "recorder": 10}
+REALTIME_PRIORITY = {"limb_driver": 20, "stiffness_controller": 20, "arm_container": 20, "recorder": 10}
 
 
 @dataclass(frozen=True)
@@ -109,7 +118,7 @@ def suite_scheduling(executable: str) -> Scheduling:
 
 
 # Where measuring tests put the 1 kHz loop: a core each, where the machine has two.
-LOOP_CORES = {"limb_driver": 0, "stiffness_controller": 1}
+LOOP_CORES = {"limb_driver": 0, "stiffness_controller": 1, "arm_container": 0}
 
 
 def measured_loop_scheduling(executable: str) -> Scheduling:
@@ -231,6 +240,41 @@ class ProcessGroup:
         self.processes.append(proc)
         return proc
 
+    def start_container(
+        self,
+        nodes: list[str],
+        params: dict[str, dict] | None = None,
+        param_files: list[Path] | None = None,
+        name: str = "arm_container",
+        scheduling: Scheduling | None = None,
+        ros_args: list[str] | None = None,
+    ) -> SuiteProcess:
+        """Start `nodes` in one arm_container: the shared arm file, then each node's own file (as
+        param_files, keyed by node name), then `params` as {node: {parameter: value}} overrides."""
+        files = [SHARED_ARM_PARAMS, *(param_files or [])]
+        for node, values in (params or {}).items():
+            files.append(write_params_file(node, values, self.log_dir))
+        command = [*nodes, "--ros-args", *(ros_args or [])]
+        for f in files:
+            command += ["--params-file", str(f)]
+        return self.start("arm_container", *command, name=name, ros_args=False, scheduling=scheduling)
+
+    def start_layout(self, specs, compose: bool, params: dict[str, dict] | None = None) -> list[SuiteProcess]:
+        """Start suite_layout NodeSpecs as separate processes or (compose) as suite_layout.processes()
+        groups them, each with its parameter files and the overrides `params` has for its nodes."""
+        from compliant_arm_control.suite_layout import processes
+
+        started = []
+        for proc in processes(specs, compose):
+            files = [_config_file(pkg, f) for pkg, f in proc.config_files if (pkg, f) != _SHARED_ARM_KEY]
+            mine = {n: v for n, v in (params or {}).items() if n in proc.nodes}
+            if proc.executable == "arm_container":
+                started.append(self.start_container(list(proc.nodes), mine, files))
+            else:
+                started.append(self.start(proc.executable, *proc.arguments, name=proc.name, param_files=files,
+                                          params=mine.get(proc.name)))
+        return started
+
     def stop(self, proc: SuiteProcess, timeout: float = 5.0) -> int:
         """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""
         for sig, wait in ((signal.SIGINT, timeout), (signal.SIGTERM, 2.0), (signal.SIGKILL, 2.0)):
@@ -258,6 +302,23 @@ class ProcessGroup:
             tail = "\n".join(p.output().splitlines()[-30:])
             parts.append(f"--- {p.name} ({state}): {' '.join(p.command)}\n{tail}")
         return "\n".join(parts)
+
+
+_SIGTERM_BIT = 1 << (signal.SIGTERM - 1)
+
+
+def stop_handlers_installed(pid: int) -> bool:
+    """True once process `pid` catches SIGTERM (Python by default does not) or ignores it (the suite's
+    executables do while the interpreter finalises): a suite executable's first statement has run, and
+    from then on SIGINT/SIGTERM stop it cleanly. Before, the interpreter is still starting and a signal
+    kills it or raises in its start-up imports. True if it is gone."""
+    try:
+        status = Path(f"/proc/{pid}/status").read_text()
+    except OSError:
+        return True
+    masks = {line.split(":")[0]: int(line.split()[1], 16) for line in status.splitlines()
+             if line.startswith(("SigCgt:", "SigIgn:"))}
+    return bool((masks.get("SigCgt", 0) | masks.get("SigIgn", 0)) & _SIGTERM_BIT)
 
 
 def wait_until(predicate, timeout: float, interval: float = 0.02) -> bool:
