@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +24,7 @@ MAX_BAG_BYTES = 5_500_000
 
 
 def identify(*args: str) -> dict:
-    sys.path.insert(0, str(ROOT / "tools"))
-    import suite_processes
+    import suite_processes  # tools/ is on pytest's pythonpath
 
     result = subprocess.run([str(suite_processes.executable_path("identify")), *map(str, args), "--json"],
                             capture_output=True, text=True, timeout=120)
