@@ -261,6 +261,7 @@ def test_stack_stiffness_never_leaks_a_traceback(tmp_path_factory):
 
 # ------------------------------------------------------------------------------ real processes
 
+@pytest.mark.integration
 @pytest.mark.parametrize("name, argv, phrase", [
     ("identify", ["--settle-time", "nan", str(SAMPLE_BAG)], "argument --settle-time"),
     ("identify", [str(SAMPLE_BAG), "--out", "/proc/identify_x"], "cannot create it"),
