@@ -8,20 +8,16 @@ Targets: >= 30x mcap_ros2 and >= 1 M limb-state messages/s.
 from __future__ import annotations
 
 import argparse
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT / "compliant_arm_analysis"))
-
-from compliant_arm_analysis import ros2_schemas  # noqa: E402
-from compliant_arm_analysis.bag_reader import read_bag  # noqa: E402
-from compliant_arm_analysis.bag_writer import Ros2BagWriter  # noqa: E402
-from compliant_arm_analysis.cdr import message_size, parse_schema  # noqa: E402
+from compliant_arm_analysis import ros2_schemas
+from compliant_arm_analysis.bag_reader import read_bag
+from compliant_arm_analysis.bag_writer import Ros2BagWriter
+from compliant_arm_control.cdr import message_size, parse_schema
 
 TYPE = "sensor_msgs/msg/JointState"
 TOPIC = "/limb_states"

@@ -311,8 +311,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.role == "stream_probe":
         return run_stream_probe(args.samples, args.block, args.stream, args.steady)
 
-    sys.path.insert(0, str(ROOT / "tools"))
-    import suite_processes
+    import suite_processes  # tools/, on PYTHONPATH by tools/env.sh
 
     if args.stream:
         return stream_benchmark(args, suite_processes)

@@ -44,8 +44,8 @@ import numpy as np
 
 import suite_processes
 from compliant_arm_analysis.bag_reader import read_bag
-from compliant_arm_analysis.cdr import header_stamp_ns
 from compliant_arm_analysis.paper_table1 import TABLE1
+from compliant_arm_control.cdr import header_stamp_ns
 from compliant_arm_control.ros.polled_subscription import PolledSubscription
 from compliant_arm_control.suite_layout import simulated_arm_nodes
 from suite_client import SuiteClient

@@ -32,13 +32,13 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from compliant_arm_control.cdr import CdrError, header_stamp_ns, parse_schema, starts_with_header
 from compliant_arm_control.ros.node_cli import OneLineArgumentParser, finite_number, split_ros_args
 from compliant_arm_control.ros.polled_subscription import PolledSubscription
 from compliant_arm_control.ros.spin import spin_node
 
 from . import ros2_schemas
 from .bag_writer import MIN_SPLIT_SIZE, Ros2BagWriter
-from .cdr import CdrError, header_stamp_ns, parse_schema, starts_with_header
 
 DEFAULT_TOPICS = (
     "limb_states", "actuator_setpoints", "ee_pose", "ee_wrench", "sim/ee_pose", "sim/external_wrench",

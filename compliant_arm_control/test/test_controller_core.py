@@ -6,7 +6,13 @@ import numpy as np
 import pytest
 
 from compliant_arm_control.arm_config import ArmConfig
-from compliant_arm_control.controller_core import StiffnessControllerCore, StiffnessRamp, default_parameters
+from compliant_arm_control.controller_core import (
+    GAP_PERIODS,
+    PERIOD_GROWTH,
+    StiffnessControllerCore,
+    StiffnessRamp,
+    default_parameters,
+)
 from compliant_arm_control.kinematics import inverse_kinematics
 from compliant_arm_control.stiffness import limb_forces
 from compliant_arm_control.stiffness_controller_node import UpdateLog
@@ -23,6 +29,11 @@ TABLE1 = [
     np.array([[525.0, 175.0, 22.2], [175.0, 1751.0, 111.0], [22.2, 111.0, 113.0]]),
     np.array([[525.0, -175.0, -22.2], [-175.0, 1751.0, 111.0], [-22.2, 111.0, 113.0]]),
 ]
+
+
+def _ns(t: float) -> int:
+    """The stamp [ns] of a limb state sampled at t [s]: the core times ramps and blends by stamps."""
+    return round(t * 1e9)
 
 
 def lengths_at(pose):
@@ -58,7 +69,7 @@ def test_default_stiffness_is_the_motors_still_stiffness_of_the_paper():
 
 def test_motors_still_stiffness_gives_zero_setpoints_at_home():
     core = settled_core()
-    out = core.step(lengths_at(HOME), [0.0, 0.0, 0.0], 1, 1.0)
+    out = core.step(lengths_at(HOME), [0.0, 0.0, 0.0], _ns(1.0), 1.0)
     assert out.setpoints == pytest.approx([0.0, 0.0, 0.0], abs=1e-12)
 
 
@@ -83,7 +94,7 @@ def test_closed_loop_static_stiffness_matches_the_request(K):
 def test_force_mode_holds_the_preload_wrench_at_home():
     w = np.array([2.0, -5.0, 0.3])
     core = settled_core(mode="force", preload_wrench=w.tolist())
-    out = core.step(lengths_at(HOME), [0.0, 0.0, 0.0], 1, 1.0)
+    out = core.step(lengths_at(HOME), [0.0, 0.0, 0.0], _ns(1.0), 1.0)
     F = limb_forces(lengths_at(HOME), out.setpoints, K_ACT, D)
     np.testing.assert_allclose(force_transmission_matrix(CONFIG.geometry, HOME) @ F, w, atol=1e-9)
 
@@ -93,7 +104,7 @@ def test_single_limb_mode_gives_each_limb_its_own_spring_law():
     core = settled_core(mode="single_limb", joint_stiffness=k)
     l0 = np.array(lengths_at(HOME))
     l = l0 + np.array([0.003, -0.002, 0.001])
-    out = core.step(l.tolist(), [0.0, 0.0, 0.0], 1, 1.0)
+    out = core.step(l.tolist(), [0.0, 0.0, 0.0], _ns(1.0), 1.0)
     F = limb_forces(l, out.setpoints, K_ACT, D)
     # 000_ce02b1a2665016a5.txt eq 24 with f_des = 0: F = -K_des (l - l_o)
     np.testing.assert_allclose(F, -np.array(k) * (l - l0), rtol=1e-9, atol=1e-9)
@@ -101,7 +112,7 @@ def test_single_limb_mode_gives_each_limb_its_own_spring_law():
 
 def test_passive_mode_keeps_the_motors_at_zero():
     core = settled_core(mode="passive")
-    out = core.step(lengths_at(HOME + [0.004, 0.0, 0.01]), [0.0, 0.0, 0.0], 1, 1.0)
+    out = core.step(lengths_at(HOME + [0.004, 0.0, 0.01]), [0.0, 0.0, 0.0], _ns(1.0), 1.0)
     assert out.setpoints == [0.0, 0.0, 0.0]
 
 
@@ -111,13 +122,13 @@ def test_first_setpoint_is_the_present_actuator_position_then_ramps_into_the_law
     r_present = np.array([0.010, -0.004, 0.002])
     l = np.array(lengths_at(HOME + [0.003, 0.002, 0.01]))
     F = limb_forces(l, r_present, K_ACT, D)
-    first = core.step(l.tolist(), F.tolist(), 0, 10.0)
+    first = core.step(l.tolist(), F.tolist(), _ns(10.0), 10.0)
     np.testing.assert_allclose(first.setpoints, r_present, atol=1e-12)
-    law = settled_core(TABLE1[0]).step(l.tolist(), F.tolist(), 1, 1.0).setpoints
+    law = settled_core(TABLE1[0]).step(l.tolist(), F.tolist(), _ns(1.0), 1.0).setpoints
     previous, t = np.array(first.setpoints), 10.0
     for n in range(1, 700):
         t = 10.0 + n * 1e-3
-        out = core.step(l.tolist(), F.tolist(), n, t)
+        out = core.step(l.tolist(), F.tolist(), _ns(t), t)
         step = np.abs(np.array(out.setpoints) - previous)
         assert np.all(step <= CONFIG.limbs.max_speed * 1e-3 + 1e-12)
         previous = np.array(out.setpoints)
@@ -150,10 +161,12 @@ def test_stiffness_update_is_ramped_in_without_a_setpoint_jump():
     core = settled_core(stiffness_ramp_time=1.0)
     pose = HOME + [0.004, -0.003, 0.02]
     l = lengths_at(pose)
-    before = core.step(l, [0.0] * 3, 1, 1.0).setpoints
+    before = core.step(l, [0.0] * 3, _ns(1.0), 1.0).setpoints
     assert core.request_update({"cartesian_stiffness": TABLE1[0].ravel().tolist()}, now=1.0).successful
-    at_update = core.step(l, [0.0] * 3, 2, 1.0).setpoints
+    at_update = core.step(l, [0.0] * 3, _ns(1.0), 1.0).setpoints
     np.testing.assert_allclose(at_update, before, atol=1e-12)
+    for n in range(1, 501):  # half the ramp of limb states, 1 ms apart
+        core.step(l, [0.0] * 3, _ns(1.0 + n * 1e-3), 1.0 + n * 1e-3)
     half = core.snapshot(1.5)
     np.testing.assert_allclose(
         half.applied_stiffness,
@@ -181,12 +194,12 @@ VALID = TABLE1[1].ravel().tolist()
 def test_invalid_stiffness_is_refused_with_a_reason_and_changes_nothing(value, words):
     core = settled_core(TABLE1[0])
     l = lengths_at(HOME + [0.002, 0.001, 0.005])
-    before = core.step(l, [0.0] * 3, 1, 1.0).setpoints
+    before = core.step(l, [0.0] * 3, _ns(1.0), 1.0).setpoints
     result = core.request_update({"cartesian_stiffness": value}, now=1.0)
     assert not result.successful
     assert words in result.reason
     assert core.snapshot(2.0).target_stiffness == pytest.approx(TABLE1[0].ravel().tolist())
-    assert core.step(l, [0.0] * 3, 2, 2.0).setpoints == pytest.approx(before, abs=1e-15)
+    assert core.step(l, [0.0] * 3, _ns(2.0), 2.0).setpoints == pytest.approx(before, abs=1e-15)
 
 
 def test_stiffness_needing_more_than_the_stroke_is_refused():
@@ -261,19 +274,23 @@ def test_stale_input_holds_the_last_setpoint_and_restarts_bumplessly():
 def test_mode_change_blends_from_the_last_setpoint():
     core = settled_core(TABLE1[0], stiffness_ramp_time=0.5)
     l = lengths_at(HOME + [0.004, 0.002, 0.01])
-    last = core.step(l, [0.0] * 3, 1, 1.0).setpoints
+    last = core.step(l, [0.0] * 3, _ns(1.0), 1.0).setpoints
     assert core.request_update({"mode": "passive"}, 1.0).successful
-    np.testing.assert_allclose(core.step(l, [0.0] * 3, 2, 1.0).setpoints, last, atol=1e-15)
-    np.testing.assert_allclose(core.step(l, [0.0] * 3, 3, 2.0).setpoints, [0.0] * 3, atol=1e-15)
+    np.testing.assert_allclose(core.step(l, [0.0] * 3, _ns(1.0), 1.0).setpoints, last, atol=1e-15)
+    # blended linearly over the 0.5 s of limb states that follow (passive: r = 0)
+    out = [core.step(l, [0.0] * 3, _ns(1.0 + n * 1e-3), 1.0 + n * 1e-3).setpoints for n in range(1, 501)]
+    np.testing.assert_allclose(out[249], 0.5 * np.array(last), atol=1e-12)
+    np.testing.assert_allclose(out[-1], [0.0] * 3, atol=1e-15)
 
 
 def test_setpoints_are_clamped_to_the_stroke_and_flagged():
-    core = settled_core(mode="passive", stiffness_ramp_time=0.0)
+    # input_timeout 1 s: the sample 5 s after the first may move the actuators 0.25 m (speed limit x 1 s)
+    core = settled_core(mode="passive", stiffness_ramp_time=0.0, input_timeout=1.0)
     core.request_update({"mode": "single_limb", "joint_stiffness": [1.0, 1.0, 1.0]}, 1.0)
     # a limb with almost no stiffness follows the length: 8 cm out needs r beyond the 5 cm stroke
     l = np.array(lengths_at(HOME))
     l[0] += 0.08
-    out = core.step(l.tolist(), [0.0] * 3, 5, 5.0)
+    out = core.step(l.tolist(), [0.0] * 3, _ns(5.0), 5.0)
     assert out.setpoints[0] == CONFIG.limbs.stroke_max
     assert out.stroke_saturated == [True, False, False]
     assert core.snapshot(5.0).stroke_saturated == [True, False, False]
@@ -377,3 +394,72 @@ def test_pose_wrench_from_a_limb_state_checks_it_as_the_controller_does():
         with pytest.raises(InvalidLimbState) as err:
             estimator.from_limb_state(names, lens, forces[:len(lens)])
         assert err.value.kind == kind
+
+
+def _run_with_wall_clock(wall_of, count=800, stamp_of=lambda n: 5.0 + n * 1e-3):
+    """Feed 1 kHz limb states (stamps 1 ms apart) under Table 1 exp 2, arriving at wall_of(n); at
+    sample 100 K changes (0.5 s ramp) and at 300 the mode (blend). Returns the setpoints."""
+    core = StiffnessControllerCore(CONFIG, {"stiffness_ramp_time": 0.5})
+    r_present = np.array([0.006, -0.004, 0.003])  # a restart away from the law: the start-up blend has work
+    l = np.array(lengths_at(HOME + [0.003, 0.002, 0.01]))
+    F = limb_forces(l, r_present, K_ACT, D)
+    out = []
+    for n in range(count):
+        if n == 100:
+            assert core.request_update({"cartesian_stiffness": TABLE1[1].ravel().tolist()}, wall_of(n)).successful
+        if n == 300:
+            assert core.request_update({"mode": "single_limb"}, wall_of(n)).successful
+        out.append(core.step(l.tolist(), F.tolist(), _ns(stamp_of(n)), wall_of(n)).setpoints)
+    return np.array(out)
+
+
+@pytest.mark.parametrize("stall_at", [20, 150, 320], ids=["restart_blend", "stiffness_ramp", "mode_blend"])
+def test_a_controller_stalled_10_ms_resumes_without_a_step(stall_at):
+    """The limb states keep their 1 ms stamps while the controller stalls 10 ms and then works off its
+    queue (0.1 ms each): ramps, blends and speed clamp follow the samples, so the setpoints are those of
+    a controller that never stalled, bit for bit, and no sample moves more than max_speed x 1 ms."""
+    def steady(n):
+        return 5.0 + n * 1e-3
+
+    def stalled(n):
+        if n < stall_at:
+            return steady(n)
+        behind = max(0.0, 0.010 - 0.0009 * (n - stall_at))  # 10 ms late, catching up 0.9 ms a sample
+        return steady(n) + behind
+
+    expected, got = _run_with_wall_clock(steady), _run_with_wall_clock(stalled)
+    assert repr(got.tolist()) == repr(expected.tolist())
+    steps = np.abs(np.diff(got, axis=0)).max()
+    assert steps <= CONFIG.limbs.max_speed * 1e-3 + 1e-15
+    assert np.abs(got[stall_at + 20] - got[stall_at - 1]).max() > 1e-6  # something was being blended
+
+
+@pytest.mark.parametrize("gap_at", [20, 150, 320], ids=["restart_blend", "stiffness_ramp", "mode_blend"])
+def test_a_gap_in_the_stamps_moves_the_setpoints_at_most_two_samples_worth(gap_at):
+    """A source that fell 9 ms behind and skipped those samples (as limb_driver does past its catch-up
+    limit): one stamp step of 10 ms. It counts as two sample periods (the period estimate may have grown
+    1 % since the last step), not ten, so the blend does not jump."""
+    def steady(n):
+        return 5.0 + n * 1e-3
+
+    def skipping(n):
+        return steady(n) + (0.009 if n >= gap_at else 0.0)
+
+    regular = _run_with_wall_clock(steady)
+    gapped = _run_with_wall_clock(skipping, stamp_of=skipping)
+    largest = np.abs(np.diff(regular, axis=0)).max()
+    at_gap = np.abs(gapped[gap_at] - gapped[gap_at - 1]).max()
+    bound = GAP_PERIODS * PERIOD_GROWTH * largest + 1e-12
+    assert GAP_PERIODS == 2.0 and at_gap <= bound, f"{at_gap} m at the gap, {largest} m per sample otherwise"
+    assert np.abs(np.diff(gapped, axis=0)).max() <= bound
+
+
+def test_unstamped_input_is_timed_by_the_wall_clock():
+    """A source that stamps every state alike (unstamped): the ramp and the speed clamp use the
+    wall-clock time between samples instead, so the arm still moves."""
+    core = StiffnessControllerCore(CONFIG, {"stiffness_ramp_time": 0.2})
+    l = lengths_at(HOME + [0.003, 0.002, 0.01])
+    F = limb_forces(l, [0.006, -0.004, 0.003], K_ACT, D)
+    out = [core.step(l, F.tolist(), 0, 1.0 + n * 1e-3).setpoints for n in range(300)]
+    law = settled_core().step(l, F.tolist(), _ns(1.0), 1.0).setpoints
+    np.testing.assert_allclose(out[-1], law, atol=1e-12)

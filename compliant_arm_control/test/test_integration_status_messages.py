@@ -31,8 +31,8 @@ HOME = ARM.geometry.home_pose
 # (whose offline identification gets 1.2 %); the estimator's 4 s window of operator motion gets 0.4 %
 # when the loop keeps perfect time (batch simulation), and 0.3-0.4 % over ROS with the loop real-time, one
 # core each (5 runs on the 2-core CI machine, 2026-12-16). At normal priority the same machine's timing
-# jitter cost up to 16 %. The default (motors-still) K would be off by 400 %.
-ESTIMATE_TOLERANCE = 0.10
+# jitter cost up to 16 %. The default (motors-still) K would be off by 400 %. The demo's bar: 3 %.
+ESTIMATE_TOLERANCE = 0.03
 ESTIMATES_OVER = 2.0  # [s] of consecutive estimates whose median is checked
 
 
@@ -84,6 +84,12 @@ def suite(launch, ros_node):
 
     processes = [launch(name, param_files=_files(name), scheduling=_loop_scheduling(name))
                  for name in ("limb_driver", "wrench_estimator", "stiffness_controller", "stiffness_estimator")]
+    for p in processes:
+        if p.name in ("limb_driver", "stiffness_controller"):
+            got = suite_processes.scheduling_of(p.popen.pid)
+            if not got.startswith("SCHED_FIFO"):
+                pytest.skip(f"the live estimate needs SCHED_FIFO for {p.name} (root or CAP_SYS_NICE), "
+                            f"which this machine did not grant: {got}")
     messages = Messages(ros_node.node)
     up = ros_node.wait_for(lambda: messages.last("status", lambda m: m.cycles > 500) is not None
                            and messages.last("estimates") is not None, 40.0)
@@ -170,7 +176,7 @@ def test_status_and_estimate_messages_carry_the_controlled_stiffness(suite):
         assert np.all(np.isfinite(stderr)) and np.all(stderr > 0.0)
         assert est.samples > 2000 and 3.5 < (_ns(est.window_end) - _ns(est.window_start)) * 1e-9 <= 4.01
         assert all(e > 1e-3 for e in est.excitation) and est.message == ""
-    # the errors it claims are small, as the spread of the estimates says
+    # the errors it claims are small (whether they are right: the test below)
     assert _scaled_error(K1 + np.median([m.stderr for m in estimates], axis=0).reshape(3, 3), K1) < 0.05
     moving = messages.last("status")
     assert moving.dropped_inputs == 0 and moving.fault == "" and not any(moving.stroke_saturated)
