@@ -49,19 +49,24 @@ def joint_damping(B: np.ndarray, D: np.ndarray) -> np.ndarray:
 
 
 def effective_mass(config: ArmConfig, pose: Sequence[float] | np.ndarray | None = None) -> np.ndarray:
-    """Cartesian mass at pose: M_x = J^-T (m1 I) J^-1 + diag(m_e, m_e, I_e) = B m1 B^T + M_effector.
+    """Cartesian mass at pose: M_x = diag(m_e, m_e, I_e) + m1 sum_i J_i^T J_i, J_i = dP_i/dX.
 
-    Each limb's end mass m1 moves along its limb with l' = (B^T X')_i; the end effector is a rigid body
-    with its centre of mass at the reference point. The limbs' motion across their axis (rotation
-    about the ground pivot) is not in the paper and is left out (the simulator carries m1 as a point
-    mass at the pivot, so it is slightly heavier across the limbs).
+    The end effector is a rigid body (mass m_e, inertia I_e about the reference point, the arm's
+    effector_mass / effector_inertia); each limb's end mass m1 is a point mass at its moving pivot
+    P_i = c + R(theta) p_i. Along the limb that is eq 28's m1 (the J^-T m1 J^-1 = B m1 B^T of eqs 42,
+    44); across it, it stands for the limb turning about its ground pivot, whose inertia the paper does
+    not give. It is the mass the simulator integrates, so damping_ratio means the same ratio there.
     """
-    # Sugar & Kumar 2002, eqs 42 and 44 (J = B^-T)
+    # Sugar & Kumar 2002, eqs 3-5 (P_i) and 42 (velocities)
     geometry = config.geometry
     x = geometry.home_pose if pose is None else np.asarray(pose, dtype=float)
-    B = force_transmission_matrix(geometry, x)
-    effector = np.diag([config.effector_mass, config.effector_mass, config.effector_inertia])
-    return config.limbs.end_mass * (B @ B.T) + effector
+    c, s = math.cos(x[2]), math.sin(x[2])
+    offsets = geometry.moving_pivots @ np.array([[c, s], [-s, c]])  # R(theta) p_i, rows
+    M = np.diag([config.effector_mass, config.effector_mass, config.effector_inertia])
+    for rx, ry in offsets:
+        J = np.array([[1.0, 0.0, -ry], [0.0, 1.0, rx]])  # dP_i/dX
+        M = M + config.limbs.end_mass * (J.T @ J)
+    return M
 
 
 def _spd_power(A: np.ndarray, power: float) -> np.ndarray:

@@ -15,7 +15,7 @@ from scipy import signal
 
 from compliant_arm_control import damping
 from compliant_arm_control.arm_config import ArmConfig
-from compliant_arm_control.kinematics import inverse_kinematics
+from compliant_arm_control.kinematics import moving_pivot_positions
 from compliant_arm_control.stiffness import joint_stiffness
 from compliant_arm_control.transmission import force_transmission_matrix
 
@@ -35,18 +35,19 @@ def test_joint_damping_maps_back_to_the_cartesian_damping():
     np.testing.assert_allclose(c, c.T, atol=1e-12)
 
 
-def test_effective_mass_is_the_kinetic_energy_of_effector_and_limb_masses():
-    """X'^T M X' / 2 = (m_e v^2 + I_e w^2 + m1 sum l_i'^2) / 2 with l' by finite differences of the IK."""
-    M = damping.effective_mass(CONFIG)
+def test_effective_mass_is_the_kinetic_energy_of_effector_and_pivot_masses():
+    """X'^T M X' / 2 = (m_e v^2 + I_e w^2 + m1 sum |P_i'|^2) / 2 with P_i' by finite differences."""
     rng = np.random.default_rng(3)
-    for _ in range(5):
-        twist = rng.normal(size=3) * [0.1, 0.1, 0.5]
-        h = 1e-7
-        rates = (inverse_kinematics(CONFIG.geometry, HOME + h * twist)
-                 - inverse_kinematics(CONFIG.geometry, HOME - h * twist)) / (2 * h)
-        energy = 0.5 * (CONFIG.effector_mass * (twist[0] ** 2 + twist[1] ** 2)
-                        + CONFIG.effector_inertia * twist[2] ** 2 + LIMBS.end_mass * rates @ rates)
-        assert 0.5 * twist @ M @ twist == pytest.approx(energy, rel=1e-7)
+    for pose in (HOME, HOME + [0.01, -0.02, 0.1]):
+        M = damping.effective_mass(CONFIG, pose)
+        for _ in range(5):
+            twist = rng.normal(size=3) * [0.1, 0.1, 0.5]
+            h = 1e-7
+            rates = (moving_pivot_positions(CONFIG.geometry, pose + h * twist)
+                     - moving_pivot_positions(CONFIG.geometry, pose - h * twist)) / (2 * h)
+            energy = 0.5 * (CONFIG.effector_mass * (twist[0] ** 2 + twist[1] ** 2)
+                            + CONFIG.effector_inertia * twist[2] ** 2 + LIMBS.end_mass * np.sum(rates**2))
+            assert 0.5 * twist @ M @ twist == pytest.approx(energy, rel=1e-7)
 
 
 @pytest.mark.parametrize("zeta", [0.1, 0.3, 0.7])

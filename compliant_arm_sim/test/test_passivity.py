@@ -1,16 +1,24 @@
 """With no input the simulated arm is passive: its energy never grows, and it falls by what the damping takes.
 
+With the impedance law in the loop and damping D added, the arm dissipates at least what D asks for.
+
 "No input": no external wrench, actuator setpoints held with the servos at rest (then the servos do no
 work), and an environment that is itself passive (free space, the unilateral wall). The energy is the
 simulator's kinetic + limb-spring + environment-spring energy.
 """
 
+import math
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from compliant_arm_control.arm_config import ArmConfig
+from compliant_arm_control.damping import check_damping_request
+from compliant_arm_control.impedance import ImpedanceLaw
+from compliant_arm_control.kinematics import inverse_kinematics
+from compliant_arm_control.stiffness import passive_stiffness
+from compliant_arm_control.transmission import force_transmission_matrix
 from compliant_arm_sim.environment import EnvironmentSettings, WallContact
 from compliant_arm_sim.simulator import Simulator
 
@@ -69,3 +77,49 @@ def test_bouncing_on_the_damped_wall_never_adds_energy():
     assert np.max(np.diff(energy)) <= 1e-12 * energy[0]
     # the wall's damper takes its share on top of the bearings'
     assert energy[0] - energy[-1] > dissipated[-1] + 0.01 * energy[0]
+
+
+# ---- with the impedance law in the loop: added damping D ---------------------------------------------
+def damped_release(D, steps):
+    """Release from DISPLACED under the impedance law at the motors-still K (the actuators then move for
+    the damping alone, so the simulator's energy is the whole mechanical energy); energy after each
+    step and the work X'^T D X' dt that D asks for."""
+    B = force_transmission_matrix(CONFIG.geometry, HOME)
+    K = passive_stiffness(B, CONFIG.limbs.spring_stiffness)
+    law = ImpedanceLaw(CONFIG, D)
+    l_home = tuple(inverse_kinematics(CONFIG.geometry, HOME))
+    sim = Simulator(CONFIG, pose=DISPLACED)
+    energy, power, last = [sim.energy().total], [0.0], math.nan
+    for _ in range(steps):
+        reading = sim.reading
+        sim.set_actuator_setpoints(law.setpoints(reading.lengths, K, (0.0, 0.0, 0.0), l_home, reading.t - last)[0])
+        last = reading.t
+        sim.step()
+        twist = np.array(sim.twist)
+        energy.append(sim.energy().total)
+        power.append(float(twist @ D @ twist))
+    power = np.array(power)
+    asked = np.concatenate([[0.0], np.cumsum(0.5 * (power[1:] + power[:-1]) * sim.step_size)])
+    return np.array(energy), asked, K
+
+
+def test_added_damping_dissipates_at_least_what_D_asks_and_never_gains_energy():
+    shape = np.diag([15.0, 15.0, 1.0])
+    B = force_transmission_matrix(CONFIG.geometry, HOME)
+    K = passive_stiffness(B, CONFIG.limbs.spring_stiffness)
+    limit = check_damping_request(shape, CONFIG, K).max_scale  # at the motors-still K the limit is lowest
+    D = 0.9 * limit * shape
+    assert check_damping_request(D, CONFIG, K).ok
+    energy, asked, _ = damped_release(D, 3000)
+    undamped, nothing, _ = damped_release(np.zeros((3, 3)), 3000)
+    assert np.all(nothing == 0.0)
+    # what left the arm is at least what D asked for, at every instant (the bearings take the rest)
+    assert np.all(energy[0] - energy >= asked - 1e-9)
+    assert asked[-1] > 0.2 * energy[0]  # D did a real share of the work
+    # never gains energy: no rise above an earlier value beyond a few encoder counts in the springs
+    # (velocity from quantised lengths moves the actuators by the noise; the count energy 3 K_act res^2 / 2)
+    count_energy = 1.5 * CONFIG.limbs.spring_stiffness[0] * CONFIG.limbs.encoder_resolution**2
+    future_peak = np.maximum.accumulate(energy[::-1])[::-1]
+    assert np.max(future_peak - energy) <= 10 * count_energy
+    # and it damps faster than the bearings alone
+    assert energy[500] < 0.5 * undamped[500]
