@@ -93,6 +93,20 @@ def damping_from_ratio(zeta: Sequence[float], K: np.ndarray, M: np.ndarray) -> n
     return 0.5 * (D + D.T)
 
 
+def inherent_damping(limbs: LimbParameters, k: np.ndarray, loop_delay: float = DEFAULT_LOOP_DELAY) -> np.ndarray:
+    """Joint damping the limbs already have at low frequency: c_0 = theta (K_act - k) + b1 K_act^-1 k.
+
+    theta = b2 / K2 + loop delay is the servo's lag at low frequency (q = G q_des, G ~ 1 - theta s);
+    the actuator trails the limb, so the spring's K_act - k share acts through a lag like a damper,
+    and the bearings damp the k / K_act share the actuator does not follow. Re Z_k(j w) as w -> 0.
+    """
+    # Sugar & Kumar 2002, eqs 28, 30 and 47 to first order in s
+    kact = np.asarray(limbs.spring_stiffness, dtype=float)
+    theta = limbs.servo_damping / limbs.servo_stiffness + loop_delay
+    c0 = theta * (np.diag(kact) - k) + limbs.bearing_damping * k / kact[:, None]
+    return 0.5 * (c0 + c0.T)
+
+
 # ---- the passivity limit ----------------------------------------------------------------------------
 def _port_terms(limbs: LimbParameters, k: np.ndarray, frequencies_hz: np.ndarray, filter_response: np.ndarray,
                 loop_delay: float) -> tuple[np.ndarray, np.ndarray]:
@@ -231,7 +245,7 @@ def _saturation_scale(c: np.ndarray, k: np.ndarray, config: ArmConfig, r0: np.nd
     room = np.minimum(limbs.stroke_max - r0 - reach_k, r0 - reach_k - limbs.stroke_min)
     speed_k = speed * np.abs(np.eye(3) - k / kact[:, None]).sum(axis=1)  # r' of the stiffness law alone
     headroom = limbs.max_speed - speed_k
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         stroke_scale = np.where(row > 0.0, np.maximum(room, 0.0) / (row * speed), np.inf)
         speed_scale = np.where(row > 0.0, np.maximum(headroom, 0.0) / (row * acceleration), np.inf)
     i, j = int(np.argmin(stroke_scale)), int(np.argmin(speed_scale))

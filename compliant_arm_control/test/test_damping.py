@@ -166,6 +166,16 @@ def test_limb_limit_matches_the_polynomial_model_and_is_where_passivity_ends(k):
     assert poles.real.max() > 0.0
 
 
+def test_inherent_damping_is_the_low_frequency_real_part_of_the_limb_impedance():
+    k = joint_stiffness(B_HOME, K_EXP1)
+    c0 = damping.inherent_damping(LIMBS, k, damping.DEFAULT_LOOP_DELAY)
+    num, den = limb_impedance(k[0, 0], 0.0, damping.DEFAULT_LOOP_DELAY)
+    w = 2 * math.pi * 0.01
+    assert c0[0, 0] == pytest.approx((num(1j * w) / den(1j * w)).real, rel=1e-4)
+    # 13 N s/m per limb at Table 1 exp 1: the 24 Hz servo trails the limb by b2/K2 = 7.2 ms
+    assert c0[0, 0] == pytest.approx((298.0 / 41223.0 + 1e-3) * (1751.0 - k[0, 0]) + 9.33 * k[0, 0] / 1751.0)
+
+
 def test_the_filter_delay_lowers_the_limit():
     k = [175.0] * 3
     fast, _ = damping.limb_damping_limits(k, LIMBS, cutoff_hz=1e6, loop_delay=0.0)
