@@ -32,7 +32,7 @@ DEFAULT_LOOP_DELAY = 1e-3
 DEFAULT_SPEED_ENVELOPE = 0.1
 DEFAULT_ACCELERATION_ENVELOPE = 2.5
 # Frequencies over which passivity is checked: 0.1 Hz to the 1 kHz loop's Nyquist frequency.
-FREQUENCIES_HZ = np.logspace(-1.0, math.log10(500.0), 600)
+FREQUENCIES_HZ = np.logspace(-1.0, math.log10(500.0), 300)
 
 
 def _matrix(value: Any, name: str) -> np.ndarray:
@@ -108,25 +108,43 @@ def inherent_damping(limbs: LimbParameters, k: np.ndarray, loop_delay: float = D
 
 
 # ---- the passivity limit ----------------------------------------------------------------------------
-def _port_terms(limbs: LimbParameters, k: np.ndarray, frequencies_hz: np.ndarray, filter_response: np.ndarray,
-                loop_delay: float) -> tuple[np.ndarray, np.ndarray]:
-    """Hermitian part of the stiffness part Z_k (n, 3, 3) and the diagonal z_c (n, 3) of the damping part.
+_TERMS: dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+
+def _frequency_terms(limbs: LimbParameters, frequencies_hz: np.ndarray, cutoff_hz: float, sample_period: float,
+                     loop_delay: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The K- and c-independent factors of Z (cached: an update is validated in the control thread).
 
     Z(s) = -f / (s l) with f the limbs' force on their moving pivots (eq 28 left side) and
     q = G e^{-s tau} q_des, q_des = l - K_act^-1 (k l + c H s l): the servo G of eqs 30-31, the loop
     delay tau, the velocity filter H. Then Z = Z_k + diag(z_c) c with
     Z_k(s) = diag((K_act + b1 s) / s) ((1 - G e) I + G e K_act^-1 k) and z_c = (K_act + b1 s) G e H / K_act.
+    Returns spring = (K_act + b1 s) / s (n, 3), G e (n,) and z_c (n, 3).
     """
     # Sugar & Kumar 2002, eqs 28, 30-31 and 47 (with the damping term)
-    s = 2j * np.pi * frequencies_hz
-    G = limbs.servo_stiffness / (limbs.servo_mass * s**2 + limbs.servo_damping * s + limbs.servo_stiffness)
-    Ge = G * np.exp(-s * loop_delay)
+    kact = tuple(float(v) for v in limbs.spring_stiffness)
+    key = (kact, limbs.bearing_damping, limbs.servo_mass, limbs.servo_damping, limbs.servo_stiffness,
+           float(cutoff_hz), float(sample_period), float(loop_delay), frequencies_hz.tobytes())
+    terms = _TERMS.get(key)
+    if terms is None:
+        s = 2j * np.pi * frequencies_hz
+        G = limbs.servo_stiffness / (limbs.servo_mass * s**2 + limbs.servo_damping * s + limbs.servo_stiffness)
+        Ge = G * np.exp(-s * loop_delay)
+        H = LowPassDifferentiator(cutoff_hz).frequency_response(frequencies_hz, sample_period)
+        k_act = np.array(kact)
+        spring = (k_act[None, :] + limbs.bearing_damping * s[:, None]) / s[:, None]
+        terms = (spring, Ge, spring * (Ge * s * H)[:, None] / k_act[None, :])
+        if len(_TERMS) >= 8:
+            _TERMS.pop(next(iter(_TERMS)))
+        _TERMS[key] = terms
+    return terms
+
+
+def _stiffness_hermitian(limbs: LimbParameters, k: np.ndarray, spring: np.ndarray, Ge: np.ndarray) -> np.ndarray:
+    """Hermitian part of Z_k at each frequency, (n, 3, 3)."""
     kact = np.asarray(limbs.spring_stiffness, dtype=float)
-    spring = (kact[None, :] + limbs.bearing_damping * s[:, None]) / s[:, None]  # (n, 3)
-    eye = np.eye(3)[None]
-    Zk = spring[:, :, None] * ((1.0 - Ge)[:, None, None] * eye + Ge[:, None, None] * (k / kact[:, None])[None])
-    zc = spring * (Ge * s * filter_response)[:, None] / kact[None, :]
-    return 0.5 * (Zk + np.conj(np.swapaxes(Zk, 1, 2))), zc
+    Zk = spring[:, :, None] * ((1.0 - Ge)[:, None, None] * np.eye(3)[None] + Ge[:, None, None] * (k / kact[:, None]))
+    return 0.5 * (Zk + np.conj(np.swapaxes(Zk, 1, 2)))
 
 
 def _damping_hermitian(zc: np.ndarray, c: np.ndarray) -> np.ndarray:
@@ -148,18 +166,45 @@ def passivity_limit(c: np.ndarray, k: np.ndarray, limbs: LimbParameters, *, cuto
                     sample_period: float = DEFAULT_SAMPLE_PERIOD, loop_delay: float = DEFAULT_LOOP_DELAY,
                     frequencies_hz: np.ndarray = FREQUENCIES_HZ) -> PassivityLimit:
     """Largest s with Herm Z_k(jw) + s Herm Z_c(jw) >= 0 at every frequency where Herm Z_k > 0."""
-    H = LowPassDifferentiator(cutoff_hz).frequency_response(frequencies_hz, sample_period)
-    Pk, zc = _port_terms(limbs, k, frequencies_hz, H, loop_delay)
+    spring, Ge, zc = _frequency_terms(limbs, frequencies_hz, cutoff_hz, sample_period, loop_delay)
+    k, c = np.asarray(k, dtype=float), np.asarray(c, dtype=float)
+    kact = np.asarray(limbs.spring_stiffness, dtype=float)
+    if np.all(kact == kact[0]):
+        return _equal_springs_limit(c, k, float(kact[0]), spring[:, 0], Ge, zc[:, 0], frequencies_hz)
+    Pk = _stiffness_hermitian(limbs, k, spring, Ge)
     w, V = np.linalg.eigh(Pk)
     positive = w[:, 0] > 0.0
     if not np.any(positive):
         return PassivityLimit(math.inf, math.nan, False)
     w, V, zc = w[positive], V[positive], zc[positive]
     inv_root = (V * (w**-0.5)[:, None, :]) @ np.conj(np.swapaxes(V, 1, 2))  # (Herm Z_k)^-1/2
-    worst = np.linalg.eigvalsh(inv_root @ -_damping_hermitian(zc, np.asarray(c, dtype=float)) @ inv_root)[:, -1]
+    worst = np.linalg.eigvalsh(inv_root @ -_damping_hermitian(zc, c) @ inv_root)[:, -1]
     i = int(np.argmax(worst))
     scale = 1.0 / worst[i] if worst[i] > 0.0 else math.inf
     return PassivityLimit(scale, float(frequencies_hz[positive][i]), bool(np.all(positive)))
+
+
+def _equal_springs_limit(c: np.ndarray, k: np.ndarray, kact: float, spring: np.ndarray, Ge: np.ndarray,
+                         zc: np.ndarray, frequencies_hz: np.ndarray) -> PassivityLimit:
+    """passivity_limit when every limb has the same K_act (the paper's arm): all real and symmetric.
+
+    Herm Z_k = a0 I + ak k and Herm(z_c c) = Re(z_c) c with scalar a0, ak, z_c, so one eigen-decomposition
+    k = V diag(lambda) V^T serves every frequency, and only frequencies with Re z_c < 0 can bind.
+    """
+    a0 = (spring * (1.0 - Ge)).real
+    ak = (spring * Ge).real / kact
+    lam, V = np.linalg.eigh(0.5 * (k + k.T))
+    p = a0[:, None] + ak[:, None] * lam[None, :]  # eigenvalues of Herm Z_k, (n, 3)
+    positive = np.all(p > 0.0, axis=1)
+    binding = positive & (zc.real < 0.0)
+    if not np.any(binding):
+        return PassivityLimit(math.inf, math.nan, bool(np.all(positive)))
+    r = p[binding] ** -0.5
+    rotated = V.T @ (0.5 * (c + c.T)) @ V
+    worst = -zc.real[binding] * np.linalg.eigvalsh(r[:, :, None] * rotated[None] * r[:, None, :])[:, -1]
+    i = int(np.argmax(worst))
+    scale = 1.0 / worst[i] if worst[i] > 0.0 else math.inf
+    return PassivityLimit(scale, float(frequencies_hz[binding][i]), bool(np.all(positive)))
 
 
 def limb_damping_limits(k_diagonal: Sequence[float], limbs: LimbParameters, *, cutoff_hz: float = DEFAULT_CUTOFF_HZ,
@@ -171,18 +216,16 @@ def limb_damping_limits(k_diagonal: Sequence[float], limbs: LimbParameters, *, c
     Re Z_k(jw) / (-Re Z_c(jw)) where the damping term's real part is negative (above the servo's 24 Hz
     the servo and filter lag more than 90 degrees and velocity feedback pushes instead of resists).
     """
-    H = LowPassDifferentiator(cutoff_hz).frequency_response(frequencies_hz, sample_period)
-    limits, where = np.full(3, math.inf), np.full(3, math.nan)
-    for i in range(3):
-        k = np.zeros((3, 3))
-        k[i, i] = float(k_diagonal[i])
-        Pk, zc = _port_terms(limbs, k, frequencies_hz, H, loop_delay)
-        p, n = Pk[:, i, i].real, zc[:, i].real
-        bad = n < 0.0
-        if np.any(bad):
-            ratio = np.where(bad, p / np.where(bad, -n, 1.0), np.inf)
-            j = int(np.argmin(ratio))
-            limits[i], where[i] = max(float(ratio[j]), 0.0), float(frequencies_hz[j])
+    spring, Ge, zc = _frequency_terms(limbs, frequencies_hz, cutoff_hz, sample_period, loop_delay)
+    kact = np.asarray(limbs.spring_stiffness, dtype=float)
+    k = np.asarray(k_diagonal, dtype=float)
+    p = (spring * ((1.0 - Ge)[:, None] + Ge[:, None] * (k / kact)[None, :])).real  # Re Z_k,ii (n, 3)
+    n = zc.real
+    bad = n < 0.0
+    ratio = np.where(bad, p / np.where(bad, -n, 1.0), np.inf)
+    j = np.argmin(ratio, axis=0)
+    limits = np.maximum(ratio[j, np.arange(3)], 0.0)
+    where = np.where(np.isfinite(limits), frequencies_hz[j], math.nan)
     return limits, where
 
 

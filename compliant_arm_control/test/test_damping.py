@@ -195,6 +195,18 @@ def test_the_matrix_limit_reduces_to_the_limb_limit_for_one_limb():
         assert limit.scale * 10.0 == pytest.approx(limits[i], rel=1e-9)
 
 
+def test_the_equal_springs_shortcut_agrees_with_the_general_hermitian_path():
+    """The paper's arm has equal K_act: its fast path must give the general path's limit."""
+    unequal = type(LIMBS)(**{**{f: getattr(LIMBS, f) for f in (
+        "free_length", "stroke_min", "stroke_max", "max_speed", "end_mass", "bearing_damping", "servo_mass",
+        "servo_damping", "servo_stiffness", "encoder_resolution")}, "spring_stiffness": LIMBS.spring_stiffness * (1 + 1e-12)})
+    k = joint_stiffness(B_HOME, K_EXP1)
+    c = damping.joint_damping(B_HOME, np.array([[20.0, 4.0, 1.0], [4.0, 30.0, -2.0], [1.0, -2.0, 2.0]]))
+    fast, general = damping.passivity_limit(c, k, LIMBS), damping.passivity_limit(c, k, unequal)
+    assert fast.scale == pytest.approx(general.scale, rel=1e-6)
+    assert fast.frequency_hz == general.frequency_hz
+
+
 # ---- check_damping_request -------------------------------------------------------------------------
 def test_zero_damping_is_accepted_without_a_note():
     check = damping.check_damping_request(np.zeros(9), CONFIG, K_EXP1)
