@@ -23,6 +23,7 @@ from .controller_parameters import (
     check_value,
     spec_table,
 )
+from .damping_channel import DampingChannel  # issue 18
 from .kinematics import KinematicsError, inverse_kinematics
 from .transmission import SingularityError, condition_number, force_transmission_matrix
 
@@ -213,6 +214,13 @@ class StiffnessControllerCore:
         self.params = dict(params)
         self._apply_derived(self.params)
         self._ramp = StiffnessRamp(np.reshape(self.params["cartesian_stiffness"], (3, 3)))
+        # ---- issue 18: Cartesian damping beside K (damping_channel.py) ----
+        self._damping = DampingChannel(config, StiffnessRamp)
+        damping_ok, damping_reason = self._damping.check(self.params, self.params)
+        if not damping_ok:
+            raise ValueError(damping_reason)
+        self._damping.accept(0.0, 0.0)
+        # ---- end issue 18 ----
 
         self._drops = dict.fromkeys(safety.DROP_REASONS, 0)
         self.cycles = 0
@@ -323,6 +331,11 @@ class StiffnessControllerCore:
         result = self._validate(candidate, changes)
         if not result.successful:
             return result
+        damping_ok, damping_note = self._damping.check(candidate, changes)  # issue 18
+        if not damping_ok:
+            return UpdateResult(False, damping_note)
+        if damping_note:
+            result = UpdateResult(True, "; ".join(r for r in (result.reason, damping_note) if r))
         law_changed = any(
             name in changes and changes[name] != self.params[name]
             for name in ("mode", "home_pose", "preload_wrench", "joint_stiffness")
@@ -331,6 +344,7 @@ class StiffnessControllerCore:
         self._apply_derived(candidate, changes)
         if "cartesian_stiffness" in changes:
             self._ramp.retarget(np.reshape(candidate["cartesian_stiffness"], (3, 3)), now, self._ramp_time)
+        self._damping.accept(now, self._ramp_time)  # issue 18
         if law_changed and self._prev is not None:
             self._start_blend(list(self._prev), now)
         return result
@@ -359,6 +373,8 @@ class StiffnessControllerCore:
         except KinematicsError:
             self.drop("no_assembly")
             return None
+        if self._damping.active and (self._mode == "cartesian_stiffness" or self._mode == "force"):  # issue 18
+            law = self._damping.apply(law, lengths, stamp_ns, now)
         self._pose = pose
         self._last_stamp = stamp_ns
         self._last_input_time = now

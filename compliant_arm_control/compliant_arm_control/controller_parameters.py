@@ -118,6 +118,25 @@ STIFFNESS_CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
         "Rate of controller_status and of the stale-input check.",
         units="Hz", min_value=1.0, max_value=1000.0, read_only=True,
     ),
+    # ---- Cartesian damping beside K (issue 18; damping_channel.py, docs/damping.md) ----
+    ParameterSpec(
+        "cartesian_damping", "double_array", [0.0] * 9,
+        "Cartesian damping D beside K, 9 values row-major in (x, y, theta): the limbs add the wrench -D X' "
+        "(eq 47 with f_des gaining -B^-1 D X'). Must be symmetric, positive semi-definite and within the "
+        "limbs' passivity limit (24 Hz servo, velocity filter, stroke, speed). Default: zero (K only). "
+        "Not together with damping_ratio.",
+        units="N s/m (x,y rows/cols), N s/rad (x-theta, y-theta), N m s/rad (theta-theta)",
+        length=9, constraints="symmetric, positive semi-definite, achievable; zeros while damping_ratio is used",
+    ),
+    ParameterSpec(
+        "damping_ratio", "double_array", [-1.0, -1.0, -1.0],
+        "Damping ratio per axis (x, y, theta) against the arm's effective mass at home_pose: "
+        "D = 2 Z (M # K) Z, Z = diag(sqrt(ratio)), recomputed when K or home_pose changes; added to the "
+        "damping the limbs already have. All three < 0: not used. Not together with a nonzero "
+        "cartesian_damping.",
+        units="1", length=3, max_value=10.0,
+        constraints="three values >= 0, or all < 0 (not used)",
+    ),
 )
 
 WRENCH_ESTIMATOR_PARAMETERS: tuple[ParameterSpec, ...] = (

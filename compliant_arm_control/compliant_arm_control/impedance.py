@@ -29,21 +29,23 @@ class DampingTerm:
         self._inv_kact = tuple(1.0 / float(v) for v in spring_stiffness)
         self.filter = LowPassDifferentiator(cutoff_hz, 3)
         self.offsets = [0.0, 0.0, 0.0]  # updated in place
-        self._rows = ((0.0, 0.0, 0.0),) * 3
+        self.rows = ((0.0, 0.0, 0.0),) * 3  # K_act^-1 c, rows of plain floats
         self.set_joint_damping(np.zeros((3, 3)))
 
     def set_joint_damping(self, c: Any) -> None:
         """Use joint damping c [N s/m] (3x3) from the next sample on; rows scaled by 1/K_act once here."""
         c = np.asarray(c, dtype=float).reshape(3, 3)
-        self._rows = tuple(tuple(float(v) * self._inv_kact[i] for v in c[i]) for i in range(3))
+        self.rows = tuple(tuple(float(v) * self._inv_kact[i] for v in c[i]) for i in range(3))
 
     def update(self, lengths: Sequence[float], dt: float) -> list[float]:
         """Feed the measured lengths dt after the last sample; return the offsets Delta r [m] (same list)."""
         # Sugar & Kumar 2002, eq 47 with f_des gaining -c l'
         v0, v1, v2 = self.filter.update(lengths, dt)
+        (a0, a1, a2), (b0, b1, b2), (c0, c1, c2) = self.rows
         out = self.offsets
-        for i, (a, b, c) in enumerate(self._rows):
-            out[i] = -(a * v0 + b * v1 + c * v2)
+        out[0] = -(a0 * v0 + a1 * v1 + a2 * v2)
+        out[1] = -(b0 * v0 + b1 * v1 + b2 * v2)
+        out[2] = -(c0 * v0 + c1 * v1 + c2 * v2)
         return out
 
     def reset(self) -> None:

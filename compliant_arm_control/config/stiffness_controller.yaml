@@ -13,3 +13,6 @@
     symmetry_tolerance: 1.0e-6         # accepted |K_ij - K_ji| relative to max |K|
     max_limb_force: 2000.0             # limb_states with a larger |F_i| are dropped [N]
     status_rate: 50.0                  # controller_status and the stale-input check [Hz]
+    # Cartesian damping beside K (docs/damping.md): one or the other, never both.
+    cartesian_damping: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]  # D, row-major, SI; zeros = K only
+    damping_ratio: [-1.0, -1.0, -1.0]  # zeta per axis (x, y, theta) against the effective mass; < 0 = not used

@@ -1,0 +1,133 @@
+"""The stiffness controller's damping: `cartesian_damping` or `damping_ratio`, validated, ramped, applied.
+
+The controller core calls three things: `check(candidate, changes)` after K passed its own check,
+`accept(now, ramp_time)` once the update is applied, and, only while `active`, `apply(r, lengths,
+stamp_ns, now)` in its cycle: the velocity filter and one 3x3 matrix-vector product
+(impedance.DampingTerm). With zero damping `active` is False and the cycle is exactly the K-only one.
+The joint damping, scaled by K_act^-1, is ramped with the controller's own ramp class, like K.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from .arm_config import ArmConfig
+from .controller_parameters import STIFFNESS_CONTROLLER_PARAMETERS, spec_table
+from .damping import check_damping_request, damping_from_ratio, effective_mass
+from .impedance import DampingTerm
+from .stiffness import limb_forces_for_wrench
+from .transmission import force_transmission_matrix
+
+# Parameters whose change can change D (damping_ratio depends on K and home) or its limit.
+TRIGGERS = frozenset({
+    "cartesian_damping", "damping_ratio", "cartesian_stiffness", "home_pose", "preload_wrench",
+    "stiffness_envelope", "symmetry_tolerance", "mode",
+})
+DAMPED_MODES = ("cartesian_stiffness", "force")
+MAX_SAMPLE_GAP = 0.05  # s: a longer gap between limb states restarts the velocity filter
+_SPECS = spec_table(STIFFNESS_CONTROLLER_PARAMETERS)
+
+
+def requested_damping(candidate: Mapping[str, Any], config: ArmConfig) -> tuple[np.ndarray | None, str]:
+    """The D a parameter set asks for (from cartesian_damping or damping_ratio), or why it is ambiguous."""
+    ratio = [float(v) for v in candidate.get("damping_ratio", _SPECS["damping_ratio"].default)]
+    D = np.reshape([float(v) for v in candidate.get("cartesian_damping", _SPECS["cartesian_damping"].default)],
+                   (3, 3))
+    used = [v >= 0.0 for v in ratio]
+    if not any(used):
+        return D, ""
+    if not all(used):
+        return None, (f"damping_ratio = {ratio} mixes set (>= 0) and unset (< 0) axes; give three ratios >= 0 "
+                      "(x, y, theta), or [-1, -1, -1] to use cartesian_damping instead")
+    if np.any(D):
+        return None, (f"cartesian_damping = {D.ravel().tolist()} and damping_ratio = {ratio} are both set; D would "
+                      "be ambiguous: set cartesian_damping to zeros to use damping_ratio, or damping_ratio to "
+                      "[-1, -1, -1] to use cartesian_damping")
+    K = np.reshape(candidate["cartesian_stiffness"], (3, 3))
+    return damping_from_ratio(ratio, K, effective_mass(config, candidate["home_pose"])), ""
+
+
+class DampingChannel:
+    """D (target), its joint damping K_act^-1 c ramped by `ramp_class`, and the per-sample term."""
+
+    def __init__(self, config: ArmConfig, ramp_class: Any) -> None:
+        self.config = config
+        self._kact = np.asarray(config.limbs.spring_stiffness, dtype=float)
+        self._term = DampingTerm(config.limbs.spring_stiffness)
+        self._ramp = ramp_class(np.zeros((3, 3)))
+        self._pending: tuple[np.ndarray, np.ndarray] | None = None
+        self._target_zero = True
+        self._ramping = False
+        self._last_stamp: int | None = None
+        self._last_time = math.nan
+        self.D = np.zeros((3, 3))  # Cartesian damping in force (the ramp's target) [SI]
+        self.active = False
+
+    def check(self, candidate: Mapping[str, Any], changes: Mapping[str, Any]) -> tuple[bool, str]:
+        """Validate the damping of `candidate` (K already accepted); remember it for accept()."""
+        self._pending = None
+        if TRIGGERS.isdisjoint(changes):
+            return True, ""
+        D, reason = requested_damping(candidate, self.config)
+        if D is None:
+            return False, reason
+        if not np.any(D) and self._target_zero and not self.active:
+            return True, ""  # K-only: nothing to check, nothing to ramp
+        if candidate["mode"] not in DAMPED_MODES:  # passive / single_limb: D is kept, not applied
+            self._pending = (D, np.zeros((3, 3)))
+            return True, ""
+        check = check_damping_request(
+            D, self.config, np.reshape(candidate["cartesian_stiffness"], (3, 3)), candidate["home_pose"],
+            envelope=candidate["stiffness_envelope"],
+            preload=self._preload(candidate) if candidate["mode"] == "force" else None,
+            symmetry_tolerance=float(candidate["symmetry_tolerance"]),
+        )
+        if not check.ok:
+            source = "damping_ratio" if any(v >= 0.0 for v in candidate["damping_ratio"]) else "cartesian_damping"
+            return False, f"{source}: {check.reason} (docs/damping.md)"
+        self._pending = (D, check.joint_damping)
+        return True, "; ".join(check.notes)
+
+    def _preload(self, candidate: Mapping[str, Any]) -> np.ndarray:
+        """Force mode's joint preload f_des = B^-1 w at home (as the core computes it, eq 47)."""
+        B = force_transmission_matrix(self.config.geometry, candidate["home_pose"])
+        return limb_forces_for_wrench(B, candidate["preload_wrench"])
+
+    def accept(self, now: float, ramp_time: float) -> None:
+        """Ramp to the damping of the last successful check from `now` (nothing when there was none)."""
+        if self._pending is None:
+            return
+        D, c = self._pending
+        self._pending = None
+        scaled = c / self._kact[:, None]  # the setpoint offset is -K_act^-1 c l'
+        if not self.active:
+            self._term.reset()
+            self._last_stamp = None
+        self.D = D
+        self._target_zero = not np.any(scaled)
+        self._ramp.retarget(scaled, now, ramp_time)
+        self._term.rows = self._ramp.rows(now)
+        self._ramping = self._ramp.fraction(now) < 1.0
+        self.active = self._ramping or not self._target_zero
+
+    def apply(self, setpoints: Sequence[float], lengths: Sequence[float], stamp_ns: int, now: float) -> list[float]:
+        """setpoints - K_act^-1 c l'_f for this sample (call only while `active`)."""
+        # Sugar & Kumar 2002, eq 47 with f_des gaining -B^-1 D X' = -c l'
+        last = self._last_stamp
+        dt = (stamp_ns - last) * 1e-9 if last is not None else math.nan
+        if not dt > 0.0:  # unstamped input: the arrival clock
+            dt = now - self._last_time
+        if not dt <= MAX_SAMPLE_GAP:
+            dt = math.nan  # a restart, not a velocity
+        self._last_stamp, self._last_time = stamp_ns, now
+        if self._ramping:  # rows only change during a ramp
+            self._term.rows = self._ramp.rows(now)
+            if self._ramp.fraction(now) >= 1.0:
+                self._ramping = False
+                self.active = not self._target_zero
+        off = self._term.update(lengths, dt)
+        return [setpoints[0] + off[0], setpoints[1] + off[1], setpoints[2] + off[2]]

@@ -1,0 +1,63 @@
+"""stiffness_controller as a separate process: cartesian_damping and damping_ratio through the standard
+parameter services, refused with the reason and the scale that would pass, never both at once."""
+from __future__ import annotations
+
+import numpy as np
+
+from compliant_arm_control.suite_layout import simulated_arm_nodes
+from suite_processes import ROOT
+
+K_EXP1 = [175.0, 0.0, 0.0, 0.0, 350.0, 0.0, 0.0, 0.0, 22.6]  # Table 1 experiment 1, SI
+D_OK = [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 1.0]
+D_TOO_MUCH = [30.0, 0.0, 0.0, 0.0, 60.0, 0.0, 0.0, 0.0, 2.0]
+
+
+def _files(executable: str):
+    spec = next(s for s in simulated_arm_nodes() if s.executable == executable)
+    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
+
+
+class Parameters:
+    def __init__(self, ros_node):
+        from rclpy.parameter_client import AsyncParameterClient
+        from rclpy.qos import qos_profile_parameters
+
+        self.ros = ros_node
+        self.client = AsyncParameterClient(ros_node.node, "stiffness_controller", qos_profile=qos_profile_parameters)
+        assert self.client.wait_for_services(timeout_sec=30.0), "stiffness_controller's parameter services"
+
+    def set(self, **values):
+        from rclpy.parameter import Parameter
+
+        future = self.client.set_parameters_atomically([Parameter(n, value=v) for n, v in values.items()])
+        assert self.ros.wait_for(future.done, 10.0), "no answer from the parameter service"
+        result = future.result().result
+        return result.successful, result.reason
+
+    def get(self, name: str) -> list[float]:
+        future = self.client.get_parameters([name])
+        assert self.ros.wait_for(future.done, 10.0), "no answer from the parameter service"
+        return list(future.result().values[0].double_array_value)
+
+
+def test_damping_parameters_are_validated_whole_and_refusals_change_nothing(launch, ros_node):
+    launch("limb_driver", param_files=_files("limb_driver"))
+    controller = launch("stiffness_controller", param_files=_files("stiffness_controller"))
+    params = Parameters(ros_node)
+    assert params.get("cartesian_damping") == [0.0] * 9 and params.get("damping_ratio") == [-1.0] * 3
+    assert params.set(cartesian_stiffness=K_EXP1) == (True, "")
+
+    ok, reason = params.set(cartesian_damping=D_TOO_MUCH)
+    assert not ok and "limb 2 would need joint damping" in reason and "scale D by at most" in reason, reason
+    assert params.get("cartesian_damping") == [0.0] * 9
+
+    assert params.set(cartesian_damping=D_OK) == (True, "")
+    assert params.get("cartesian_damping") == D_OK
+    ok, reason = params.set(damping_ratio=[0.1, 0.1, 0.1])
+    assert not ok and "both set" in reason, reason
+    assert params.get("damping_ratio") == [-1.0] * 3 and params.get("cartesian_damping") == D_OK
+
+    # switching in one atomic update: zeros for D, a ratio
+    assert params.set(cartesian_damping=[0.0] * 9, damping_ratio=[0.1, 0.1, 0.1]) == (True, "")
+    assert np.allclose(params.get("damping_ratio"), [0.1] * 3)
+    assert controller.alive()
