@@ -345,11 +345,8 @@ def check_damping_request(
     if not limit.stiffness_passive:
         notes.append("K alone is not passive in every direction (k > K_act in some limb combination): D was "
                      "checked per limb and where K is passive only")
-    r0 = inverse_kinematics(geometry, x) - limbs.free_length  # eq 47 at l = l_o
-    if preload is not None:
-        r0 = r0 + np.asarray(preload, dtype=float) / np.asarray(limbs.spring_stiffness, dtype=float)
-    saturation, why = _saturation_scale(c, k, config, r0, B, np.asarray(envelope, dtype=float),
-                                        speed_envelope, acceleration_envelope)
+    saturation, why = _saturation_scale(c, k, config, _actuator_home(config, x, preload), B,
+                                        np.asarray(envelope, dtype=float), speed_envelope, acceleration_envelope)
     ratio = np.diag(c) / limits
     i = int(np.argmax(ratio))
     limb_scale = 1.0 / float(ratio[i]) if ratio[i] > 0.0 else math.inf
@@ -358,7 +355,8 @@ def check_damping_request(
         return DampingCheck(True, "", c, scale, tuple(notes))
     if saturation == scale:
         return DampingCheck(False, f"{why}; scale D by at most {scale:.3g}", c, scale, tuple(notes))
-    filters = f"its 24 Hz servo and the {cutoff_hz:g} Hz velocity filter"
+    servo_hz = math.sqrt(limbs.servo_stiffness / limbs.servo_mass) / (2.0 * math.pi)
+    filters = f"the {servo_hz:.3g} Hz servo and the {cutoff_hz:g} Hz velocity filter"
     if ratio[i] > 1.0:
         reason = (f"limb {i + 1} would need joint damping c{i + 1}{i + 1} = {c[i, i]:.4g} N s/m, above the "
                   f"{limits[i]:.4g} N s/m {filters} can deliver passively (the limb would push back at "
@@ -367,3 +365,11 @@ def check_damping_request(
         reason = (f"the joint damping c = B^-1 D B^-T, with its coupling terms, makes the limbs push back together "
                   f"at {limit.frequency_hz:.3g} Hz: more than {filters} can deliver passively")
     return DampingCheck(False, f"{reason}; scale D by at most {scale:.3g}", c, scale, tuple(notes))
+
+
+def _actuator_home(config: ArmConfig, pose: np.ndarray, preload: Sequence[float] | np.ndarray | None) -> np.ndarray:
+    """Actuator positions r_o at pose with the joint preload (eq 47 at l = l_o) [m]."""
+    r0 = inverse_kinematics(config.geometry, pose) - config.limbs.free_length
+    if preload is not None:
+        r0 = r0 + np.asarray(preload, dtype=float) / np.asarray(config.limbs.spring_stiffness, dtype=float)
+    return r0
