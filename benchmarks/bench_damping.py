@@ -54,8 +54,11 @@ def main() -> None:
     k_only = StiffnessControllerCore(config, {"cartesian_stiffness": K, "stiffness_ramp_time": 0.0})
     damped = StiffnessControllerCore(config, {"cartesian_stiffness": K, "cartesian_damping": D,
                                               "stiffness_ramp_time": 0.0})
-    plain_us = _best_per_call(_cycle(k_only, samples), CYCLES)
-    damped_us = _best_per_call(_cycle(damped, samples), CYCLES)
+    plain_run, damped_run = _cycle(k_only, samples), _cycle(damped, samples)
+    plain_us = damped_us = float("inf")
+    for _ in range(3):  # interleaved, so both see the same machine load; best of all passes
+        plain_us = min(plain_us, _best_per_call(plain_run, CYCLES))
+        damped_us = min(damped_us, _best_per_call(damped_run, CYCLES))
     term = DampingTerm(config.limbs.spring_stiffness)
     term.set_joint_damping(np.eye(3) * 10.0)
     term_us = _best_per_call(lambda i: term.update(samples[i], 1e-3), CYCLES)
