@@ -126,7 +126,8 @@ STIFFNESS_CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
         "limbs' passivity limit (24 Hz servo, velocity filter, stroke, speed). Default: zero (K only). "
         "Not together with damping_ratio.",
         units="N s/m (x,y rows/cols), N s/rad (x-theta, y-theta), N m s/rad (theta-theta)",
-        length=9, constraints="symmetric, positive semi-definite, achievable; zeros while damping_ratio is used",
+        length=9, min_value=-1.0e6, max_value=1.0e6,
+        constraints="symmetric, positive semi-definite, achievable; zeros while damping_ratio is used",
     ),
     ParameterSpec(
         "damping_ratio", "double_array", [-1.0, -1.0, -1.0],

@@ -31,6 +31,7 @@ DEFAULT_LOOP_DELAY = 1e-3
 # stiffness envelope's 1 cm swung at the arm's own 2-3 Hz (m/s, m/s^2).
 DEFAULT_SPEED_ENVELOPE = 0.1
 DEFAULT_ACCELERATION_ENVELOPE = 2.5
+MAX_DAMPING = 1.0e6  # |D_ij| above this is refused before any analysis (SI)
 # Frequencies over which passivity is checked: 0.1 Hz to the 1 kHz loop's Nyquist frequency.
 FREQUENCIES_HZ = np.logspace(-1.0, math.log10(500.0), 300)
 
@@ -180,7 +181,7 @@ def passivity_limit(c: np.ndarray, k: np.ndarray, limbs: LimbParameters, *, cuto
     inv_root = (V * (w**-0.5)[:, None, :]) @ np.conj(np.swapaxes(V, 1, 2))  # (Herm Z_k)^-1/2
     worst = np.linalg.eigvalsh(inv_root @ -_damping_hermitian(zc, c) @ inv_root)[:, -1]
     i = int(np.argmax(worst))
-    scale = 1.0 / worst[i] if worst[i] > 0.0 else math.inf
+    scale = 1.0 / float(worst[i]) if worst[i] > 1e-300 else math.inf
     return PassivityLimit(scale, float(frequencies_hz[positive][i]), bool(np.all(positive)))
 
 
@@ -203,7 +204,7 @@ def _equal_springs_limit(c: np.ndarray, k: np.ndarray, kact: float, spring: np.n
     rotated = V.T @ (0.5 * (c + c.T)) @ V
     worst = -zc.real[binding] * np.linalg.eigvalsh(r[:, :, None] * rotated[None] * r[:, None, :])[:, -1]
     i = int(np.argmax(worst))
-    scale = 1.0 / worst[i] if worst[i] > 0.0 else math.inf
+    scale = 1.0 / float(worst[i]) if worst[i] > 1e-300 else math.inf
     return PassivityLimit(scale, float(frequencies_hz[binding][i]), bool(np.all(positive)))
 
 
@@ -260,6 +261,9 @@ def _check_values(D: Any, symmetry_tolerance: float) -> tuple[np.ndarray | None,
     D = values.reshape(3, 3)
     for i, j in zip(*np.nonzero(~np.isfinite(D)), strict=True):
         return None, f"D[{i}][{j}] = {D[i, j]} is not finite; give a finite damping"
+    for i, j in zip(*np.nonzero(np.abs(D) > MAX_DAMPING), strict=True):
+        return None, (f"D[{i}][{j}] = {D[i, j]:.4g} is beyond any damping a limb can deliver (|D_ij| <= {MAX_DAMPING:g} "
+                      "SI is checked; the passive limit is tens of N s/m)")
     for i in range(3):
         for j in range(i + 1, 3):
             scale = max(math.sqrt(abs(D[i, i] * D[j, j])), abs(D[i, j]), abs(D[j, i]), 1e-12)
@@ -268,8 +272,14 @@ def _check_values(D: Any, symmetry_tolerance: float) -> tuple[np.ndarray | None,
                     f"D[{i}][{j}]={D[i, j]:.6g} differs from D[{j}][{i}]={D[j, i]:.6g}; a damping matrix must be "
                     f"symmetric, give equal {AXES[i]}-{AXES[j]} coupling terms"
                 )
-    D = 0.5 * (D + D.T)
-    w, V = np.linalg.eigh(D)
+    given = D
+    D = 0.5 * D + 0.5 * D.T
+    size = float(np.abs(D).max())
+    try:  # normalised: entries near the float limit would overflow inside the eigen-solver
+        w, V = np.linalg.eigh(D / size) if size > 0.0 else (np.zeros(3), np.eye(3))
+    except np.linalg.LinAlgError:
+        return None, f"D = {given.ravel().tolist()} has no eigen-decomposition; give a damping of sensible size"
+    w = w * size
     if w[0] < -1e-9 * max(abs(w[-1]), 1e-12):
         return None, (
             f"D is not positive semi-definite: eigenvalue {w[0]:.4g} along {_fmt(V[:, 0])} (x, y, theta) "
@@ -349,7 +359,7 @@ def check_damping_request(
                                         np.asarray(envelope, dtype=float), speed_envelope, acceleration_envelope)
     ratio = np.diag(c) / limits
     i = int(np.argmax(ratio))
-    limb_scale = 1.0 / float(ratio[i]) if ratio[i] > 0.0 else math.inf
+    limb_scale = 1.0 / float(ratio[i]) if ratio[i] > 1e-300 else math.inf
     scale = min(limb_scale, limit.scale, saturation)
     if scale >= 1.0:
         return DampingCheck(True, "", c, scale, tuple(notes))

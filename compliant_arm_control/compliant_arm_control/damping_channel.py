@@ -68,8 +68,16 @@ class DampingChannel:
         self.active = False
 
     def check(self, candidate: Mapping[str, Any], changes: Mapping[str, Any]) -> tuple[bool, str]:
-        """Validate the damping of `candidate` (K already accepted); remember it for accept()."""
+        """Validate the damping of `candidate` (K already accepted); remember it for accept().
+
+        Never raises: a value the checks cannot handle is a refusal that says so."""
         self._pending = None
+        try:
+            return self._check(candidate, changes)
+        except (ValueError, ArithmeticError, np.linalg.LinAlgError) as exc:
+            return False, f"cartesian_damping / damping_ratio could not be checked ({exc}); nothing changed"
+
+    def _check(self, candidate: Mapping[str, Any], changes: Mapping[str, Any]) -> tuple[bool, str]:
         if TRIGGERS.isdisjoint(changes):
             return True, ""
         D, reason = requested_damping(candidate, self.config)

@@ -114,6 +114,14 @@ def test_stiffer_k_that_leaves_no_room_for_the_damping_in_force_is_refused():
     np.testing.assert_array_equal(np.reshape(core.params["cartesian_stiffness"], (3, 3)), K_EXP1)
 
 
+def test_force_mode_adds_the_same_damping_term_as_the_stiffness_mode():
+    preload = {"mode": "force", "preload_wrench": [2.0, -1.0, 0.1], "stiffness_ramp_time": 0.0}
+    plain = drive(core_with(**preload), 600)
+    damped = drive(core_with(cartesian_damping=D_OK.ravel().tolist(), **preload), 600)
+    expected = -(joint_damping(B_HOME, D_OK) @ RATES) / K_ACT
+    np.testing.assert_allclose(damped[-1] - plain[-1], expected, rtol=1e-6)
+
+
 def test_damping_is_not_applied_in_passive_mode_and_comes_back_with_the_stiffness_mode():
     core = core_with(cartesian_damping=D_OK.ravel().tolist())
     assert core.request_update({"mode": "passive"}, 0.0).successful

@@ -248,6 +248,15 @@ def test_any_refused_damping_scaled_by_the_reported_factor_passes(diagonal, coup
         assert damping.check_damping_request(0.999 * check.max_scale * D, CONFIG, K_EXP1).ok
 
 
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.one_of(st.floats(), st.sampled_from([1e308, -1e308, 1e-308, 0.0])), min_size=9, max_size=9))
+def test_any_nine_floats_get_a_verdict_never_an_exception(values):
+    check = damping.check_damping_request(values, CONFIG, K_EXP1)
+    assert check.ok or check.reason
+    if check.ok:
+        assert all(math.isfinite(v) for v in values)
+
+
 def test_the_stroke_limit_refuses_damping_that_would_run_the_actuator_into_its_stop():
     # a preload near the stop leaves little stroke; a modest damping then needs more than is left
     preload = [LIMBS.spring_stiffness[0] * 0.0499, 0.0, 0.0]  # r0 = 49.9 mm of 50

@@ -2,6 +2,8 @@
 parameter services, refused with the reason and the scale that would pass, never both at once."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from compliant_arm_control.suite_layout import simulated_arm_nodes
@@ -56,6 +58,16 @@ def test_damping_parameters_are_validated_whole_and_refusals_change_nothing(laun
     ok, reason = params.set(damping_ratio=[0.1, 0.1, 0.1])
     assert not ok and "both set" in reason, reason
     assert params.get("damping_ratio") == [-1.0] * 3 and params.get("cartesian_damping") == D_OK
+
+    hostile = [("cartesian_damping", [math.nan] * 9), ("cartesian_damping", [math.inf] + [0.0] * 8),
+               ("cartesian_damping", [1e308] * 9), ("cartesian_damping", [1.0] * 8),
+               ("cartesian_damping", [-5.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]),
+               ("damping_ratio", [math.nan, 0.1, 0.1]), ("damping_ratio", [11.0, 11.0, 11.0]),
+               ("damping_ratio", [0.1, 0.1])]
+    for name, value in hostile:
+        ok, reason = params.set(**{name: value})
+        assert not ok and reason, (name, value)
+    assert params.get("cartesian_damping") == D_OK and params.get("damping_ratio") == [-1.0] * 3
 
     # switching in one atomic update: zeros for D, a ratio
     assert params.set(cartesian_damping=[0.0] * 9, damping_ratio=[0.1, 0.1, 0.1]) == (True, "")
