@@ -23,11 +23,8 @@ from .controller_parameters import (
     check_value,
     spec_table,
 )
-<<<<<<< HEAD
-from .damping_channel import DampingChannel  # issue 18
-=======
 from .controller_streams import StreamedTargets
->>>>>>> main
+from .damping_channel import DampingChannel  # issue 18
 from .kinematics import KinematicsError, inverse_kinematics
 from .transmission import SingularityError, condition_number, force_transmission_matrix
 
