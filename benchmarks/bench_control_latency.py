@@ -37,7 +37,7 @@ NAMESPACES = {"controller": "/", "relay": "/relay"}
 def _qos():
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    # = compliant_arm_control.ros_arm_config.limb_qos(): what limb_states / actuator_setpoints use
+    # = compliant_arm_control.ros.qos.limb_qos(): what limb_states / actuator_setpoints use
     return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
@@ -311,8 +311,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.role == "stream_probe":
         return run_stream_probe(args.samples, args.block, args.stream, args.steady)
 
-    sys.path.insert(0, str(ROOT / "tools"))
-    import suite_processes
+    import suite_processes  # tools/, on PYTHONPATH by tools/env.sh
 
     if args.stream:
         return stream_benchmark(args, suite_processes)

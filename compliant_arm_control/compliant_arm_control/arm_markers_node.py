@@ -31,10 +31,13 @@ from compliant_arm_msgs.msg import ControllerStatus, StiffnessEstimate
 from .arm_config import ArmConfig
 from .arm_drawing import ArmDrawer, DrawingScales, workspace_outline
 from .arm_markers import MarkerPool, MarkerStyle, arm_markers, clear_markers
-from .controller_parameters import ParameterSpec, declare_parameters
+from .controller_parameters import ParameterSpec
 from .joint_state_cdr import JointStateDecodeError, JointStateDecoder
-from .polled_subscription import PolledSubscription
-from .ros_arm_config import declare_arm_config, limb_qos, set_stamp, spin_node
+from .ros.parameters import declare_arm_config, declare_parameters
+from .ros.polled_subscription import PolledSubscription
+from .ros.qos import limb_qos
+from .ros.spin import spin_node
+from .ros.stamps import set_stamp
 from .safety import InvalidLimbState
 
 ARM_MARKERS_PARAMETERS: tuple[ParameterSpec, ...] = (
@@ -203,9 +206,9 @@ class ArmMarkersNode(Node):
         super().destroy_node()
 
 
-def main(args=None) -> None:
-    sys.exit(spin_node(ArmMarkersNode, args))
+def main(args=None) -> int:
+    return spin_node(ArmMarkersNode, args, "arm_markers")
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -1,6 +1,6 @@
 """The one place where every parameter of the control nodes is declared: name, type, default, units, range.
 
-Each node declares its parameters from these tables (`declare_parameters`), so the descriptions that
+Each node declares its parameters from these tables (`ros.parameters.declare_parameters`), so the descriptions that
 `ros2 param describe` shows, the defaults and the bounds cannot drift apart. `check_value` applies the
 same bounds in pure Python (type, length, finiteness, range, choices) for the nodes' set-parameter callbacks
 and for tests; physics checks (symmetry, definiteness, achievability) live in controller_core.
@@ -62,7 +62,8 @@ STIFFNESS_CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
         "Desired Cartesian stiffness K, 9 values row-major in (x, y, theta): dW = K dX. Must be symmetric, "
         "positive definite and achievable at the current pose. Default: the arm's passive stiffness at home.",
         units="N/m (x,y rows/cols), N/rad (x-theta, y-theta), N m/rad (theta-theta)",
-        length=9, constraints="symmetric, positive definite, achievable",
+        # far beyond any arm's springs; keeps every product of the achievability check finite
+        length=9, min_value=-1.0e9, max_value=1.0e9, constraints="symmetric, positive definite, achievable",
     ),
     ParameterSpec(
         "stiffness_ramp_time", "double", 0.5,
@@ -78,8 +79,10 @@ STIFFNESS_CONTROLLER_PARAMETERS: tuple[ParameterSpec, ...] = (
     ParameterSpec(
         "home_pose", "double_array", FROM_ARM,
         "Pose (x, y, theta) about which the stiffness acts (l_o of eq 47 is its inverse kinematics). "
+        "It must be an assembly on the branch the controller solves, with every actuator inside its stroke "
+        "there (r = l_o - d) and B not singular (|det B| above the limit at which limb states are dropped). "
         "Default: arm.home_pose.",
-        units="m, m, rad", length=3,
+        units="m, m, rad", length=3, constraints="reachable, within the stroke, not singular",
     ),
     ParameterSpec(
         "joint_stiffness", "double_array", FROM_ARM,
@@ -207,7 +210,12 @@ STIFFNESS_ESTIMATOR_PARAMETERS: tuple[ParameterSpec, ...] = (
 
 
 def _finite_number(value: Any) -> bool:
-    return isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value)
+    if not isinstance(value, (int, float)) or isinstance(value, bool):
+        return False
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an int beyond any float
+        return False
 
 
 def check_value(spec: ParameterSpec, value: Any) -> str | None:
@@ -226,7 +234,7 @@ def check_value(spec: ParameterSpec, value: Any) -> str | None:
         values = [value]
     else:
         try:
-            if isinstance(value, (str, bytes)):
+            if isinstance(value, (str, bytes, bytearray, Mapping)):
                 raise TypeError
             values = list(value)
         except TypeError:
@@ -250,49 +258,3 @@ def check_value(spec: ParameterSpec, value: Any) -> str | None:
 def spec_table(specs: Iterable[ParameterSpec]) -> dict[str, ParameterSpec]:
     """Specs by name."""
     return {s.name: s for s in specs}
-
-
-def declare_parameters(
-    node: Any, specs: Iterable[ParameterSpec], defaults: Mapping[str, Any] | None = None
-) -> dict[str, Any]:
-    """Declare `specs` on an rclpy node (FROM_ARM defaults taken from `defaults`); return the values."""
-    from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
-
-    types = {
-        "double": ParameterType.PARAMETER_DOUBLE,
-        "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
-        "string": ParameterType.PARAMETER_STRING,
-        "bool": ParameterType.PARAMETER_BOOL,
-        "integer": ParameterType.PARAMETER_INTEGER,
-    }
-    values = {}
-    for spec in specs:
-        default = spec.default
-        if default == FROM_ARM:
-            default = (defaults or {})[spec.name]
-        descriptor = ParameterDescriptor(
-            name=spec.name,
-            type=types[spec.type],
-            description=spec.summary(),
-            read_only=spec.read_only,
-            additional_constraints=spec.constraints
-            or (f"exactly {spec.length} values" if spec.length else ""),
-        )
-        if spec.type == "double" and spec.min_value is not None:
-            descriptor.floating_point_range = [
-                FloatingPointRange(from_value=float(spec.min_value), to_value=float(spec.max_value), step=0.0)
-            ]
-        if spec.type == "integer" and spec.min_value is not None:
-            descriptor.integer_range = [
-                IntegerRange(from_value=int(spec.min_value), to_value=int(spec.max_value), step=1)
-            ]
-        param = node.declare_parameter(spec.name, default, descriptor)
-        values[spec.name] = _plain(param.value)
-    return values
-
-
-def _plain(value: Any) -> Any:
-    """Parameter values as plain Python (arrays -> list of float)."""
-    if isinstance(value, (str, bool, int, float)) or value is None:
-        return value
-    return [float(v) for v in value]

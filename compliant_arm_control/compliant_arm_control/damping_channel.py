@@ -106,7 +106,7 @@ class DampingChannel:
         return limb_forces_for_wrench(B, candidate["preload_wrench"])
 
     def accept(self, now: float, ramp_time: float) -> None:
-        """Ramp to the damping of the last successful check from `now` (nothing when there was none)."""
+        """Ramp to the damping of the last successful check from sample time `now` (nothing when there was none)."""
         if self._pending is None:
             return
         D, c = self._pending
@@ -122,8 +122,12 @@ class DampingChannel:
         self._ramping = self._ramp.fraction(now) < 1.0
         self.active = self._ramping or not self._target_zero
 
-    def apply(self, setpoints: Sequence[float], lengths: Sequence[float], stamp_ns: int, now: float) -> list[float]:
-        """setpoints - K_act^-1 c l'_f for this sample (call only while `active`)."""
+    def apply(self, setpoints: Sequence[float], lengths: Sequence[float], stamp_ns: int, now: float,
+              t: float) -> list[float]:
+        """setpoints - K_act^-1 c l'_f for this sample (call only while `active`).
+
+        The velocity is differenced over the true stamp step (a capped step would overstate it after
+        lost samples); the ramp runs on the controller's sample clock `t`, as K's does."""
         # Sugar & Kumar 2002, eq 47 with f_des gaining -B^-1 D X' = -c l'
         last = self._last_stamp
         dt = (stamp_ns - last) * 1e-9 if last is not None else math.nan
@@ -133,8 +137,8 @@ class DampingChannel:
             dt = math.nan  # a restart, not a velocity
         self._last_stamp, self._last_time = stamp_ns, now
         if self._ramping:  # rows only change during a ramp
-            self._term.rows = self._ramp.rows(now)
-            if self._ramp.fraction(now) >= 1.0:
+            self._term.rows = self._ramp.rows(t)
+            if self._ramp.fraction(t) >= 1.0:
                 self._ramping = False
                 self.active = not self._target_zero
         off = self._term.update(lengths, dt)
