@@ -377,6 +377,11 @@ def check_damping_request(
     return DampingCheck(False, f"{reason}; scale D by at most {scale:.3g}", c, scale, tuple(notes))
 
 
+def check_damping_values(D: Any, symmetry_tolerance: float = DEFAULT_SYMMETRY_TOLERANCE) -> str:
+    """Why D is not a damping matrix at all (shape, finite, size, symmetric, PSD), or "" when it is one."""
+    return _check_values(D, symmetry_tolerance)[1]
+
+
 def _actuator_home(config: ArmConfig, pose: np.ndarray, preload: Sequence[float] | np.ndarray | None) -> np.ndarray:
     """Actuator positions r_o at pose with the joint preload (eq 47 at l = l_o) [m]."""
     r0 = inverse_kinematics(config.geometry, pose) - config.limbs.free_length

@@ -17,7 +17,7 @@ import numpy as np
 
 from .arm_config import ArmConfig
 from .controller_parameters import STIFFNESS_CONTROLLER_PARAMETERS, spec_table
-from .damping import check_damping_request, damping_from_ratio, effective_mass
+from .damping import check_damping_request, check_damping_values, damping_from_ratio, effective_mass
 from .impedance import DampingTerm
 from .stiffness import limb_forces_for_wrench
 from .transmission import force_transmission_matrix
@@ -85,18 +85,24 @@ class DampingChannel:
             return False, reason
         if not np.any(D) and self._target_zero and not self.active:
             return True, ""  # K-only: nothing to check, nothing to ramp
+        source = "damping_ratio" if any(v >= 0.0 for v in candidate["damping_ratio"]) else "cartesian_damping"
+        # a D that changed nothing itself is refused for what the update would make of it
+        by = "" if source in changes else f"{', '.join(sorted(changes))}: with the {source} in force, "
+        tolerance = float(candidate["symmetry_tolerance"])
         if candidate["mode"] not in DAMPED_MODES:  # passive / single_limb: D is kept, not applied
+            reason = check_damping_values(D, tolerance)
+            if reason:
+                return False, f"{by}{source}: {reason}"
             self._pending = (D, np.zeros((3, 3)))
             return True, ""
         check = check_damping_request(
             D, self.config, np.reshape(candidate["cartesian_stiffness"], (3, 3)), candidate["home_pose"],
             envelope=candidate["stiffness_envelope"],
             preload=self._preload(candidate) if candidate["mode"] == "force" else None,
-            symmetry_tolerance=float(candidate["symmetry_tolerance"]),
+            symmetry_tolerance=tolerance,
         )
         if not check.ok:
-            source = "damping_ratio" if any(v >= 0.0 for v in candidate["damping_ratio"]) else "cartesian_damping"
-            return False, f"{source}: {check.reason} (docs/damping.md)"
+            return False, f"{by}{source}: {check.reason} (docs/damping.md)"
         self._pending = (D, check.joint_damping)
         return True, "; ".join(check.notes)
 

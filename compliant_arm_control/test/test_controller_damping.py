@@ -143,3 +143,13 @@ def test_hostile_damping_values_never_raise_and_a_refusal_changes_nothing(dampin
             assert result.reason and core.params == before
     out = core.step(L_HOME.tolist(), [0.0, 0.0, 0.0], 1, 0.0)
     assert out is None or all(math.isfinite(v) for v in out.setpoints)
+
+
+def test_a_bad_damping_is_refused_in_every_mode_and_a_mode_change_names_itself():
+    core = core_with(mode="single_limb")
+    result = core.request_update({"cartesian_damping": [0.0, -5.0, 0, 0, 0, 0, 0, 0, 0]}, 0.0)
+    assert not result.successful and "symmetric" in result.reason
+    assert core.request_update({"cartesian_damping": [30.0, 0, 0, 0, 60.0, 0, 0, 0, 2.0]}, 0.0).successful  # kept
+    back = core.request_update({"mode": "cartesian_stiffness"}, 0.0)  # ... but not deliverable at this K
+    assert not back.successful and back.reason.startswith("mode: with the cartesian_damping in force")
+    assert core.params["mode"] == "single_limb"
