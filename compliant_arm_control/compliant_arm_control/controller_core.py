@@ -28,6 +28,7 @@ from .controller_parameters import (
     spec_table,
 )
 from .controller_streams import StreamedTargets
+from .damping_channel import DampingChannel  # issue 18
 from .kinematics import KinematicsError
 from .stiffness_ramp import Rows, StiffnessRamp
 from .transmission import SingularityError, condition_number, force_transmission_matrix
@@ -165,6 +166,13 @@ class StiffnessControllerCore(StreamedTargets):
         self._t = 0.0  # sample clock [s]: advanced by each accepted limb state (see step)
         self._ramp = StiffnessRamp(np.reshape(params["cartesian_stiffness"], (3, 3)))
         self._commit(params, params, terms)
+        # ---- issue 18: Cartesian damping beside K (damping_channel.py) ----
+        self._damping = DampingChannel(config, StiffnessRamp)
+        damping_ok, damping_reason = self._damping.check(self.params, self.params)
+        if not damping_ok:
+            raise ValueError(damping_reason)
+        self._damping.accept(0.0, 0.0)
+        # ---- end issue 18 ----
 
         self._drops = dict.fromkeys(safety.DROP_REASONS, 0)
         self.cycles = 0
@@ -316,8 +324,14 @@ class StiffnessControllerCore(StreamedTargets):
         candidate.update(changes)
         result, terms = self._check_update(candidate, changes)
         if result.successful:
+            damping_ok, damping_note = self._damping.check(candidate, changes)  # issue 18
+            if not damping_ok:
+                return UpdateResult(False, damping_note)
+            if damping_note:
+                result = UpdateResult(True, "; ".join(r for r in (result.reason, damping_note) if r))
             self._commit(candidate, changes, terms)
             self._streams_follow_parameters(changes)  # streamed targets: a parameter set overrides them
+            self._damping.accept(self._t, self._ramp_time)  # issue 18: ramped like K, on the sample clock
         return result
 
     # ---- control cycle ----------------------------------------------------------------------
@@ -371,6 +385,8 @@ class StiffnessControllerCore(StreamedTargets):
         except KinematicsError:
             self.drop("no_assembly")
             return None
+        if self._damping.active and (self._mode == "cartesian_stiffness" or self._mode == "force"):  # issue 18
+            law = self._damping.apply(law, lengths, stamp_ns, now, t)
         self._t = t
         self._pose = pose
         self._last_stamp = stamp_ns
