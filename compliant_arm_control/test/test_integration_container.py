@@ -95,16 +95,16 @@ def test_node_specific_remaps_rename_and_move_one_node_only(group, ros_node):
 
 
 def test_the_runner_starts_the_composed_simulated_layout(group, ros_node):
-    """suite_layout.processes(compose=True) through the process runner: two processes, all four nodes,
-    the observer's estimate fed by the container's limb_states."""
+    """suite_layout.processes(compose=True) through the process runner: the container and the two
+    observers, all five nodes, the estimate fed by the container's limb_states."""
     from compliant_arm_control.suite_layout import simulated_arm_nodes
     from compliant_arm_msgs.msg import StiffnessEstimate
 
     procs = group.start_layout(simulated_arm_nodes(), compose=True,
                                params={"stiffness_controller": {"stiffness_ramp_time": 0.2}})
-    assert [p.name for p in procs] == ["arm_container", "stiffness_estimator"]
+    assert [p.name for p in procs] == ["arm_container", "stiffness_estimator", "arm_markers"]
     estimates = _counter(ros_node.node, StiffnessEstimate, "stiffness_estimate")
-    names = {"limb_driver", "stiffness_controller", "wrench_estimator", "stiffness_estimator"}
+    names = {"limb_driver", "stiffness_controller", "wrench_estimator", "stiffness_estimator", "arm_markers"}
     assert ros_node.wait_for(
         lambda: names <= {n for n, _ in ros_node.node.get_node_names_and_namespaces()} and estimates[0] > 5, 40.0), \
         group.report()
@@ -118,4 +118,4 @@ def test_the_runner_starts_the_composed_simulated_layout(group, ros_node):
     assert done.wait(10.0) and future.result().values[0].double_value == 0.2  # the override reached its node
     for proc in procs:
         proc.popen.send_signal(signal.SIGINT)
-    assert [p.popen.wait(20.0) for p in procs] == [0, 0], group.report()
+    assert [p.popen.wait(20.0) for p in procs] == [0, 0, 0], group.report()

@@ -179,20 +179,23 @@ def test_max_condition_number_and_stiffness_ramp_time_do_what_they_say(controlle
     assert controller.set(cartesian_stiffness=(0.5 * K).ravel().tolist())[0]
     assert controller.set(max_condition_number=100.0) == (True, "")
 
-    # stiffness_ramp_time 1 s: the applied K is (1 - s) K_old + s K_new with s growing 1 per second
+    # stiffness_ramp_time 1 s: the applied K is (1 - s) K_old + s K_new with s growing 1 per second of
+    # samples (ramps run on the limb states' clock: a 1 kHz driver that falls behind the wall clock on a
+    # busy machine stretches the ramp in wall time, not in samples), so judged against `cycles`, the
+    # limb states answered, at the driver's 1 ms period
     old = np.reshape(controller.settled().applied_stiffness, (3, 3))
     assert controller.set(stiffness_ramp_time=1.0) == (True, "")
     set_at = time.time_ns()
     assert controller.set(cartesian_stiffness=K1.ravel().tolist())[0]
     controller.settled(1.5)
     with controller.lock:
-        during = [(_ns(m.header.stamp), np.reshape(m.applied_stiffness, (3, 3)))
+        during = [(m.cycles, np.reshape(m.applied_stiffness, (3, 3)))
                   for m in controller.status if _ns(m.header.stamp) > set_at]
-    fractions = np.array([[(t - set_at) * 1e-9, (a[1, 1] - old[1, 1]) / (K1[1, 1] - old[1, 1])] for t, a in during])
+    fractions = np.array([[c * 1e-3, (a[1, 1] - old[1, 1]) / (K1[1, 1] - old[1, 1])] for c, a in during])
     for (_, a), s_k in zip(during, fractions[:, 1], strict=True):
         np.testing.assert_allclose(a, (1 - s_k) * old + s_k * K1, rtol=1e-9, atol=1e-9)  # on the line
     ramping = fractions[(fractions[:, 1] > 0.05) & (fractions[:, 1] < 0.95)]
     assert len(ramping) > 20, fractions
     slope = np.polyfit(ramping[:, 0], ramping[:, 1], 1)[0]
-    assert slope == pytest.approx(1.0, rel=0.1), f"the ramp ran at {slope:.3f} of K's change per second"
+    assert slope == pytest.approx(1.0, rel=0.1), f"the ramp ran at {slope:.3f} of K's change per 1000 samples"
     assert fractions[-1, 1] == 1.0
