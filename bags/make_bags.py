@@ -3,14 +3,14 @@
     python bags/make_bags.py [--out DIR] [--seconds S] [--sweep-seconds S] [--attempts N] [--full-suite]
                              [--only NAME ...]
 
-table1_experiment_1/2/3: limb_driver and stiffness_controller run as separate processes (the suite's
-nodes whose topics the bags hold; wrench_estimator and stiffness_estimator are left out so the 1 kHz
-loop has the CPU, --full-suite starts them too); limb_driver's simulated operator moves the end effector along x, y and θ
+table1_experiment_1/2/3: limb_driver, stiffness_controller and arm_markers run as separate processes
+(the suite's nodes whose topics the bags hold; wrench_estimator and stiffness_estimator are left out so
+the 1 kHz loop has the CPU, --full-suite starts them too); limb_driver's simulated operator moves the end effector along x, y and θ
 (environment.mode = operator); for each experiment K is set at runtime through stiffness_controller's
 parameter service (what `ros2 param set` calls), and once its ramp has settled the recorder records
 that K for S seconds (so each bag is one segment; controller_status in it carries the commanded K).
 
-sweep_limb_1_clamped: only limb_driver runs, with the end effector clamped at home (the paper's
+sweep_limb_1_clamped: only limb_driver (and arm_markers) runs, with the end effector clamped at home (the paper's
 one-limb force-control bandwidth set-up). stiffness_controller is NOT started: it would answer every
 limb_states message with its own actuator_setpoints, so sweep_publisher.py (its own process) is the
 only publisher; it answers every limb_states message with a logarithmic sine sweep on limb 1's setpoint.
@@ -41,11 +41,13 @@ HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 
 # What identify needs (limb_states; controller_status for the commanded K) and what shows the run
-# (actuator_setpoints, /parameter_events, /diagnostics); the 1 kHz ee_pose / ee_wrench are left out
-# because identify recomputes both from limb_states and they would double the size.
-TABLE1_NODES = ("limb_driver", "stiffness_controller")
-TABLE1_TOPICS = ("limb_states", "actuator_setpoints", "controller_status", "/parameter_events", "/diagnostics")
-SWEEP_TOPICS = ("limb_states", "actuator_setpoints", "/diagnostics")
+# (actuator_setpoints, arm_markers for Foxglove/RViz, /parameter_events, /diagnostics); the 1 kHz
+# ee_pose / ee_wrench are left out because identify recomputes both from limb_states and they would
+# double the size.
+TABLE1_NODES = ("limb_driver", "stiffness_controller", "arm_markers")
+TABLE1_TOPICS = ("limb_states", "actuator_setpoints", "controller_status", "arm_markers", "/parameter_events",
+                 "/diagnostics")
+SWEEP_TOPICS = ("limb_states", "actuator_setpoints", "arm_markers", "/diagnostics")
 SWEEP_NAME = "sweep_limb_1_clamped"
 SWEEP_LIMB = 1  # 1-based, as identify --frequency-response
 SWEEP_AMPLITUDE = 0.0005  # [m]: 2 pi * 60 Hz * 0.5 mm = 0.19 m/s, below the 0.25 m/s actuator speed limit
@@ -184,13 +186,16 @@ def run_sweep_publisher(group, domain: int, seconds: float) -> str:
 
 def record_sweep(out: Path, domain: int, seconds: float, attempts: int) -> None:
     bag = out / SWEEP_NAME
-    spec = next(s for s in simulated_arm_nodes() if s.executable == "limb_driver")
+    driver, markers = (next(s for s in simulated_arm_nodes() if s.executable == name)
+                       for name in ("limb_driver", "arm_markers"))
     for attempt in range(1, attempts + 1):
         group = suite_processes.ProcessGroup(domain)
         try:
-            say(f"starting limb_driver alone, end effector clamped at home (attempt {attempt})")
-            group.start(spec.executable, param_files=config_files(spec), params={"environment.mode": "clamped"})
-            recorder = start_recorder(group, bag, SWEEP_TOPICS, wait_for=("limb_states", "/diagnostics"))
+            say(f"starting limb_driver alone (and arm_markers), end effector clamped at home (attempt {attempt})")
+            group.start(driver.executable, param_files=config_files(driver), params={"environment.mode": "clamped"})
+            group.start(markers.executable, param_files=config_files(markers))
+            recorder = start_recorder(group, bag, SWEEP_TOPICS,
+                                      wait_for=("limb_states", "arm_markers", "/diagnostics"))
             say(f"{SWEEP_NAME}: limb {SWEEP_LIMB} setpoint sweeps {SWEEP_BAND[0]}-{SWEEP_BAND[1]} Hz, "
                 f"{SWEEP_AMPLITUDE * 1e3:.1f} mm, for {seconds:.0f} s")
             sent = run_sweep_publisher(group, domain, seconds)
