@@ -2,38 +2,18 @@
 or SIGKILL, and the bag it leaves behind."""
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
-import sys
 import time
 import warnings
 from pathlib import Path
 
 import numpy as np
-import pytest
 from mcap.reader import make_reader
 
 from compliant_arm_analysis.bag_reader import BagWarning, read_bag
 
-PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 RATE_HZ = 1000.0
-
-
-def start_recorder(domain_id: int, log_path: Path, *args: str) -> subprocess.Popen:
-    """Start `recorder ARGS` in its own process on the test's domain (stdout+stderr to log_path).
-
-    Runs the module from the source tree; with the workspace built this can become
-    `launch("recorder", *args, ros_args=False)` from the root conftest.
-    """
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               ROS_STATIC_PEERS="", PYTHONUNBUFFERED="1",
-               PYTHONPATH=os.pathsep.join([str(PACKAGE_ROOT), os.environ.get("PYTHONPATH", "")]))
-    env.pop("ROS_LOCALHOST_ONLY", None)
-    with open(log_path, "wb") as log:
-        return subprocess.Popen([sys.executable, "-m", "compliant_arm_analysis.recorder_node", *args],
-                                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
-                                start_new_session=True)
 
 
 def stop(proc: subprocess.Popen, sig: int, timeout: float = 15.0) -> int:
@@ -44,22 +24,6 @@ def stop(proc: subprocess.Popen, sig: int, timeout: float = 15.0) -> int:
         proc.kill()
         proc.wait()
         raise
-
-
-@pytest.fixture
-def recorder(ros_domain, tmp_path):
-    procs = []
-
-    def start(*args: str) -> subprocess.Popen:
-        proc = start_recorder(ros_domain, tmp_path / f"recorder-{len(procs)}.log", *args)
-        procs.append(proc)
-        return proc
-
-    yield start
-    for proc in procs:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
 
 
 def _log(tmp_path: Path, k: int = 0) -> str:

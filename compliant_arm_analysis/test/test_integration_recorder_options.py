@@ -3,52 +3,20 @@
 sets the chunks' compression, and the subscription QoS follows the publishers' (rosbag2's adaptation)."""
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
-import pytest
 from mcap.reader import make_reader
 from mcap.records import Chunk
 from mcap.stream_reader import StreamReader
 
 from compliant_arm_analysis import ros2_schemas
 
-PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 RATE_HZ = 1000.0
 BASE_NS = 1_700_000_000_000_000_000  # header stamps are fixed (BASE_NS + i ms): runs give identical bytes
-
-
-def start_recorder(domain_id: int, log_path: Path, *args: str) -> subprocess.Popen:
-    """`recorder ARGS` in its own process on the test's domain (stdout+stderr to log_path)."""
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST",
-               ROS_STATIC_PEERS="", PYTHONUNBUFFERED="1",
-               PYTHONPATH=os.pathsep.join([str(PACKAGE_ROOT), os.environ.get("PYTHONPATH", "")]))
-    env.pop("ROS_LOCALHOST_ONLY", None)
-    with open(log_path, "wb") as log:
-        return subprocess.Popen([sys.executable, "-m", "compliant_arm_analysis.recorder_node", *args],
-                                stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL, env=env,
-                                start_new_session=True)
-
-
-@pytest.fixture
-def recorder(ros_domain, tmp_path):
-    procs = []
-
-    def start(*args: str) -> subprocess.Popen:
-        proc = start_recorder(ros_domain, tmp_path / f"recorder-{len(procs)}.log", *args)
-        procs.append(proc)
-        return proc
-
-    yield start
-    for proc in procs:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
 
 
 def log_of(tmp_path: Path, k: int = 0) -> str:

@@ -12,7 +12,10 @@ import yaml
 import suite_processes
 
 ROOT = Path(__file__).resolve().parents[2]
-SPIN = ["--spin-time", "3"]  # discovery on a loaded machine
+SPIN = ["--spin-time", "3"]  # discovery on a loaded machine (list and info spin this long)
+# echo and hz stop waiting as soon as the topic is in the graph: a long limit costs nothing when
+# discovery is quick, and a loaded machine took more than 3 s to discover a running publisher
+FIND = ["--spin-time", "15"]
 
 
 @pytest.fixture
@@ -63,20 +66,20 @@ def test_topic_list_info_and_node_list_info(suite):
 
 
 def test_topic_echo_prints_yaml_documents(suite):
-    once = suite("topic", "echo", "/ee_pose", "--once", *SPIN)
+    once = suite("topic", "echo", "/ee_pose", "--once", *FIND)
     assert once.returncode == 0, once.stderr
     assert once.stdout.endswith("\n---\n")
     doc = yaml.safe_load(once.stdout[: -len("---\n")])
     assert doc["header"]["frame_id"] == "arm_base"
     assert set(doc["pose"]) == {"position", "orientation"}
-    names = suite("topic", "echo", "/limb_states", "--once", "--field", "name", *SPIN)
+    names = suite("topic", "echo", "/limb_states", "--once", "--field", "name", *FIND)
     assert names.stdout == "['limb_1', 'limb_2', 'limb_3']\n---\n"
-    several = suite("topic", "echo", "/ee_wrench", "--timeout", "1.5", *SPIN)
+    several = suite("topic", "echo", "/ee_wrench", "--timeout", "1.5", *FIND)
     assert several.returncode == 0 and several.stdout.count("\n---\n") > 100  # 1 kHz for 1.5 s
 
 
 def test_topic_hz_reports_the_1khz_rate_and_ctrl_c_exits_zero(suite):
-    proc = subprocess.Popen([str(suite_processes.executable_path("topic")), "hz", "/limb_states", *SPIN],
+    proc = subprocess.Popen([str(suite_processes.executable_path("topic")), "hz", "/limb_states", *FIND],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=suite.env)
     time.sleep(7.0)
     proc.send_signal(signal.SIGINT)
@@ -92,14 +95,14 @@ def test_topic_hz_reports_the_1khz_rate_and_ctrl_c_exits_zero(suite):
     (("topic", "echo", "/no_such_topic"), "Unknown topic '/no_such_topic'"),
     (("topic", "info", "/no_such_topic"), "Unknown topic '/no_such_topic'"),
     (("topic", "hz", "/no_such_topic"), "Unknown topic '/no_such_topic'"),
-    (("topic", "echo", "/limb_states", "--field", "header.nope"), "Invalid field 'header.nope'"),
+    (("topic", "echo", "/limb_states", "--field", "header.nope", *FIND), "Invalid field 'header.nope'"),
     (("topic", "echo", "/x", "no_pkg/msg/Nothing"), "not available"),
     (("node", "info", "/no_such_node"), "Unable to find node '/no_such_node'"),
     (("topic", "frobnicate"), "invalid choice"),
     (("node",), "required"),
 ])
 def test_unknown_names_are_one_line_and_exit_two(suite, args, says):
-    result = suite(*args, "--spin-time", "1") if len(args) > 1 else suite(*args)
+    result = suite(*args, "--spin-time", "1") if len(args) > 1 and "--spin-time" not in args else suite(*args)
     assert result.returncode == 2, result
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and says in lines[0], result.stderr
