@@ -3,7 +3,7 @@
 The offline twin of compliant_arm_control.kinematics.ForwardKinematics, which is written with plain
 floats for the 1 kHz control loop: a few microseconds per sample, a quarter of a minute for an hour
 of limb_states (3.6 M samples), where this takes well under a second (benchmarks/bench_identify.py).
-Same conventions and the same assembly branch: the closed form (two circle intersections, eqs 1-5)
+Same conventions and the same assembly branch: the closed form (two circle intersections, eq 1–5)
 on the home pose's branch when two limbs share a moving pivot; otherwise Newton on the inverse
 kinematics from the home pose, vectorised, with the scalar solver continuing from the previous sample
 wherever that fails or jumps to another assembly (so the result is the scalar solver's, sample by
@@ -24,7 +24,7 @@ CONTINUITY = 0.05
 
 def inverse_kinematics_many(geometry: ArmGeometry, poses: np.ndarray) -> np.ndarray:
     """Limb lengths (N, 3) [m] at poses (N, 3): l_i = |c + R(theta) p_i - G_i|."""
-    # 000_ce02b1a2665016a5.txt eqs 3-5 inverted
+    # Sugar & Kumar 2002, eq 3–5 inverted
     x = np.asarray(poses, float)
     c, s = np.cos(x[:, 2:3]), np.sin(x[:, 2:3])
     body, ground = geometry.moving_pivots, geometry.ground_pivots
@@ -35,7 +35,7 @@ def inverse_kinematics_many(geometry: ArmGeometry, poses: np.ndarray) -> np.ndar
 
 def transmission_matrices(geometry: ArmGeometry, poses: np.ndarray) -> np.ndarray:
     """B(X) for many poses (N, 3, 3), column i = [u_i; (p_i - c) x u_i]; batched force_transmission_matrix."""
-    # 000_ce02b1a2665016a5.txt eq 6 (eqs 35-40 for the built arm)
+    # Sugar & Kumar 2002, eq 6 (eq 35–40 for the built arm)
     x = np.asarray(poses, float)
     c, s = np.cos(x[:, 2:3]), np.sin(x[:, 2:3])
     body = geometry.moving_pivots
@@ -50,7 +50,7 @@ def transmission_matrices(geometry: ArmGeometry, poses: np.ndarray) -> np.ndarra
 
 def _intersect(ax, ay, ra, bx, by, rb, side):
     """Points at distance ra from A and rb from B on `side` (+1/-1) of A->B, and where they exist."""
-    # 000_ce02b1a2665016a5.txt eqs 1-4 (inside angles by the law of cosines, any quadrant)
+    # Sugar & Kumar 2002, eq 1–4 (inside angles by the law of cosines, any quadrant)
     dx, dy = bx - ax, by - ay
     d = np.hypot(dx, dy)
     ok = (ra + rb >= d - TRIANGLE_TOLERANCE) & (np.abs(ra - rb) <= d + TRIANGLE_TOLERANCE) & (d > 0)
@@ -105,13 +105,13 @@ class BatchForwardKinematics:
         return poses, valid, first_error
 
     def _closed_form(self, lens: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        # 000_ce02b1a2665016a5.txt eqs 1-5 generalised to any pivots and quadrant (as ForwardKinematics)
+        # Sugar & Kumar 2002, eq 1–5 generalised to any pivots and quadrant (as ForwardKinematics)
         i, j, k = self.plan
         ground = self.geometry.ground_pivots
         px, py, ok_p = _intersect(ground[i, 0], ground[i, 1], lens[:, i], ground[j, 0], ground[j, 1], lens[:, j],
                                   self.branch[0])
         qx, qy, ok_q = _intersect(px, py, self.link, ground[k, 0], ground[k, 1], lens[:, k], self.branch[1])
-        # 000_ce02b1a2665016a5.txt eq 5 (theta = direction of the moving link; reference point from P)
+        # Sugar & Kumar 2002, eq 5 (theta = direction of the moving link; reference point from P)
         angle = np.arctan2(qy - py, qx - px) - self.link_angle
         ref = self.home[2]
         theta = ref + (angle - ref) - 2 * np.pi * np.round((angle - ref) / (2 * np.pi))

@@ -62,7 +62,7 @@ def plot_workspace_map(path: str | Path, config: Any, theta: float = 0.0, xs: Se
     where the arm works is visible. `poses` (N, >= 2) [m] are drawn as the recorded path, boxed on the
     maps and at their own scale in a third panel.
     """
-    # 000_ce02b1a2665016a5.txt eqs 6-7 and 16-22, via compliant_arm_control.design.workspace_map
+    # Sugar & Kumar 2002, eq 6–7 and eq 16–22, via compliant_arm_control.design.workspace_map
     import matplotlib
 
     matplotlib.use("Agg")
@@ -108,7 +108,7 @@ def plot_workspace_map(path: str | Path, config: Any, theta: float = 0.0, xs: Se
 def workspace_section(out_dir: str | Path, config: Any, results: Sequence[Any], name: str = "workspace_map.png",
                       max_path_points: int = 20000) -> tuple[Path, str]:
     """The report's det B / cond B map (at the recorded mean θ, with the recorded path) and its Markdown."""
-    # 000_ce02b1a2665016a5.txt eqs 6-7 (B) and 16-22 (singular configurations)
+    # Sugar & Kumar 2002, eq 6–7 (B) and eq 16–22 (singular configurations)
     from compliant_arm_control.transmission import condition_number, force_transmission_matrix
 
     poses = [r.poses for r in results if r.identification is not None and len(r.poses)]

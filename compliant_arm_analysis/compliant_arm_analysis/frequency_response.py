@@ -1,6 +1,6 @@
-"""One-limb frequency response: the paper's model (eqs 30-31, servo q/q_des) and estimates from data.
+"""One-limb frequency response: the paper's model (eq 30–31, servo q/q_des) and estimates from data.
 
-Signals of one limb (000_ce02b1a2665016a5.txt Sec. 3.1.1, eqs 23, 26-28): length l, spring force
+Signals of one limb (Sugar & Kumar 2002, Sec. 3.1.1, eq 23, eq 26–28): length l, spring force
 F = -K_act (l - q) with q = r + d, so the servo output q = l + F / K_act is known from limb_states alone,
 and q_des = r_des + d from actuator_setpoints.
 
@@ -44,20 +44,20 @@ class LimbModel:
 
 def servo_coefficients(m: LimbModel) -> tuple[np.ndarray, np.ndarray]:
     """q/q_des = K2 / (m2 s^2 + b2 s + K2): (num, den), descending powers of s."""
-    # 000_ce02b1a2665016a5.txt servo transfer function between eqs 29 and 30
+    # Sugar & Kumar 2002, servo transfer function between eq 29 and eq 30
     return np.array([m.servo_stiffness]), np.array([m.servo_mass, m.servo_damping, m.servo_stiffness])
 
 
 def spring_force_coefficients(m: LimbModel, k_des: float) -> tuple[np.ndarray, np.ndarray]:
     """f_spring/l: (num, den), descending powers of s."""
-    # 000_ce02b1a2665016a5.txt eq 30
+    # Sugar & Kumar 2002, eq 30
     ka, m2, b2, k2 = m.spring_stiffness, m.servo_mass, m.servo_damping, m.servo_stiffness
     return np.array([-ka * m2, -ka * b2, -k2 * k_des]), np.array([m2, b2, k2])
 
 
 def total_force_coefficients(m: LimbModel, k_des: float) -> tuple[np.ndarray, np.ndarray]:
     """f_tot/l: (num, den), descending powers of s."""
-    # 000_ce02b1a2665016a5.txt eq 31
+    # Sugar & Kumar 2002, eq 31
     ka, m1, b1 = m.spring_stiffness, m.end_mass, m.bearing_damping
     m2, b2, k2 = m.servo_mass, m.servo_damping, m.servo_stiffness
     num = np.array([
@@ -78,19 +78,19 @@ def _evaluate(coefficients: tuple[np.ndarray, np.ndarray], frequency_hz: np.ndar
 
 def servo_response(m: LimbModel, frequency_hz: np.ndarray) -> np.ndarray:
     """q/q_des at `frequency_hz` (complex)."""
-    # 000_ce02b1a2665016a5.txt servo transfer function between eqs 29 and 30
+    # Sugar & Kumar 2002, servo transfer function between eq 29 and eq 30
     return _evaluate(servo_coefficients(m), frequency_hz)
 
 
 def spring_force_response(m: LimbModel, k_des: float, frequency_hz: np.ndarray) -> np.ndarray:
     """f_spring/l [N/m] at `frequency_hz`: -K_des at low frequency, -K_act at high frequency."""
-    # 000_ce02b1a2665016a5.txt eq 30
+    # Sugar & Kumar 2002, eq 30
     return _evaluate(spring_force_coefficients(m, k_des), frequency_hz)
 
 
 def total_force_response(m: LimbModel, k_des: float, frequency_hz: np.ndarray) -> np.ndarray:
     """f_tot/l [N/m] at `frequency_hz`: -K_des at low frequency, -m1 s^2 at high frequency (eq 32)."""
-    # 000_ce02b1a2665016a5.txt eq 31
+    # Sugar & Kumar 2002, eq 31
     return _evaluate(total_force_coefficients(m, k_des), frequency_hz)
 
 

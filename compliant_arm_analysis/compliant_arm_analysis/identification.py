@@ -318,7 +318,7 @@ def cartesian_samples(geometry: ArmGeometry, lengths: np.ndarray, forces: np.nda
 
     Samples whose lengths have no assembly (or are not finite) are marked invalid, not raised.
     """
-    # Sugar & Kumar 2002, eqs 1-5 (X), eq 41 (W = -B F at rest), eqs 42-44 (J = B^-T)
+    # Sugar & Kumar 2002, eq 1–5 (X), eq 41 (W = -B F at rest), eq 42–44 (J = B^-T)
     lens = np.asarray(lengths, float)
     f = np.asarray(forces, float)
     if lens.ndim != 2 or lens.shape[1] != 3 or f.shape != lens.shape:

@@ -3,7 +3,7 @@
 Pipeline (recording.py): limb_states (l_i, F_i) -> pose X by forward kinematics, external wrench
 W = -B(X) F -> segments of constant commanded K (controller_status or /parameter_events) -> least
 squares per segment (Sugar & Kumar 2002, Sec. 3.3) -> JSON / text / report. A bag that drives a single
-limb is a frequency-response sweep (Sugar & Kumar 2002, eqs 30-31, servo bandwidth) instead.
+limb is a frequency-response sweep (Sugar & Kumar 2002, eq 30–31, servo bandwidth) instead.
 main() runs the named steps: parse and check the arguments, check the output folder, read the arm
 configuration and the bag, identify (or analyse the sweep), write the report, print the result.
 """
@@ -83,7 +83,7 @@ frequency response (sweep bags):
   --frequency-response LIMB analyses a sine sweep on limb LIMB (1-3, or "auto": the one limb whose
   setpoint moves): servo q/q_des with q = l + F/K_act and q_des = r_des + d (needs actuator_setpoints),
   its bandwidth as the -90 deg phase frequency (the paper's 24 Hz) and the -3 dB frequency, and F/l
-  beside eqs 30-31 when the limb length moves. Time base: the limb_states header stamps (the sample
+  beside eq 30–31 when the limb length moves. Time base: the limb_states header stamps (the sample
   clock); each setpoint takes effect after the last limb_states sample received before it (transport
   latency would otherwise shift the phase). Without the flag, a bag in which no segment can be
   identified but exactly one limb is driven is analysed this way automatically. JSON key

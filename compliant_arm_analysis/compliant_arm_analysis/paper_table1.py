@@ -1,7 +1,7 @@
 """Table 1 of the paper (desired and 2002-hardware Cartesian stiffness), in SI, and unit conversion.
 
 The paper writes K with rows/columns (x, y, theta) in N/cm for the translational block, N/rad (= N)
-for the couplings and N*cm/rad for the rotational entry (000_ce02b1a2665016a5.txt Table 1).
+for the couplings and N*cm/rad for the rotational entry (Sugar & Kumar 2002, Table 1).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ class Table1Experiment:
     hardware: np.ndarray
 
 
-# 000_ce02b1a2665016a5.txt Table 1 (paper units: N/cm, N/rad, N*cm/rad)
+# Sugar & Kumar 2002, Table 1 (paper units: N/cm, N/rad, N*cm/rad)
 _TABLE1_PAPER = (
     (
         [[1.75, 0.0, 0.0], [0.0, 3.50, 0.0], [0.0, 0.0, 2260.0]],
@@ -57,7 +57,7 @@ TABLE1: tuple[Table1Experiment, ...] = tuple(
     for i, (d, h) in enumerate(_TABLE1_PAPER)
 )
 
-# 000_ce02b1a2665016a5.txt Sec. 3.3, motors-off table, as printed. Its K_x_theta/K_y_theta pair is
+# Sugar & Kumar 2002, Sec. 3.3, motors-off table, as printed. Its K_x_theta/K_y_theta pair is
 # inconsistent (negative eigenvalue); kept verbatim for reference, not for checks.
 PAPER_NOMINAL_STIFFNESS = from_paper_units(
     np.array([[8.756, -8.756, -222.4], [-8.756, 43.78, 1112.0], [-222.4, 1112.0, 28240.0]])

@@ -1,6 +1,6 @@
 """Identification results as JSON, a Markdown/HTML report with the paper-style table, and force plots.
 
-Tables give SI beside the paper's units (N/cm, N/rad, N*cm/rad; 000_ce02b1a2665016a5.txt Table 1).
+Tables give SI beside the paper's units (N/cm, N/rad, N*cm/rad; Sugar & Kumar 2002, Table 1).
 Plots follow Figs 13-15: measured wrench against displacement per axis with the desired-K line.
 """
 
@@ -360,7 +360,7 @@ def write_report(out_dir: str | Path, results: Sequence[SegmentResult], *, title
     parts = [f"# {title}", "", *preamble, ""]
     if results:
         parts += ["Entries of K: rows and columns x, y, θ. SI: N/m, N/rad (force per angle) and N (moment per "
-                  "length), N·m/rad. Paper (000_ce02b1a2665016a5.txt Table 1): N/cm, N/rad, N·cm/rad. "
+                  "length), N·m/rad. Paper (Sugar & Kumar 2002, Table 1): N/cm, N/rad, N·cm/rad. "
                   "Relative error = (K − K_des)ij / sqrt(K_des,ii K_des,jj).", ""]
     for r in results:
         plot_name, figures = None, []
@@ -414,7 +414,7 @@ def sweep_json(sweep: Any, model: Any, k_des: float | None, k_des_source: str | 
 
 
 def write_sweep_plots(out_dir: str | Path, sweep: Any, model: Any, k_des: float | None) -> tuple[list[Path], str]:
-    """Bode plots (measured vs eqs 30-31 / servo model) and the Markdown section describing them."""
+    """Bode plots (measured vs eq 30–31 / servo model) and the Markdown section describing them."""
     from .frequency_response import (
         plot_bode,
         plot_model_family,
@@ -454,9 +454,9 @@ def write_sweep_plots(out_dir: str | Path, sweep: Any, model: Any, k_des: float 
                       f"eq 31 f_tot/l, K_des {k_des:.0f} N/m": total_force_response(model, k_des, f)}
         paths.append(plot_bode(out / "frequency_response_stiffness.png", sweep.stiffness, curves,
                                f"limb {sweep.limb + 1}: force / length", "|F / l| [N/m]"))
-        lines += ["Measured F/l (spring force over limb length) beside eqs 30-31 (Figs 11-12).", "",
+        lines += ["Measured F/l (spring force over limb length) beside eq 30–31 (Figs 11-12).", "",
                   "![stiffness frequency response](frequency_response_stiffness.png)", ""]
     ks = [175.0, 875.6, 1751.0, 2627.0] if k_des is None else sorted({175.0, 1751.0, float(k_des)})
     paths.append(plot_model_family(out / "model_fig11_12.png", model, ks))
-    lines += ["Model families of eqs 30 and 31 (Figs 11-12):", "", "![eq 30 and 31 models](model_fig11_12.png)", ""]
+    lines += ["Model families of eq 30 and eq 31 (Figs 11-12):", "", "![eq 30 and 31 models](model_fig11_12.png)", ""]
     return paths, "\n".join(lines)

@@ -1,4 +1,4 @@
-"""Stiffness of planar compliant parallel stages stacked in series (003_af672e0b5c2e1110.txt).
+"""Stiffness of planar compliant parallel stages stacked in series (Jung, Crane & Roberts).
 
 Planar screw coordinates throughout: a wrench is (fx, fy, m) with the moment about the inertial
 origin; a twist is (dx, dy, dphi) with (dx, dy) the displacement of the body point that is at the
@@ -81,13 +81,13 @@ def cross2(a: np.ndarray, b: np.ndarray) -> float:
 
 def line_screw(point: np.ndarray, direction: np.ndarray) -> np.ndarray:
     """Planar line screw [S; r x S] along direction through point."""
-    # 003_af672e0b5c2e1110.txt eq 5
+    # Jung, Crane & Roberts, eq 5
     return np.array([direction[0], direction[1], cross2(point, direction)])
 
 
 def spring_axis(spring: Spring) -> tuple[float, np.ndarray, np.ndarray]:
     """Length l, unit vector S from base to moving point and its normal dS/dtheta = k x S."""
-    # 003_af672e0b5c2e1110.txt eqs 4, 8
+    # Jung, Crane & Roberts, eq 4, eq 8
     offset = spring.moving - spring.base
     length = float(np.hypot(offset[0], offset[1]))
     axis = offset / length
@@ -96,7 +96,7 @@ def spring_axis(spring: Spring) -> tuple[float, np.ndarray, np.ndarray]:
 
 def spring_wrench(spring: Spring) -> np.ndarray:
     """f = k (l - l0) $: the wrench the spring needs from outside on its moving body."""
-    # 003_af672e0b5c2e1110.txt eq 4
+    # Jung, Crane & Roberts, eq 4
     length, axis, _ = spring_axis(spring)
     return spring.stiffness * (length - spring.free_length) * line_screw(spring.base, axis)
 
@@ -107,11 +107,11 @@ def spring_force_derivative(spring: Spring) -> tuple[np.ndarray, np.ndarray]:
     axial = line_screw(spring.base, axis)
     transverse = line_screw(spring.base, normal)  # dS/dtheta through the base point, eq 9
     transverse_moving = line_screw(spring.moving, normal)  # the same line through P2, eq 12
-    # 003_af672e0b5c2e1110.txt eq 25; l dtheta = transverse_moving . (relative twist) by eq 11, so the row
+    # Jung, Crane & Roberts, eq 25; l dtheta = transverse_moving . (relative twist) by eq 11, so the row
     # factor is the eq 12 screw (moment about P2) - this makes K non-symmetric under preload.
     k_f = spring.stiffness * (np.outer(axial, axial) + (1.0 - spring.free_length / length)
                               * np.outer(transverse, transverse_moving))
-    # 003_af672e0b5c2e1110.txt eq 26
+    # Jung, Crane & Roberts, eq 26
     moving_base = np.outer(transverse, E3)
     k_m = spring.stiffness * (length - spring.free_length) * (moving_base - moving_base.T)
     return k_f, k_m
@@ -123,26 +123,26 @@ def spring_force_derivative(spring: Spring) -> tuple[np.ndarray, np.ndarray]:
 
 def stage_wrench(stage: Stage) -> np.ndarray:
     """Sum of the stage's spring wrenches: what its moving body needs from above."""
-    # 003_af672e0b5c2e1110.txt eq 2
+    # Jung, Crane & Roberts, eq 2
     return np.sum([spring_wrench(spring) for spring in stage], axis=0)
 
 
 def stage_force_derivative(stage: Stage) -> tuple[np.ndarray, np.ndarray]:
     """Stage sums [K_F]_R and [K_M]_R of the spring matrices."""
-    # 003_af672e0b5c2e1110.txt eqs 27, 28
+    # Jung, Crane & Roberts, eq 27, eq 28
     pairs = [spring_force_derivative(spring) for spring in stage]
     return np.sum([p[0] for p in pairs], axis=0), np.sum([p[1] for p in pairs], axis=0)
 
 
 def holding_wrench(stack: SerialStack) -> np.ndarray:
     """External wrench on the last body that holds the stack at its pose (w_ext)."""
-    # 003_af672e0b5c2e1110.txt eq 2
+    # Jung, Crane & Roberts, eq 2
     return stage_wrench(stack.stages[-1])
 
 
 def body_wrenches(stack: SerialStack) -> np.ndarray:
     """(N, 3) external wrench each body needs for equilibrium: F_j - F_{j+1}, and F_N on the last."""
-    # 003_af672e0b5c2e1110.txt eq 2 (zero rows = intermediate bodies in equilibrium)
+    # Jung, Crane & Roberts, eq 2 (zero rows = intermediate bodies in equilibrium)
     stage_sums = np.array([stage_wrench(stage) for stage in stack.stages])
     above = np.vstack([stage_sums[1:], np.zeros((1, 3))])
     return stage_sums - above
@@ -150,7 +150,7 @@ def body_wrenches(stack: SerialStack) -> np.ndarray:
 
 def tangent_stiffness(stack: SerialStack) -> np.ndarray:
     """(3N, 3N) map from the twists of all bodies to the change of their external wrenches."""
-    # 003_af672e0b5c2e1110.txt eqs 24, 30: stage j gives delta F_j = K_F (D_j - D_{j-1}) + K_M D_{j-1}
+    # Jung, Crane & Roberts, eq 24, eq 30: stage j gives delta F_j = K_F (D_j - D_{j-1}) + K_M D_{j-1}
     count = stack.body_count
     tangent = np.zeros((3 * count, 3 * count))
     # 0-based here: stages[j] joins body j-1 (ground for j = 0) to body j, whose rows/columns are 3j..3j+2.
@@ -171,13 +171,13 @@ def tangent_stiffness(stack: SerialStack) -> np.ndarray:
 def two_stage_stiffness(k_f_lower: np.ndarray, k_f_upper: np.ndarray,
                         k_m_upper: np.ndarray) -> np.ndarray:
     """K = [K_F]_RL ([K_F]_RL + [K_F]_RU - [K_M]_RU)^-1 [K_F]_RU for two stages."""
-    # 003_af672e0b5c2e1110.txt eq 31
+    # Jung, Crane & Roberts, eq 31
     return k_f_lower @ np.linalg.solve(k_f_lower + k_f_upper - k_m_upper, k_f_upper)
 
 
 def condense_to_last_body(tangent: np.ndarray) -> np.ndarray:
     """Schur complement that eliminates the twists of the unloaded intermediate bodies."""
-    # 003_af672e0b5c2e1110.txt sec 6 (eq 31 for any number of stages): rows of bodies 1..N-1 are
+    # Jung, Crane & Roberts, sec 6 (eq 31 for any number of stages): rows of bodies 1..N-1 are
     # delta w = 0, solve them for their twists and substitute into the last body's row.
     if tangent.shape[0] == 3:
         return tangent.copy()
@@ -192,7 +192,7 @@ def condense_to_last_body(tangent: np.ndarray) -> np.ndarray:
 
 def serial_stiffness(stack: SerialStack) -> np.ndarray:
     """3x3 K with delta w_ext = K delta D of the last body, intermediate bodies kept in equilibrium."""
-    # 003_af672e0b5c2e1110.txt eqs 1, 31 generalised to N stages (sec 6)
+    # Jung, Crane & Roberts, eq 1, eq 31 generalised to N stages (sec 6)
     return condense_to_last_body(tangent_stiffness(stack))
 
 
@@ -355,7 +355,7 @@ def move_stack(stack: SerialStack, poses: np.ndarray) -> SerialStack:
 
 def pose_jacobian(pose: np.ndarray) -> np.ndarray:
     """d(twist)/d(pose): the body point at the origin moves by d(x, y) + dphi k x (-(x, y))."""
-    # 003_af672e0b5c2e1110.txt eq 7
+    # Jung, Crane & Roberts, eq 7
     return np.array([[1.0, 0.0, pose[1]], [0.0, 1.0, -pose[0]], [0.0, 0.0, 1.0]])
 
 
@@ -392,7 +392,7 @@ def solve_poses(residual_and_jacobian: Callable[[np.ndarray], tuple[np.ndarray, 
 def equilibrium_residual(stack: SerialStack, poses: np.ndarray, wrench: np.ndarray,
                          free_bodies: slice) -> tuple[np.ndarray, np.ndarray]:
     """Residual body wrenches minus applied ones, and its Jacobian with respect to the free poses."""
-    # 003_af672e0b5c2e1110.txt eqs 2, 24
+    # Jung, Crane & Roberts, eq 2, eq 24
     moved = move_stack(stack, poses)
     applied = np.zeros((stack.body_count, 3))
     applied[-1] = wrench
@@ -408,7 +408,7 @@ def equilibrium_residual(stack: SerialStack, poses: np.ndarray, wrench: np.ndarr
 def solve_equilibrium(stack: SerialStack, wrench: Sequence[float],
                       guess: np.ndarray | None = None) -> np.ndarray:
     """(N, 3) poses of all bodies in static equilibrium under wrench on the last body (paper sec 5)."""
-    # 003_af672e0b5c2e1110.txt eq 2 solved numerically, as the paper's check of eq 31
+    # Jung, Crane & Roberts, eq 2 solved numerically, as the paper's check of eq 31
     count, wrench = stack.body_count, np.asarray(wrench, dtype=float)
     start = np.zeros((count, 3)) if guess is None else np.asarray(guess, dtype=float)
 
@@ -422,7 +422,7 @@ def solve_equilibrium(stack: SerialStack, wrench: Sequence[float],
 def solve_intermediate_bodies(stack: SerialStack, last_pose: Sequence[float],
                               guess: np.ndarray | None = None) -> np.ndarray:
     """(N, 3) poses with the last body held at last_pose and bodies 1..N-1 in equilibrium."""
-    # 003_af672e0b5c2e1110.txt eq 2 for the intermediate bodies only
+    # Jung, Crane & Roberts, eq 2 for the intermediate bodies only
     count, last_pose = stack.body_count, np.asarray(last_pose, dtype=float)
     if count == 1:
         return last_pose.reshape(1, 3).copy()

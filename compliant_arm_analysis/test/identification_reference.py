@@ -1,7 +1,7 @@
 """Test reference: identification.py as it was before the fits moved to one moments pass and one score
 pass per segment (the formulation the fast one must reproduce to 1e-9). Offline least-squares identification of the Cartesian stiffness K from poses and external wrenches.
 
-Model per sample n (000_ce02b1a2665016a5.txt eq 33, plus a preload and an optional damping term):
+Model per sample n (Sugar & Kumar 2002, eq 33, plus a preload and an optional damping term):
 
     W_n = W_0 + K (X_n - X_ref) + D dX_n/dt + e_n
 
@@ -304,7 +304,7 @@ def fit_stiffness(poses: np.ndarray, wrenches: np.ndarray, velocities: np.ndarra
     poses (N, 3) [m, m, rad], wrenches (N, 3) external wrench [N, N, N m], velocities (N, 3) dX/dt or None
     (no damping term).
     """
-    # 000_ce02b1a2665016a5.txt eq 33; Sec. 3.3 "a simple least squares fit ... the six parameters"
+    # Sugar & Kumar 2002, eq 33; Sec. 3.3 "a simple least squares fit ... the six parameters"
     x = _as_samples("poses", poses)
     w = _as_samples("wrenches", wrenches, len(x))
     v = None if velocities is None else _as_samples("velocities", velocities, len(x))
@@ -382,7 +382,7 @@ def cartesian_samples(geometry: ArmGeometry, lengths: np.ndarray, forces: np.nda
 
     Samples whose lengths have no assembly (or are not finite) are marked invalid, not raised.
     """
-    # 000_ce02b1a2665016a5.txt eqs 1-5 (X), 41 (W = -B F at rest), 42-44 (J = B^-T)
+    # Sugar & Kumar 2002, eq 1–5 (X), eq 41 (W = -B F at rest), eq 42–44 (J = B^-T)
     lens = np.asarray(lengths, float)
     f = np.asarray(forces, float)
     if lens.ndim != 2 or lens.shape[1] != 3 or f.shape != lens.shape:

@@ -1,4 +1,4 @@
-"""One-limb transfer functions (eqs 30-32, servo) and their estimation from simulated sweeps."""
+"""One-limb transfer functions (eq 30–32, servo) and their estimation from simulated sweeps."""
 
 import matplotlib
 
@@ -49,7 +49,7 @@ def test_eq30_limits_are_minus_k_des_and_minus_k_act(k_des):
 
 
 def test_eq30_equals_spring_law_with_the_servo_following_eq29():
-    """f_spring = -K_act (l - q), q = G q_des, q_des = l (1 - K_des / K_act) (eqs 23, 26, 29)."""
+    """f_spring = -K_act (l - q), q = G q_des, q_des = l (1 - K_des / K_act) (eq 23, eq 26, eq 29)."""
     k_des = 525.0
     g = servo_response(PAPER, FREQS)
     expected = -K_ACT * (1 - g * (1 - k_des / K_ACT))

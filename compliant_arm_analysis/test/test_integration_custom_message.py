@@ -24,7 +24,7 @@ def test_controller_status_travels_from_the_controller_to_the_recorder(launch, t
     status = read_bag(bag, {"controller_status": "compliant_arm_msgs/msg/ControllerStatus"})["controller_status"]
     fields = status.fields
     assert len(status.log_time) >= 20, recorder.output()
-    # Default K: the springs' passive stiffness K_act B B^T at home (000_ce02b1a2665016a5.txt eq 34).
+    # Default K: the springs' passive stiffness K_act B B^T at home (Sugar & Kumar 2002, eq 34).
     config = ArmConfig.default()
     B = force_transmission_matrix(config.geometry, config.geometry.home_pose)
     expected = passive_stiffness(B, config.limbs.spring_stiffness).ravel()

@@ -1,4 +1,4 @@
-"""Serial stack stiffness (003_af672e0b5c2e1110.txt) against the paper, finite differences and analytic cases."""
+"""Serial stack stiffness (Jung, Crane & Roberts) against the paper, finite differences and analytic cases."""
 
 from pathlib import Path
 
@@ -30,7 +30,7 @@ from compliant_arm_analysis.serial_stack import (
 )
 
 EXAMPLE = Path(__file__).resolve().parents[1] / "examples" / "jung_crane_roberts_2stage.yaml"
-# 003_af672e0b5c2e1110.txt sec 5, as printed
+# Jung, Crane & Roberts, sec 5, as printed
 PAPER_K = np.array([[0.0108, -0.0172, -0.0797], [-0.0172, 0.3447, 0.8351], [-0.0997, 0.8251, 2.6567]])
 PAPER_W_EXT = np.array([0.01, -0.02, 0.03])
 PAPER_DELTA_W = 1e-4 * np.array([0.5, 0.2, 0.4])

@@ -22,7 +22,7 @@ from compliant_arm_analysis.stack_stiffness import main
 PACKAGE_ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE_YAML = PACKAGE_ROOT / "examples" / "jung_crane_roberts_2stage.yaml"
 EXAMPLE_JSON = PACKAGE_ROOT / "examples" / "jung_crane_roberts_2stage.json"
-# 003_af672e0b5c2e1110.txt sec 5, as printed
+# Jung, Crane & Roberts, sec 5, as printed
 PAPER_K = np.array([[0.0108, -0.0172, -0.0797], [-0.0172, 0.3447, 0.8351], [-0.0997, 0.8251, 2.6567]])
 PAPER_W_EXT = np.array([0.01, -0.02, 0.03])
 

@@ -2,7 +2,7 @@
 
 Limb i joins ground pivot i (in `arm_base`) to moving pivot i (in the end-effector frame: origin at the
 reference point, x along the moving link).  Limbs share a pivot when they list equal coordinates, so the
-paper's arm (000_ce02b1a2665016a5.txt Fig 4), Fig 5's candidates and Fig 6's general mechanism with three
+paper's arm (Sugar & Kumar 2002, Fig 4), Fig 5's candidates and Fig 6's general mechanism with three
 distinct moving pivots are all described the same way.
 """
 
@@ -99,7 +99,7 @@ class ArmGeometry:
 
     @classmethod
     def square(cls, side: float = SQUARE_SIDE) -> ArmGeometry:
-        """The built arm: limbs 1 and 3 vertical, limb 2 the diagonal (000_ce02b1a2665016a5.txt Fig 4)."""
+        """The built arm: limbs 1 and 3 vertical, limb 2 the diagonal (Sugar & Kumar 2002, Fig 4)."""
         a = _scalar(side, "side")
         return cls(
             ground_pivots=[[a, 0.0], [a, 0.0], [0.0, 0.0]],
@@ -120,7 +120,7 @@ class ArmGeometry:
 
 @dataclass(frozen=True, eq=False)
 class LimbParameters:
-    """Series-elastic limb constants (000_ce02b1a2665016a5.txt sec 3.1 table), SI."""
+    """Series-elastic limb constants (Sugar & Kumar 2002, sec 3.1 table), SI."""
 
     spring_stiffness: np.ndarray  # K_act per limb [N/m]
     free_length: np.ndarray  # d per limb [m]: l = r + d at zero spring force
@@ -158,7 +158,7 @@ class LimbParameters:
 
     @classmethod
     def paper(cls, free_length: Any) -> LimbParameters:
-        """The paper's limb constants converted to SI (000_ce02b1a2665016a5.txt sec 3.1 table)."""
+        """The paper's limb constants converted to SI (Sugar & Kumar 2002, sec 3.1 table)."""
         return cls(
             spring_stiffness=[1751.0, 1751.0, 1751.0],
             free_length=free_length,

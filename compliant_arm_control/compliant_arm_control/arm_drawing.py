@@ -1,7 +1,7 @@
 """What a picture of the arm shows, as plain geometry in `arm_base` (numpy only): the markers and the reports draw it.
 
 Every point comes from the estimator's own kinematics (controller_core.PoseWrenchEstimator: forward
-kinematics, Sugar & Kumar 2002 eqs 1-5, and W = -B F, eq 41), so the picture is the pose and wrench that
+kinematics, Sugar & Kumar 2002 eq 1–5, and W = -B F, eq 41), so the picture is the pose and wrench that
 `ee_pose` / `ee_wrench` carry, not a second implementation.
 
 Stiffness ellipse: the translational force ellipse {K_tt u : |u| = 1} of the 2x2 block K_tt = K[:2, :2]
@@ -111,7 +111,7 @@ class ArmDrawer:
 
     def picture(self, lengths: Sequence[float], forces: Sequence[float]) -> ArmPicture:
         """The arm at limb lengths l [m] and forces F [N]; KinematicsError when no assembly has these lengths."""
-        # Sugar & Kumar 2002, eqs 1-5 (pose) and eq 41 (wrench), exactly as wrench_estimator computes them
+        # Sugar & Kumar 2002, eq 1–5 (pose) and eq 41 (wrench), exactly as wrench_estimator computes them
         forces = [float(v) for v in forces]
         pose, wrench = self._estimator.estimate([float(v) for v in lengths], forces)
         return self._compose(pose, wrench, forces)
@@ -191,7 +191,7 @@ def moment_arc(center: Sequence[float], moment: float, radius: float, radians_pe
 def is_reachable(config: ArmConfig, pose: Sequence[float], max_condition: float = DEFAULT_MAX_CONDITION,
                  fk: ForwardKinematics | None = None) -> bool:
     """The workspace map's rule at one pose: unloaded limbs within the stroke, home branch, cond B bounded."""
-    # as compliant_arm_control.design.workspace_map (Sugar & Kumar 2002, eqs 6 and 16-22), in plain floats
+    # as compliant_arm_control.design.workspace_map (Sugar & Kumar 2002, eq 6 and eq 16–22), in plain floats
     geometry, limbs = config.geometry, config.limbs
     fk = ForwardKinematics(geometry) if fk is None else fk
     x, y, theta = (float(v) for v in pose)

@@ -13,7 +13,7 @@ Each client has its own ROS context, node and executor thread, so several client
 its namespace) work side by side in one script. It talks to the stiffness_controller only through the
 suite's public interface: the parameter services (cartesian_stiffness, mode), the streamed topics
 (target_pose, target_wrench), controller_status (50 Hz) and stiffness_estimate. The pose and wrench of
-state() are computed from controller_status' limb lengths and forces (Sugar & Kumar 2002, eqs 1-5 and
+state() are computed from controller_status' limb lengths and forces (Sugar & Kumar 2002, eq 1–5 and
 eq 41), so the client never subscribes to a 1 kHz topic.
 """
 

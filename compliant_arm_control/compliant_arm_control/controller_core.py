@@ -89,7 +89,7 @@ class PoseWrenchEstimator:
         self, lengths: Sequence[float], forces: Sequence[float]
     ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
         """(pose, wrench); raises KinematicsError when no assembly has these lengths."""
-        # Sugar & Kumar 2002, eqs 1-5 (pose) and eq 41 (W_ext = -B F at rest)
+        # Sugar & Kumar 2002, eq 1–5 (pose) and eq 41 (W_ext = -B F at rest)
         pose = self._fk.solve(lengths[0], lengths[1], lengths[2])
         B = self._fk.transmission_rows(*pose)
         f0, f1, f2 = forces

@@ -1,8 +1,8 @@
 """Cartesian damping D beside K: joint damping, effective mass, damping ratio, and whether D is achievable.
 
 Damping is a velocity term in the actuator setpoints: eq 47 with f_des gaining -B^-1 D X' (X' = J l' =
-B^-T l', eqs 42 and 44), i.e. the joint law F - f_des = -k (l - l_o) - c l' with the joint damping
-c = B^-1 D B^-T (the damping analogue of eq 34). It is delivered through the 24 Hz servo (eqs 30-31),
+B^-T l', eq 42 and eq 44), i.e. the joint law F - f_des = -k (l - l_o) - c l' with the joint damping
+c = B^-1 D B^-T (the damping analogue of eq 34). It is delivered through the 24 Hz servo (eq 30–31),
 the spring K_act and the velocity filter, all of which lag; above some c the limbs' port impedance
 has a negative real part at some frequency (the arm is no longer passive) or the stroke / speed would
 saturate. docs/damping.md derives the limit; `check_damping_request` applies it and, like
@@ -45,7 +45,7 @@ def _matrix(value: Any, name: str) -> np.ndarray:
 
 def joint_damping(B: np.ndarray, D: np.ndarray) -> np.ndarray:
     """Joint damping c = B^-1 D B^-T [N s/m] realising Cartesian damping D (as k = B^-1 K B^-T)."""
-    # Sugar & Kumar 2002, eq 34 with D for K (from eqs 42-44: F = -c l' gives W = -B c B^T X')
+    # Sugar & Kumar 2002, eq 34 with D for K (from eq 42–44: F = -c l' gives W = -B c B^T X')
     return joint_stiffness(B, D)
 
 
@@ -54,11 +54,11 @@ def effective_mass(config: ArmConfig, pose: Sequence[float] | np.ndarray | None 
 
     The end effector is a rigid body (mass m_e, inertia I_e about the reference point, the arm's
     effector_mass / effector_inertia); each limb's end mass m1 is a point mass at its moving pivot
-    P_i = c + R(theta) p_i. Along the limb that is eq 28's m1 (the J^-T m1 J^-1 = B m1 B^T of eqs 42,
-    44); across it, it stands for the limb turning about its ground pivot, whose inertia the paper does
+    P_i = c + R(theta) p_i. Along the limb that is eq 28's m1 (the J^-T m1 J^-1 = B m1 B^T of eq 42,
+    eq 44); across it, it stands for the limb turning about its ground pivot, whose inertia the paper does
     not give. It is the mass the simulator integrates, so damping_ratio means the same ratio there.
     """
-    # Sugar & Kumar 2002, eqs 3-5 (P_i) and 42 (velocities)
+    # Sugar & Kumar 2002, eq 3–5 (P_i) and 42 (velocities)
     geometry = config.geometry
     x = geometry.home_pose if pose is None else np.asarray(pose, dtype=float)
     c, s = math.cos(x[2]), math.sin(x[2])
@@ -101,7 +101,7 @@ def inherent_damping(limbs: LimbParameters, k: np.ndarray, loop_delay: float = D
     the actuator trails the limb, so the spring's K_act - k share acts through a lag like a damper,
     and the bearings damp the k / K_act share the actuator does not follow. Re Z_k(j w) as w -> 0.
     """
-    # Sugar & Kumar 2002, eqs 28, 30 and 47 to first order in s
+    # Sugar & Kumar 2002, eq 28, eq 30 and eq 47 to first order in s
     kact = np.asarray(limbs.spring_stiffness, dtype=float)
     theta = limbs.servo_damping / limbs.servo_stiffness + loop_delay
     c0 = theta * (np.diag(kact) - k) + limbs.bearing_damping * k / kact[:, None]
@@ -117,12 +117,12 @@ def _frequency_terms(limbs: LimbParameters, frequencies_hz: np.ndarray, cutoff_h
     """The K- and c-independent factors of Z (cached: an update is validated in the control thread).
 
     Z(s) = -f / (s l) with f the limbs' force on their moving pivots (eq 28 left side) and
-    q = G e^{-s tau} q_des, q_des = l - K_act^-1 (k l + c H s l): the servo G of eqs 30-31, the loop
+    q = G e^{-s tau} q_des, q_des = l - K_act^-1 (k l + c H s l): the servo G of eq 30–31, the loop
     delay tau, the velocity filter H. Then Z = Z_k + diag(z_c) c with
     Z_k(s) = diag((K_act + b1 s) / s) ((1 - G e) I + G e K_act^-1 k) and z_c = (K_act + b1 s) G e H / K_act.
     Returns spring = (K_act + b1 s) / s (n, 3), G e (n,) and z_c (n, 3).
     """
-    # Sugar & Kumar 2002, eqs 28, 30-31 and 47 (with the damping term)
+    # Sugar & Kumar 2002, eq 28, eq 30–31 and eq 47 (with the damping term)
     kact = tuple(float(v) for v in limbs.spring_stiffness)
     key = (kact, limbs.bearing_damping, limbs.servo_mass, limbs.servo_damping, limbs.servo_stiffness,
            float(cutoff_hz), float(sample_period), float(loop_delay), frequencies_hz.tobytes())

@@ -1,4 +1,4 @@
-"""Design analysis: transmission determinant optimisation (000_ce02b1a2665016a5.txt sec 2.3-2.4),
+"""Design analysis: transmission determinant optimisation (Sugar & Kumar 2002, sec 2.3-2.4),
 the Fig 5 candidates, and workspace maps of det B and cond B.
 
 Fig 6 parameters per limb i: alpha_i, the limb direction; a_i and theta_i, the polar coordinates of its
@@ -24,7 +24,7 @@ def transmission_matrix_from_angles(
     alphas: Sequence[float], radii: Sequence[float], thetas: Sequence[float]
 ) -> np.ndarray:
     """B of the general planar mechanism from limb angles and moving-pivot polar coordinates."""
-    # 000_ce02b1a2665016a5.txt eq 6
+    # Sugar & Kumar 2002, eq 6
     al, a, th = (np.asarray(v, dtype=float) for v in (alphas, radii, thetas))
     return np.vstack([np.cos(al), np.sin(al), a * np.sin(al - th)])
 
@@ -33,10 +33,10 @@ def general_determinant(alphas: Sequence[float], radii: Sequence[float], thetas:
     """|B| of eq 6 in closed form: sum over limbs of a_i sin(alpha_i - theta_i) x sine of the other two.
 
     Eq 7 as printed pairs a_1 with the theta_3 factor (and so on round the indices); that is the same
-    number when the radii are equal, as everywhere the paper uses it (eqs 12, 16-18), but not otherwise.
+    number when the radii are equal, as everywhere the paper uses it (eq 12, eq 16–18), but not otherwise.
     Here each radius stays with its own limb, which is what expanding eq 6 gives.
     """
-    # 000_ce02b1a2665016a5.txt eq 7 (expansion of eq 6 along its moment row)
+    # Sugar & Kumar 2002, eq 7 (expansion of eq 6 along its moment row)
     (a1, a2, a3), (r1, r2, r3), (t1, t2, t3) = alphas, radii, thetas
     return (
         r3 * math.sin(a2 - a1) * math.sin(a3 - t3)
@@ -47,7 +47,7 @@ def general_determinant(alphas: Sequence[float], radii: Sequence[float], thetas:
 
 def optimal_thetas(alphas: Sequence[float]) -> np.ndarray:
     """Pivot angles theta_i that make every sin(alpha - theta) factor of eq 7 equal +-1 in its favour."""
-    # 000_ce02b1a2665016a5.txt eqs 8-10
+    # Sugar & Kumar 2002, eq 8–10
     a1, a2, a3 = alphas
     half = math.pi / 2
     t3 = a3 - math.copysign(half, math.sin(a2 - a1))  # eq 8
@@ -57,19 +57,19 @@ def optimal_thetas(alphas: Sequence[float]) -> np.ndarray:
 
 
 def reduced_determinant(alphas: Sequence[float], radii: Sequence[float]) -> float:
-    """Eq 7 once eqs 8-10 fix the thetas: a_3 sin(a2 - a1) + a_1 sin(a3 - a2) + a_2 sin(a1 - a3).
+    """Eq 7 once eq 8–10 fix the thetas: a_3 sin(a2 - a1) + a_1 sin(a3 - a2) + a_2 sin(a1 - a3).
 
     The paper prints a_1 sin(a2 - a1) + a_2 sin(a3 - a2) + a_3 sin(a1 - a3), inheriting eq 7's index
     slip; identical for equal radii (the case it solves).
     """
-    # 000_ce02b1a2665016a5.txt eq 11 (radii kept with their own limbs, see general_determinant)
+    # Sugar & Kumar 2002, eq 11 (radii kept with their own limbs, see general_determinant)
     (a1, a2, a3), (r1, r2, r3) = alphas, radii
     return r3 * math.sin(a2 - a1) + r1 * math.sin(a3 - a2) + r2 * math.sin(a1 - a3)
 
 
 def straight_effector_determinant(alphas: Sequence[float]) -> float:
     """Eq 7 with a_i = 1, theta = (0, 180, 180) deg: a straight end effector, limbs 2 and 3 at one pivot."""
-    # 000_ce02b1a2665016a5.txt eq 12
+    # Sugar & Kumar 2002, eq 12
     a1, a2, a3 = alphas
     return (
         math.sin(a1 - a2) * math.sin(a3) + math.sin(a3 - a2) * math.sin(a1) + math.sin(a3 - a1) * math.sin(a2)
@@ -97,7 +97,7 @@ def _multistart(objective, starts: int, seed: int) -> np.ndarray:
 
 def maximise_determinant(radii: Sequence[float] = (1.0, 1.0, 1.0), starts: int = 20, seed: int = 0) -> DeterminantOptimum:
     """Limb angles maximising eq 11 for given radii (equal radii: 120 deg apart, det = 3 sqrt(3)/2 a)."""
-    # 000_ce02b1a2665016a5.txt eqs 8-11
+    # Sugar & Kumar 2002, eq 8–11
     radii = tuple(float(r) for r in radii)
     alphas = _multistart(lambda a: reduced_determinant(a, radii), starts, seed)
     thetas = optimal_thetas(alphas)
@@ -105,12 +105,12 @@ def maximise_determinant(radii: Sequence[float] = (1.0, 1.0, 1.0), starts: int =
 
 
 def maximise_straight_effector_determinant(starts: int = 20, seed: int = 0) -> DeterminantOptimum:
-    """Limb angles maximising eq 12; the optimum value is 2, reached at (90, 225, 315) deg (eqs 13-15).
+    """Limb angles maximising eq 12; the optimum value is 2, reached at (90, 225, 315) deg (eq 13–15).
 
     With alpha_1 = 90 deg eq 12 reduces to 2 sin(alpha_3 - alpha_2), so every pair with
     alpha_3 - alpha_2 = 90 deg is optimal too: (90, 225, 315) is one point of a family of optima.
     """
-    # 000_ce02b1a2665016a5.txt eqs 12-15
+    # Sugar & Kumar 2002, eq 12–15
     alphas = _multistart(straight_effector_determinant, starts, seed)
     return DeterminantOptimum(alphas, np.array([0.0, math.pi, math.pi]), straight_effector_determinant(alphas))
 
@@ -123,7 +123,7 @@ def geometry_from_design(
     home_pose: Sequence[float] = (0.0, 0.0, 0.0),
 ) -> ArmGeometry:
     """ArmGeometry whose B at home_pose is eq 6 of these parameters (angles relative to the effector)."""
-    # 000_ce02b1a2665016a5.txt eq 6 (Fig 6)
+    # Sugar & Kumar 2002, eq 6 (Fig 6)
     al, a, th = (np.asarray(v, dtype=float) for v in (alphas, radii, thetas))
     lengths = np.broadcast_to(np.asarray(limb_lengths, dtype=float), (3,))
     body = a[:, None] * np.column_stack([np.cos(th), np.sin(th)])
@@ -138,7 +138,7 @@ def geometry_from_design(
 
 def equilateral_geometry(side: float = SQUARE_SIDE, limb_length: float = SQUARE_SIDE) -> ArmGeometry:
     """Eq 11 optimum: moving equilateral triangle of this side, limbs normal to the radii, 120 deg apart."""
-    # 000_ce02b1a2665016a5.txt eqs 8-11, Fig 6
+    # Sugar & Kumar 2002, eq 8–11, Fig 6
     thetas = np.radians([90.0, 210.0, 330.0])
     return geometry_from_design(thetas + math.pi / 2, [side / math.sqrt(3.0)] * 3, thetas, limb_length)
 
@@ -151,7 +151,7 @@ def straight_effector_geometry(
     The default (90, 45, 135) deg reverses limbs 2 and 3 of the paper's (90, 225, 315) deg so every
     ground pivot lies below the link; reversing a limb only flips the sign of its column of B.
     """
-    # 000_ce02b1a2665016a5.txt eqs 13-15
+    # Sugar & Kumar 2002, eq 13–15
     return geometry_from_design(np.radians(alphas_deg), [side / 2] * 3, [0.0, math.pi, math.pi], limb_length)
 
 
@@ -183,7 +183,7 @@ def fig5_comparison(side: float = SQUARE_SIDE) -> Fig5Comparison:
     instead the ratio would be 3 sqrt(3)/(2 sqrt(2)) = 1.84; the straight-link optimum gives sqrt(2).
     The paper's "1.7 times as large" depends on limb lengths it does not give and is not derived here.
     """
-    # 000_ce02b1a2665016a5.txt sec 2.3, eqs 11-16
+    # Sugar & Kumar 2002, sec 2.3, eq 11–16
     built = ArmGeometry.square(side)
 
     def det_at_home(geometry: ArmGeometry) -> float:
@@ -211,7 +211,7 @@ def workspace_map(
     Reachable: every limb's actuator position with unloaded springs, r = l - d, lies within the stroke;
     the pose is on the home assembly branch (the mechanism cannot fold over); cond B <= max_condition.
     """
-    # 000_ce02b1a2665016a5.txt eqs 6, 7 and 16-22 on a grid
+    # Sugar & Kumar 2002, eq 6, eq 7 and eq 16–22 on a grid
     geometry, limbs = config.geometry, config.limbs
     gx, gy = np.meshgrid(np.asarray(xs, dtype=float), np.asarray(ys, dtype=float))
     c, s = math.cos(theta), math.sin(theta)

@@ -1,6 +1,6 @@
 """The impedance law: eq 47's stiffness setpoints plus the damping term, f_des gaining -B^-1 D X'.
 
-With X' = J l' = B^-T l' (eqs 42, 44) the damping force in the limbs is -B^-1 D B^-T l' = -c l', and
+With X' = J l' = B^-T l' (eq 42, eq 44) the damping force in the limbs is -B^-1 D B^-T l' = -c l', and
 eq 47 turns it into the setpoint offset Delta r = -K_act^-1 c l'. Like the preload f_des = B^-1 w of
 eq 47, c is evaluated once at the home pose (the equilibrium the stiffness acts about), so the 1 kHz
 cycle adds exactly the velocity filter and one 3x3 matrix-vector product; D holds exactly at home and

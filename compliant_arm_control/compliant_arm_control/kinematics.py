@@ -1,7 +1,7 @@
-"""Inverse and forward kinematics of the planar 3-limb parallel arm (000_ce02b1a2665016a5.txt sec 2.2).
+"""Inverse and forward kinematics of the planar 3-limb parallel arm (Sugar & Kumar 2002, sec 2.2).
 
 Pose X = (x, y, theta): reference point in `arm_base` and direction of the moving link.  Limb length
-l_i = |P_i - G_i| with P_i = c + R(theta) p_i.  Forward kinematics is closed form (eqs 1-5, two circle
+l_i = |P_i - G_i| with P_i = c + R(theta) p_i.  Forward kinematics is closed form (eq 1–5, two circle
 intersections) when two limbs share a moving pivot, and Newton on the inverse kinematics otherwise.
 """
 
@@ -56,8 +56,8 @@ def moving_pivot_positions(geometry: ArmGeometry, pose: Sequence[float] | np.nda
 
 
 def inverse_kinematics(geometry: ArmGeometry, pose: Sequence[float] | np.ndarray) -> np.ndarray:
-    """Limb lengths l_i = |P_i - G_i| [m] at pose X (the inverse of eqs 1-5)."""
-    # 000_ce02b1a2665016a5.txt eqs 3-5 inverted
+    """Limb lengths l_i = |P_i - G_i| [m] at pose X (the inverse of eq 1–5)."""
+    # Sugar & Kumar 2002, eq 3–5 inverted
     return np.linalg.norm(moving_pivot_positions(geometry, pose) - geometry.ground_pivots, axis=1)
 
 
@@ -168,7 +168,7 @@ class ForwardKinematics:
 
     def transmission_rows(self, x: float, y: float, theta: float) -> tuple[tuple[float, float, float], ...]:
         """B at pose as rows of plain floats: column i = [u_i; (P_i - c) x u_i] (unrolled for speed)."""
-        # 000_ce02b1a2665016a5.txt eq 6 (eqs 35-40 for the built arm)
+        # Sugar & Kumar 2002, eq 6 (eq 35–40 for the built arm)
         c, s = math.cos(theta), math.sin(theta)
         (b0x, b0y), (b1x, b1y), (b2x, b2y) = self._body
         (g0x, g0y), (g1x, g1y), (g2x, g2y) = self._ground
@@ -204,7 +204,7 @@ class ForwardKinematics:
         ax: float, ay: float, ra: float, bx: float, by: float, rb: float, side: float
     ) -> tuple[float, float] | None:
         """Point at distance ra from A and rb from B on the given side of A->B, None if none exists."""
-        # 000_ce02b1a2665016a5.txt eqs 1-4 (inside angles by the law of cosines, any quadrant)
+        # Sugar & Kumar 2002, eq 1–4 (inside angles by the law of cosines, any quadrant)
         dx, dy = bx - ax, by - ay
         d = math.hypot(dx, dy)
         if ra + rb < d - TRIANGLE_TOLERANCE or abs(ra - rb) > d + TRIANGLE_TOLERANCE:
@@ -244,7 +244,7 @@ class ForwardKinematics:
     def _closed_form(
         self, lengths: Sequence[float], branch: tuple[float, float], theta_ref: float
     ) -> tuple[float, float, float]:
-        # 000_ce02b1a2665016a5.txt eqs 1-5 generalised to any pivots and quadrant
+        # Sugar & Kumar 2002, eq 1–5 generalised to any pivots and quadrant
         i, j, k = self._plan
         (gix, giy), (gjx, gjy), (gkx, gky) = self._ground[i], self._ground[j], self._ground[k]
         p = self._intersect(gix, giy, lengths[i], gjx, gjy, lengths[j], branch[0])
@@ -255,7 +255,7 @@ class ForwardKinematics:
         if q is None:
             raise self._triangle_error(lengths, p)
         qx, qy = q
-        # 000_ce02b1a2665016a5.txt eq 5 (theta = direction of the moving link; reference point from P)
+        # Sugar & Kumar 2002, eq 5 (theta = direction of the moving link; reference point from P)
         theta = _wrap_near(math.atan2(qy - py, qx - px) - self._link_angle, theta_ref)
         c, s = math.cos(theta), math.sin(theta)
         sx, sy = self._body[i]
@@ -335,7 +335,7 @@ def forward_kinematics(
     geometry: ArmGeometry, lengths: Sequence[float] | np.ndarray, guess: Sequence[float] | np.ndarray | None = None
 ) -> np.ndarray:
     """Pose X = (x, y, theta) from limb lengths, on the assembly branch of guess (default home)."""
-    # 000_ce02b1a2665016a5.txt eqs 1-5
+    # Sugar & Kumar 2002, eq 1–5
     return _solver(geometry)(lengths, guess)
 
 

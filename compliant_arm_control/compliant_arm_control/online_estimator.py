@@ -2,7 +2,7 @@
 
 Over a sliding window, regress the wrench change on the displacement about the window mean,
 dW = K dX (+ D dXdot), by least squares per wrench component, as the paper's experiments estimate the
-actual stiffness (000_ce02b1a2665016a5.txt sec 3.3, Table 1). Standard errors are autocorrelation-robust:
+actual stiffness (Sugar & Kumar 2002, sec 3.3, Table 1). Standard errors are autocorrelation-robust:
 residuals of 1 kHz samples are strongly correlated (the arm moves slowly against them), and the iid formula
 sigma^2 (A^T A)^-1 claimed errors about 6 times smaller than the spread of estimates over disjoint windows.
 They use the Newey-West (Bartlett-kernel) long-run variance with Andrews' AR(1) plug-in bandwidth, the
@@ -80,7 +80,7 @@ def fit_stiffness(
     fit_damping: bool = False,
 ) -> StiffnessFit:
     """Least-squares K (and D) from samples t (n,), X (n, 3) poses, W (n, 3) external wrenches."""
-    # 000_ce02b1a2665016a5.txt eq 33 (dW = K dX), fitted as in sec 3.3
+    # Sugar & Kumar 2002, eq 33 (dW = K dX), fitted as in sec 3.3
     t = np.asarray(t, dtype=float)
     X = np.asarray(X, dtype=float)
     W = np.asarray(W, dtype=float)

@@ -79,7 +79,7 @@ def measured_actuator_positions(
     lengths: Sequence[float], forces: Sequence[float], spring_stiffness: Sequence[float], free_length: Sequence[float]
 ) -> tuple[float, float, float]:
     """Actuator positions r = l - d + F / K_act implied by a measured state."""
-    # 000_ce02b1a2665016a5.txt eq 23 solved for r
+    # Sugar & Kumar 2002, eq 23 solved for r
     return tuple(
         lengths[i] - free_length[i] + forces[i] / spring_stiffness[i] for i in range(3)
     )  # type: ignore[return-value]

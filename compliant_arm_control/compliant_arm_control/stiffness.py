@@ -1,4 +1,4 @@
-"""Stiffness mapping and the stiffness control law of the arm (000_ce02b1a2665016a5.txt sec 3.1-3.2).
+"""Stiffness mapping and the stiffness control law of the arm (Sugar & Kumar 2002, sec 3.1-3.2).
 
 Conventions: Delta W_ext = K Delta X, Delta l = B^T Delta X, limb forces F = -K_act (l - r - d) (eq 23,
 positive when the spring is compressed), at rest W_ext = -B F; so with the motors still
@@ -52,7 +52,7 @@ def _vector(value: Any, name: str) -> np.ndarray:
 
 def joint_stiffness(B: np.ndarray, K: np.ndarray) -> np.ndarray:
     """Joint stiffness k = B^-1 K B^-T [N/m] realising Cartesian stiffness K."""
-    # 000_ce02b1a2665016a5.txt eq 34
+    # Sugar & Kumar 2002, eq 34
     B, K = _matrix(B, "B"), _matrix(K, "K")
     left = np.linalg.solve(B, K)  # B^-1 K
     return np.linalg.solve(B, left.T).T  # (B^-1 (B^-1 K)^T)^T = B^-1 K B^-T
@@ -60,7 +60,7 @@ def joint_stiffness(B: np.ndarray, K: np.ndarray) -> np.ndarray:
 
 def cartesian_stiffness(B: np.ndarray, k: np.ndarray) -> np.ndarray:
     """Cartesian stiffness K = B k B^T of joint stiffness k."""
-    # 000_ce02b1a2665016a5.txt eqs 34 and 43-44 (K = J^-T k J^-1 with J = B^-T)
+    # Sugar & Kumar 2002, eq 34 and eq 43–44 (K = J^-T k J^-1 with J = B^-T)
     B, k = _matrix(B, "B"), _matrix(k, "k")
     return B @ k @ B.T
 
@@ -73,7 +73,7 @@ def passive_stiffness(B: np.ndarray, spring_stiffness: Sequence[float] | np.ndar
     Kxt = +222.4 N/rad and Kyt = -222.4 N/rad where the paper prints -222.4 and 1112 N/rad; the
     paper's matrix has a negative eigenvalue, so no mechanism produces it (a typo in the paper).
     """
-    # 000_ce02b1a2665016a5.txt eq 34 with k = diag(K_act); sec 3.3 nominal stiffness table
+    # Sugar & Kumar 2002, eq 34 with k = diag(K_act); sec 3.3 nominal stiffness table
     B = _matrix(B, "B")
     return (B * _vector(spring_stiffness, "spring_stiffness")) @ B.T
 
@@ -85,7 +85,7 @@ def limb_forces(
     free_length: Sequence[float] | np.ndarray,
 ) -> np.ndarray:
     """Limb forces F = -K_act (l - r - d) [N], positive when the spring is compressed."""
-    # 000_ce02b1a2665016a5.txt eqs 23 and 45
+    # Sugar & Kumar 2002, eq 23 and eq 45
     return -np.asarray(spring_stiffness, dtype=float) * (
         np.asarray(lengths, dtype=float) - np.asarray(actuator_positions, dtype=float) - np.asarray(free_length, dtype=float)
     )
@@ -100,7 +100,7 @@ def single_limb_setpoint(
     l_o: float = 0.0,
 ) -> float:
     """Actuator position r_des giving one limb the law F = -k_des (l - l_o) + f_des."""
-    # 000_ce02b1a2665016a5.txt eq 25
+    # Sugar & Kumar 2002, eq 25
     return (f_des + k_des * l_o + l * (k_act - k_des) - k_act * d) / k_act
 
 
@@ -113,7 +113,7 @@ def actuator_setpoints(
     l_home: Sequence[float] | np.ndarray,
 ) -> np.ndarray:
     """r_des = K_act^-1 (f_des + (K_act - k) l + k l_o - K_act d), so that F - f_des = -k (l - l_o)."""
-    # 000_ce02b1a2665016a5.txt eq 47 (from eqs 45-46)
+    # Sugar & Kumar 2002, eq 47 (from eq 45–46)
     k = _matrix(k, "k")
     length, kact = np.asarray(lengths, dtype=float), _vector(spring_stiffness, "spring_stiffness")
     d, f, lo = np.asarray(free_length, dtype=float), np.asarray(f_des, dtype=float), np.asarray(l_home, dtype=float)
@@ -122,13 +122,13 @@ def actuator_setpoints(
 
 def external_wrench(B: np.ndarray, F: Sequence[float] | np.ndarray) -> np.ndarray:
     """External wrench on the end effector at rest, W_ext = -B F (what a F/T sensor would read)."""
-    # 000_ce02b1a2665016a5.txt eq 41 (the environment balances the limbs' wrench B F)
+    # Sugar & Kumar 2002, eq 41 (the environment balances the limbs' wrench B F)
     return -_matrix(B, "B") @ np.asarray(F, dtype=float)
 
 
 def limb_forces_for_wrench(B: np.ndarray, wrench_on_effector: Sequence[float] | np.ndarray) -> np.ndarray:
     """Limb forces F whose combined wrench on the end effector is the given one: F = B^-1 W."""
-    # 000_ce02b1a2665016a5.txt eq 41 inverted
+    # Sugar & Kumar 2002, eq 41 inverted
     return np.linalg.solve(_matrix(B, "B"), np.asarray(wrench_on_effector, dtype=float))
 
 
@@ -165,7 +165,7 @@ def check_stiffness_request(
 
     Checks: 9 finite values; symmetric within symmetry_tolerance (relative to sqrt(K_ii K_jj));
     positive definite; pose not singular; each limb's joint stiffness k_ii <= K_act_i (a limb can only
-    obtain force-deflection slopes below its spring's, 000_ce02b1a2665016a5.txt sec 3.1); and the
+    obtain force-deflection slopes below its spring's, Sugar & Kumar 2002, sec 3.1); and the
     actuator motion Delta r = (I - K_act^-1 k) B^T Delta X for every Delta X in the box +-envelope
     [m, m, rad] (plus the preload offset, limb forces `preload` [N]) stays within the stroke.
     Eigenvalues of K_act^-1/2 k K_act^-1/2 above 1 mean the arm is not passive in every direction;
@@ -173,7 +173,7 @@ def check_stiffness_request(
     `kinematics` (a ForwardKinematics of config.geometry) computes B and the limb lengths in plain
     floats: the controller validates every parameter update in its control thread.
     """
-    # 000_ce02b1a2665016a5.txt eqs 34 and 47
+    # Sugar & Kumar 2002, eq 34 and eq 47
     try:
         values = np.asarray(K, dtype=float)
     except (TypeError, ValueError):
@@ -326,7 +326,7 @@ def _as_rows(K: Any) -> tuple[tuple[float, float, float], ...]:
 
 
 class StiffnessLaw:
-    """The per-cycle control math in plain floats: FK, B, k = B^-1 K B^-T, r_des (eqs 1-5, 6, 34, 47).
+    """The per-cycle control math in plain floats: FK, B, k = B^-1 K B^-T, r_des (eq 1–5, eq 6, eq 34, eq 47).
 
     `setpoints(lengths, K, f_des, l_home) -> (r_des, k, B, pose)` with r_des and pose 3-tuples and
     k, B tuples of 3 rows.  K is 3x3 or 9 row-major values (any sequence or ndarray).  Raises
@@ -348,7 +348,7 @@ class StiffnessLaw:
         self, lengths: Sequence[float], K: Any, f_des: Sequence[float], l_home: Sequence[float]
     ) -> tuple[tuple[float, ...], tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...], tuple[float, ...]]:
         """Actuator setpoints r_des for limb lengths under Cartesian stiffness K about l_home."""
-        # 000_ce02b1a2665016a5.txt eqs 34 and 47
+        # Sugar & Kumar 2002, eq 34 and eq 47
         l1, l2, l3 = float(lengths[0]), float(lengths[1]), float(lengths[2])
         pose = self.fk.solve(l1, l2, l3)
         B = self.fk.transmission_rows(*pose)

@@ -1,7 +1,7 @@
 """Force transmission matrix B of the arm, its Jacobian, determinant, conditioning and singularities.
 
 Column i of B is the unit wrench of limb i on the end effector about the reference point c,
-[u_i; (P_i - c) x u_i], so the limbs' wrench is B F (000_ce02b1a2665016a5.txt eq 41), limb length rates
+[u_i; (P_i - c) x u_i], so the limbs' wrench is B F (Sugar & Kumar 2002, eq 41), limb length rates
 are B^T times the end-effector twist, and the Jacobian is J = B^-T (eq 44).
 """
 
@@ -24,7 +24,7 @@ class SingularityError(KinematicsError):
 
 def force_transmission_matrix(geometry: ArmGeometry, pose: Sequence[float] | np.ndarray) -> np.ndarray:
     """B (3, 3): column i = [cos a_i, sin a_i, (P_i - c) x u_i]; limbs' wrench = B @ F."""
-    # 000_ce02b1a2665016a5.txt eq 6 (eqs 35-40 for the built arm)
+    # Sugar & Kumar 2002, eq 6 (eq 35–40 for the built arm)
     x = as_pose(pose)
     u = limb_unit_vectors(geometry, x)
     arm = moving_pivot_positions(geometry, x) - x[:2]
@@ -34,13 +34,13 @@ def force_transmission_matrix(geometry: ArmGeometry, pose: Sequence[float] | np.
 
 def limbs_wrench(B: np.ndarray, forces: Sequence[float] | np.ndarray) -> np.ndarray:
     """Wrench (Fx, Fy, M about c) the limbs exert on the end effector: B @ F."""
-    # 000_ce02b1a2665016a5.txt eq 41
+    # Sugar & Kumar 2002, eq 41
     return np.asarray(B, dtype=float) @ np.asarray(forces, dtype=float)
 
 
 def jacobian(geometry: ArmGeometry, pose: Sequence[float] | np.ndarray, max_condition: float = 1e12) -> np.ndarray:
     """J with (vx, vy, omega) = J dl/dt, J = B^-T; SingularityError above max_condition."""
-    # 000_ce02b1a2665016a5.txt eqs 42 and 44
+    # Sugar & Kumar 2002, eq 42 and eq 44
     B = force_transmission_matrix(geometry, pose)
     check_singularity(B, max_condition)
     return np.linalg.inv(B).T
@@ -48,7 +48,7 @@ def jacobian(geometry: ArmGeometry, pose: Sequence[float] | np.ndarray, max_cond
 
 def transmission_determinant(B: np.ndarray) -> float:
     """det B, the transmission quality index (units of m for the paper's B)."""
-    # 000_ce02b1a2665016a5.txt eq 7 (eq 16 for the built arm)
+    # Sugar & Kumar 2002, eq 7 (eq 16 for the built arm)
     return float(np.linalg.det(np.asarray(B, dtype=float)))
 
 
@@ -68,7 +68,7 @@ def condition_number(B: np.ndarray, length_scale: float = 1.0) -> float:
 
 def singular_motion(B: np.ndarray) -> tuple[np.ndarray, str]:
     """The end-effector twist B^T leaves (closest to) unchanged, and what it means geometrically."""
-    # 000_ce02b1a2665016a5.txt eqs 19-22: all limbs parallel (eq 20) or limb lines through one point
+    # Sugar & Kumar 2002, eq 19–22: all limbs parallel (eq 20) or limb lines through one point
     # (eq 21: limb 1 along the moving link, through P2 where limbs 2 and 3 meet; eq 22: limbs 2, 3 aligned)
     _, _, vt = np.linalg.svd(np.asarray(B, dtype=float).T)
     twist = vt[-1]
@@ -81,13 +81,13 @@ def singular_motion(B: np.ndarray) -> tuple[np.ndarray, str]:
     cx, cy = -vy / omega, vx / omega  # point of the end effector that stays still: v + w z x r = 0
     return twist, (
         f"the three limb lines (nearly) meet at ({cx:.4g} m, {cy:.4g} m) from the reference point: the end "
-        "effector can turn about it without changing any limb length (eqs 21-22)"
+        "effector can turn about it without changing any limb length (eq 21–22)"
     )
 
 
 def check_singularity(B: np.ndarray, max_condition: float = DEFAULT_MAX_CONDITION) -> float:
     """Return cond(B); raise SingularityError naming the degenerate motion when it exceeds max_condition."""
-    # 000_ce02b1a2665016a5.txt eqs 19-22
+    # Sugar & Kumar 2002, eq 19–22
     B = np.asarray(B, dtype=float)
     if B.shape != (3, 3):
         raise ValueError(f"B must be 3x3, got shape {B.shape}")

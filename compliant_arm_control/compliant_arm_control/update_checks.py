@@ -57,7 +57,7 @@ class HomePoseChecker:
     def check(self, pose: Sequence[float]) -> str | None:
         """Why `pose` (3 finite numbers) cannot be the home pose, or None; every failed rule is named."""
         x, y, theta = (float(v) for v in pose)
-        lengths = self._fk.lengths(x, y, theta)  # Sugar & Kumar 2002, eqs 3-5 inverted
+        lengths = self._fk.lengths(x, y, theta)  # Sugar & Kumar 2002, eq 3–5 inverted
         problems = [
             p for p in (
                 self._singularity(x, y, theta, lengths),
@@ -94,7 +94,7 @@ class HomePoseChecker:
 
     def _assembly(self, x: float, y: float, theta: float, lengths) -> str | None:
         try:
-            # the branch the loop solves, from home (no warm start moved: Sugar & Kumar 2002, eqs 1-5)
+            # the branch the loop solves, from home (no warm start moved: Sugar & Kumar 2002, eq 1–5)
             found = [float(v) for v in self._fk(lengths)]
         except KinematicsError as exc:
             return f"no assembly of the arm reaches it ({exc})"

@@ -1,4 +1,4 @@
-# wrench_estimator: limb_states -> ee_pose (forward kinematics, eqs 1-5) and ee_wrench (-B F, eq 41).
+# wrench_estimator: limb_states -> ee_pose (forward kinematics, eq 1–5) and ee_wrench (-B F, eq 41).
 # Load after arm.yaml (shared geometry and limb constants).
 /**/wrench_estimator:
   ros__parameters:

@@ -23,7 +23,7 @@ HOME = CONFIG.geometry.home_pose
 K_ACT = CONFIG.limbs.spring_stiffness
 D = CONFIG.limbs.free_length
 
-# Table 1 desired matrices (000_ce02b1a2665016a5.txt) in SI: N/cm x100, N (= N/rad) as is, N cm/rad / 100.
+# Table 1 desired matrices (Sugar & Kumar 2002) in SI: N/cm x100, N (= N/rad) as is, N cm/rad / 100.
 TABLE1 = [
     np.diag([175.0, 350.0, 22.6]),
     np.array([[525.0, 175.0, 22.2], [175.0, 1751.0, 111.0], [22.2, 111.0, 113.0]]),
@@ -60,7 +60,7 @@ def steady_wrench(core, pose, t, stamp):
 
 def test_default_stiffness_is_the_motors_still_stiffness_of_the_paper():
     K = np.reshape(default_parameters(CONFIG)["cartesian_stiffness"], (3, 3))
-    # 000_ce02b1a2665016a5.txt sec 3.3 nominal table: Kxx 8.756 N/cm, Kyy 43.78 N/cm, Kxy -8.756, Ktt 28240 N cm/rad
+    # Sugar & Kumar 2002, sec 3.3 nominal table: Kxx 8.756 N/cm, Kyy 43.78 N/cm, Kxy -8.756, Ktt 28240 N cm/rad
     assert K[0, 0] == pytest.approx(875.6, rel=1e-3)
     assert K[1, 1] == pytest.approx(4378.0, rel=1e-3)
     assert K[0, 1] == pytest.approx(-875.6, rel=1e-3)
@@ -75,7 +75,7 @@ def test_motors_still_stiffness_gives_zero_setpoints_at_home():
 
 @pytest.mark.parametrize("K", TABLE1, ids=["table1_exp1", "table1_exp2", "table1_exp3"])
 def test_closed_loop_static_stiffness_matches_the_request(K):
-    """Central differences of the steady external wrench over small displacements reproduce K (eqs 34, 47)."""
+    """Central differences of the steady external wrench over small displacements reproduce K (eq 34, eq 47)."""
     core = settled_core(K)
     h = np.array([1e-4, 1e-4, 1e-4])
     measured = np.zeros((3, 3))
@@ -106,7 +106,7 @@ def test_single_limb_mode_gives_each_limb_its_own_spring_law():
     l = l0 + np.array([0.003, -0.002, 0.001])
     out = core.step(l.tolist(), [0.0, 0.0, 0.0], _ns(1.0), 1.0)
     F = limb_forces(l, out.setpoints, K_ACT, D)
-    # 000_ce02b1a2665016a5.txt eq 24 with f_des = 0: F = -K_des (l - l_o)
+    # Sugar & Kumar 2002, eq 24 with f_des = 0: F = -K_des (l - l_o)
     np.testing.assert_allclose(F, -np.array(k) * (l - l0), rtol=1e-9, atol=1e-9)
 
 

@@ -2,7 +2,7 @@
 bit-identical; nothing a caller sends raises; an accepted home pose gives the loop its lengths.
 
 Poses are checked against limb lengths worked out here by hand from the square arm's pivots
-(Sugar & Kumar 2002, Fig. 4 and eqs 3-5), not by the kinematics the core runs.
+(Sugar & Kumar 2002, Fig. 4 and eq 3–5), not by the kinematics the core runs.
 """
 
 import dataclasses

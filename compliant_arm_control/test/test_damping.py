@@ -1,7 +1,7 @@
 """Cartesian damping: joint damping, effective mass, damping ratio, and the achievable (passive) limit.
 
 The limit is checked against an independent model: one series-elastic limb (m1, b1, K_act, the servo of
-eqs 30-31, a continuous first-order filter and a Pade delay) written as polynomials here, its poles
+eq 30–31, a continuous first-order filter and a Pade delay) written as polynomials here, its poles
 coupled to passive environments computed with numpy.
 """
 

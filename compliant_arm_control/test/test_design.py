@@ -1,4 +1,4 @@
-"""Determinant optimisation (eqs 7-16), the Fig 5 ratio and workspace maps."""
+"""Determinant optimisation (eq 7–16), the Fig 5 ratio and workspace maps."""
 
 import math
 
@@ -94,7 +94,7 @@ def test_unequal_radii_optimum_is_stationary_and_beats_a_grid():
 
 
 def test_straight_effector_optimum_equals_paper_solution():
-    paper = np.radians([90.0, 225.0, 315.0])  # eqs 13-15
+    paper = np.radians([90.0, 225.0, 315.0])  # eq 13–15
     assert straight_effector_determinant(paper) == pytest.approx(2.0)
     optimum = maximise_straight_effector_determinant()
     assert optimum.determinant == pytest.approx(straight_effector_determinant(paper), abs=1e-9)

@@ -3,11 +3,11 @@
 limb_driver holds the arm clamped at a known pose, so the limb lengths are constant and the setpoints
 the controller reports on controller_status are those of its law at that pose. They are checked
 against the paper's closed forms computed in this file from the square arm's pivots (Sugar & Kumar
-2002, Fig. 4, eqs 3-6, 25, 41, 47) with plain numpy, never through the classes the node runs:
+2002, Fig. 4, eq 3–6, eq 25, eq 41, eq 47) with plain numpy, never through the classes the node runs:
 - passive: r = 0;
 - single_limb with joint_stiffness k: r_i = (k_i l_oi + (K_act - k_i) l_i - K_act d_i) / K_act (eq 25);
-- cartesian_stiffness about a new home_pose: r = l - d - K_act^-1 k (l - l_o), k = B^-1 K B^-T (eqs 34, 47);
-- force with preload_wrench w: the same plus K_act^-1 f_des, f_des = B_home^-1 w (eqs 41, 47);
+- cartesian_stiffness about a new home_pose: r = l - d - K_act^-1 k (l - l_o), k = B^-1 K B^-T (eq 34, eq 47);
+- force with preload_wrench w: the same plus K_act^-1 f_des, f_des = B_home^-1 w (eq 41, eq 47);
 - max_condition_number below cond(B) at the pose: status says near-singular, stiffer K refused;
 - stiffness_ramp_time: the applied K moves linearly from the old to the new K over that time.
 """
@@ -151,7 +151,7 @@ def test_each_mode_gives_the_papers_setpoints_at_a_clamped_pose(controller):
     np.testing.assert_allclose(s.actuator_setpoints, expected, rtol=0, atol=SETPOINT_ATOL)
     np.testing.assert_allclose(np.reshape(s.joint_stiffness, (3, 3)), k_joint, rtol=1e-4, atol=1e-5 * np.abs(k_joint).max())
 
-    # force: the preload wrench at home on top, f_des = B_home^-1 w (eqs 41, 47)
+    # force: the preload wrench at home on top, f_des = B_home^-1 w (eq 41, eq 47)
     w = np.array([2.0, -5.0, 0.3])
     assert controller.set(mode="force", preload_wrench=w.tolist())[0]
     s = controller.settled()

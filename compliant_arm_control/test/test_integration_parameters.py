@@ -360,7 +360,7 @@ def test_stale_input_holds_the_actuators_and_reports_error(suite):
 
 def _actuator_positions(raw: bytes) -> np.ndarray:
     """Where the actuators are, from one limb state: r = l - d + F / K_act (eq 23 solved for r)."""
-    # 000_ce02b1a2665016a5.txt eq 23
+    # Sugar & Kumar 2002, eq 23
     msg = _joint_state(raw)
     return np.array(msg.position) - LIMBS.free_length + np.array(msg.effort) / LIMBS.spring_stiffness
 

@@ -137,7 +137,7 @@ def test_status_and_estimate_messages_carry_the_controlled_stiffness(suite):
     np.testing.assert_allclose(b.limb_forces, 0.0, atol=0.05)
     np.testing.assert_allclose(b.actuator_setpoints, 0.0, atol=2e-5)
     B = force_transmission_matrix(ARM.geometry, HOME)
-    # 000_ce02b1a2665016a5.txt eq 34 at (very nearly) home
+    # Sugar & Kumar 2002, eq 34 at (very nearly) home
     np.testing.assert_allclose(np.reshape(b.joint_stiffness, (3, 3)), joint_stiffness(B, K1), rtol=1e-3, atol=1e-2)
     assert b.condition_number == pytest.approx(condition_number(B), rel=1e-3)
     rate = (b.cycles - a.cycles) / ((_ns(b) - _ns(a)) * 1e-9)

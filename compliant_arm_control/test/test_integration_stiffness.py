@@ -1,6 +1,6 @@
 """The paper's claim, measured over ROS: limb_driver (free mode) + wrench_estimator + stiffness_controller
 as separate processes hold each desired K of Table 1, i.e. a step of external wrench ΔW on
-`sim/external_wrench` moves the end effector by ΔX = K⁻¹ΔW (000_ce02b1a2665016a5.txt eq 33, sec 4).
+`sim/external_wrench` moves the end effector by ΔX = K⁻¹ΔW (Sugar & Kumar 2002, eq 33, sec 4).
 
 One process group serves all three matrices: K is changed at runtime through the parameter service,
 as a user would. ΔX comes from the simulator's ground truth `sim/ee_pose`; the wrench_estimator's

@@ -1,4 +1,4 @@
-"""Forward and inverse kinematics against the paper's eqs 1-5 and round trips in every quadrant."""
+"""Forward and inverse kinematics against the paper's eq 1–5 and round trips in every quadrant."""
 
 import math
 

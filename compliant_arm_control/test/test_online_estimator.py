@@ -9,7 +9,7 @@ from compliant_arm_control.online_estimator import (
     fit_stiffness,
 )
 
-# Table 1 experiment 2 desired stiffness in SI (000_ce02b1a2665016a5.txt)
+# Table 1 experiment 2 desired stiffness in SI (Sugar & Kumar 2002)
 K_TRUE = np.array([[525.0, 175.0, 22.2], [175.0, 1751.0, 111.0], [22.2, 111.0, 113.0]])
 X0 = np.array([0.254, 0.508, 0.0])
 W0 = np.array([0.5, -1.0, 0.05])

@@ -1,4 +1,4 @@
-"""Stiffness mapping (eq 34), control laws (eqs 25, 47), the paper's nominal table and Table 1."""
+"""Stiffness mapping (eq 34), control laws (eq 25, eq 47), the paper's nominal table and Table 1."""
 
 import math
 import re

@@ -1,4 +1,4 @@
-"""B matrix against eqs 35-40, J = B^-T against finite differences, determinant and singularities."""
+"""B matrix against eq 35–40, J = B^-T against finite differences, determinant and singularities."""
 
 import math
 

@@ -1,6 +1,6 @@
 # A Cartesian stiffness command or record: the arm should behave as dW = K dX about home_pose,
 # where W is the external wrench on the end effector (arm_base frame, reference point) and
-# X = (x, y, theta) its pose (000_ce02b1a2665016a5.txt eq 33).
+# X = (x, y, theta) its pose (Sugar & Kumar 2002, eq 33).
 
 std_msgs/Header header
 

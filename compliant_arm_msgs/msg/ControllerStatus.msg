@@ -1,4 +1,4 @@
-# Status of the Cartesian stiffness controller (000_ce02b1a2665016a5.txt section 3.2), published
+# Status of the Cartesian stiffness controller (Sugar & Kumar 2002, section 3.2), published
 # at a lower rate than the control loop.
 
 std_msgs/Header header

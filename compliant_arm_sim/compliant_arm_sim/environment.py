@@ -4,7 +4,7 @@ Modes (ENVIRONMENT_MODES), switchable at run time; each starts when entered (`en
 and ramps begin from the pose the end effector has at that moment:
 - free: nothing but the external wrench input.
 - clamped: the end effector is fixed at a pose (where it is on entry, or clamp.pose) — the set-up of the
-  paper's one-limb force-control bandwidth (000_ce02b1a2665016a5.txt sec 4: 24 Hz with the end effector
+  paper's one-limb force-control bandwidth (Sugar & Kumar 2002, sec 4: 24 Hz with the end effector
   fixed). Kinematic: the simulator does not integrate the mechanism, the clamp takes any wrench.
 - contact: a flat frictionless wall (a point on it and its normal pointing to the free side, arm_base)
   pushing on contact points of the end effector (end-effector frame) with a unilateral spring-damper

@@ -13,21 +13,21 @@ import numpy as np
 
 def spring_force(length: float, actuator_position: float, spring_stiffness: float, free_length: float) -> float:
     """F = -K_act (l - r - d), positive when compressed."""
-    # 000_ce02b1a2665016a5.txt eq 23
+    # Sugar & Kumar 2002, eq 23
     return -spring_stiffness * (length - actuator_position - free_length)
 
 
 def limb_end_force(length: float, length_rate: float, actuator_position: float, actuator_velocity: float,
                    spring_stiffness: float, free_length: float, bearing_damping: float) -> float:
     """Force on the moving pivot along the limb: -K_act (l - q) - b1 (l' - q'), the left side of eq 28."""
-    # 000_ce02b1a2665016a5.txt eq 28 (q = r + d, eq 26)
+    # Sugar & Kumar 2002, eq 28 (q = r + d, eq 26)
     return (-spring_stiffness * (length - actuator_position - free_length)
             - bearing_damping * (length_rate - actuator_velocity))
 
 
 def spring_energy(length: float, actuator_position: float, spring_stiffness: float, free_length: float) -> float:
     """Elastic energy K_act (l - r - d)^2 / 2 stored in the limb spring."""
-    # 000_ce02b1a2665016a5.txt eq 23 integrated
+    # Sugar & Kumar 2002, eq 23 integrated
     deflection = length - actuator_position - free_length
     return 0.5 * spring_stiffness * deflection * deflection
 
@@ -35,7 +35,7 @@ def spring_energy(length: float, actuator_position: float, spring_stiffness: flo
 def spring_force_over_deflection(frequency_hz, k_des: float, spring_stiffness: float, servo_mass: float,
                                  servo_damping: float, servo_stiffness: float):
     """f_spring(s)/l(s) of one limb running q_des = l (1 - K_des/K_act), at s = j 2 pi f."""
-    # 000_ce02b1a2665016a5.txt eq 30
+    # Sugar & Kumar 2002, eq 30
     s = 2j * np.pi * np.asarray(frequency_hz, dtype=float)
     m2, b2, k2 = servo_mass, servo_damping, servo_stiffness
     return (-spring_stiffness * m2 * s**2 - spring_stiffness * b2 * s - k2 * k_des) / (m2 * s**2 + b2 * s + k2)
@@ -45,7 +45,7 @@ def total_force_over_deflection(frequency_hz, k_des: float, spring_stiffness: fl
                                 bearing_damping: float, servo_mass: float, servo_damping: float,
                                 servo_stiffness: float):
     """f_tot(s)/l(s) of the same limb: spring force less inertia and bearing damping of m1."""
-    # 000_ce02b1a2665016a5.txt eq 31
+    # Sugar & Kumar 2002, eq 31
     s = 2j * np.pi * np.asarray(frequency_hz, dtype=float)
     m1, b1, k_act = end_mass, bearing_damping, spring_stiffness
     m2, b2, k2 = servo_mass, servo_damping, servo_stiffness

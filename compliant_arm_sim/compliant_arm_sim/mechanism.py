@@ -8,7 +8,7 @@ Generalised coordinates: the end-effector pose X = (x, y, theta) in arm_base. Mo
   slider turning about the ground pivot); along the limb it is the m1 of eq 28. Limbs sharing a pivot
   each carry their own m1 there.
 - The force of limb i on its moving pivot is eq 28's left side, -K_act (l - q) - b1 (l' - q'), along u_i;
-  the limbs' wrench on the end effector is B f (eq 41) with B from the exact pose (eqs 35-40, eq 6).
+  the limbs' wrench on the end effector is B f (eq 41) with B from the exact pose (eq 35–40, eq 6).
   The servo does not feel it (eq 30's assumption), see servo.py. No gravity: the arm works in a
   horizontal plane.
 Equations of motion: M(theta) X'' = B f + W_ext + W_env + m1 theta'^2 sum_i R p_i, where
@@ -60,7 +60,7 @@ class Mechanism:
 
     def limb_lengths(self, x: float, y: float, th: float) -> tuple[float, float, float]:
         """l_i = |P_i - G_i| [m] (exact inverse kinematics)."""
-        # 000_ce02b1a2665016a5.txt eqs 3-5 inverted
+        # Sugar & Kumar 2002, eq 3–5 inverted
         c, s = math.cos(th), math.sin(th)
         out = []
         for gx, gy, mx, my, _, _ in self.limbs:
@@ -69,7 +69,7 @@ class Mechanism:
 
     def limb_rates(self, x, y, th, vx, vy, w) -> tuple[float, float, float]:
         """l_i' = u_i . P_i' = (B^T X')_i [m/s]."""
-        # 000_ce02b1a2665016a5.txt eqs 42, 44
+        # Sugar & Kumar 2002, eq 42, eq 44
         c, s = math.cos(th), math.sin(th)
         out = []
         for gx, gy, mx, my, _, _ in self.limbs:
@@ -81,7 +81,7 @@ class Mechanism:
 
     def limb_forces(self, x, y, th, vx, vy, w, r, rd) -> tuple[list[float], tuple[float, float, float]]:
         """Force of each limb on its moving pivot (eq 28 left side) and their wrench B f on the end effector."""
-        # 000_ce02b1a2665016a5.txt eqs 28 and 41
+        # Sugar & Kumar 2002, eq 28 and eq 41
         c, s = math.cos(th), math.sin(th)
         b1 = self.bearing_damping
         fx = fy = mz = 0.0
@@ -101,7 +101,7 @@ class Mechanism:
 
     def accelerations(self, x, y, th, vx, vy, w, r, rd, ex, ey, em) -> tuple[float, float, float]:
         """X'' from M(theta) X'' = B f + (ex, ey, em) + centripetal terms; (ex, ey, em) = other wrenches."""
-        # 000_ce02b1a2665016a5.txt eqs 28 and 41 in the mechanism's equations of motion
+        # Sugar & Kumar 2002, eq 28 and eq 41 in the mechanism's equations of motion
         return self.fast_accelerations(x, y, th, vx, vy, w, r, rd, ex, ey, em)
 
     def _build_accelerations(self):
@@ -115,7 +115,7 @@ class Mechanism:
         cos, sin, sqrt = math.cos, math.sin, math.sqrt
 
         def accelerations(x, y, th, vx, vy, w, r, rd, qx, qy, qm):
-            # 000_ce02b1a2665016a5.txt eqs 28 (limb force) and 41 (B f) for each limb
+            # Sugar & Kumar 2002, eq 28 (limb force) and eq 41 (B f) for each limb
             c = cos(th)
             s = sin(th)
             # limb 1
@@ -183,14 +183,14 @@ class Mechanism:
 
     def spring_energy(self, x: float, y: float, th: float, r: Sequence[float]) -> float:
         """Sum of K_act (l - r - d)^2 / 2 over the limbs [J]."""
-        # 000_ce02b1a2665016a5.txt eq 23 integrated
+        # Sugar & Kumar 2002, eq 23 integrated
         lengths = self.limb_lengths(x, y, th)
         return sum(0.5 * k * (lengths[i] - r[i] - d) ** 2 for i, (_, _, _, _, k, d) in enumerate(self.limbs))
 
 
 def static_residual(config: ArmConfig, pose, actuator_positions, wrench) -> np.ndarray:
     """B(X) F(X, r) + W: net wrench on the end effector at rest (zero at equilibrium)."""
-    # 000_ce02b1a2665016a5.txt eqs 23 and 41
+    # Sugar & Kumar 2002, eq 23 and eq 41
     lengths = inverse_kinematics(config.geometry, pose)
     forces = limb_forces(lengths, actuator_positions, config.limbs.spring_stiffness, config.limbs.free_length)
     return force_transmission_matrix(config.geometry, pose) @ forces + np.asarray(wrench, dtype=float)
@@ -199,7 +199,7 @@ def static_residual(config: ArmConfig, pose, actuator_positions, wrench) -> np.n
 def static_equilibrium(config: ArmConfig, actuator_positions, wrench, guess=None, tol: float = 1e-11,
                        max_iterations: int = 50) -> np.ndarray:
     """Pose X where the limb springs balance the external wrench W at rest: B F + W = 0 (Newton)."""
-    # 000_ce02b1a2665016a5.txt eqs 23, 41 with the exact kinematics
+    # Sugar & Kumar 2002, eq 23, eq 41 with the exact kinematics
     pose = np.array(config.geometry.home_pose if guess is None else guess, dtype=float)
     scale = np.array([1.0, 1.0, 1.0])
     h = 1e-7

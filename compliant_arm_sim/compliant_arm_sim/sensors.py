@@ -2,7 +2,7 @@
 
 - Limb length l_i: the length encoders, quantised to the encoder step (5000 counts/inch = 5.08 um).
 - Spring compression l_i - r_i - d_i (negated): the linear encoder across the spring, same step
-  (000_ce02b1a2665016a5.txt sec 2.1). The reported force is K_act * (measured compression) (eq 23), so
+  (Sugar & Kumar 2002, sec 2.1). The reported force is K_act * (measured compression) (eq 23), so
   it carries the encoder's quantisation and noise, not the model's internal force.
 - Velocity: finite difference of the quantised length, then a first-order low-pass (cut-off
   velocity_cutoff). One count per 1 ms step is 5 mm/s of raw difference; the filter trades that
@@ -49,7 +49,7 @@ class SensorSettings:
 
 def quantise(value: float, resolution: float) -> float:
     """Nearest encoder count times the encoder step."""
-    # 000_ce02b1a2665016a5.txt sec 2.1: 5000 counts per inch
+    # Sugar & Kumar 2002, sec 2.1: 5000 counts per inch
     return math.floor(value / resolution + 0.5) * resolution
 
 
@@ -111,7 +111,7 @@ class LimbSensors:
         m1 = floor(l1 * inv_res + 0.5) * res
         m2 = floor(l2 * inv_res + 0.5) * res
         m3 = floor(l3 * inv_res + 0.5) * res
-        # 000_ce02b1a2665016a5.txt eq 23: F = K_act * measured compression
+        # Sugar & Kumar 2002, eq 23: F = K_act * measured compression
         forces = (k1 * (floor(c1 * inv_res + 0.5) * res), k2 * (floor(c2 * inv_res + 0.5) * res),
                   k3 * (floor(c3 * inv_res + 0.5) * res))
         last = self._last_lengths

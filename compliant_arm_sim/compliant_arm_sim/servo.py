@@ -1,6 +1,6 @@
 """Ball-screw servo of one limb: the paper's closed-loop second-order system, discretised exactly.
 
-q/q_des = K2 / (m2 s^2 + b2 s + K2) with q = r + d (000_ce02b1a2665016a5.txt eqs 26-27 and the servo
+q/q_des = K2 / (m2 s^2 + b2 s + K2) with q = r + d (Sugar & Kumar 2002, eq 26–27 and the servo
 transfer function after eq 29). The servo is unloaded by the spring, as in the paper's derivation of eq 30:
 the embedded position loop is stiff enough that the spring force does not disturb it.
 
@@ -26,21 +26,21 @@ from scipy.linalg import expm
 def servo_transfer_function(frequency_hz: float | np.ndarray, servo_mass: float, servo_damping: float,
                             servo_stiffness: float) -> complex | np.ndarray:
     """q(s)/q_des(s) = K2 / (m2 s^2 + b2 s + K2) at s = j 2 pi f."""
-    # 000_ce02b1a2665016a5.txt servo transfer function (sec 3.1.1, after eq 29)
+    # Sugar & Kumar 2002, servo transfer function (sec 3.1.1, after eq 29)
     s = 2j * np.pi * np.asarray(frequency_hz, dtype=float)
     return servo_stiffness / (servo_mass * s**2 + servo_damping * s + servo_stiffness)
 
 
 def servo_natural_frequency_hz(servo_mass: float, servo_stiffness: float) -> float:
     """sqrt(K2/m2) / 2 pi: the paper's servo bandwidth (24 Hz), where the phase of q/q_des is -90 deg."""
-    # 000_ce02b1a2665016a5.txt sec 3.1.1: "the bandwidth of the servo system is 24 Hz"
+    # Sugar & Kumar 2002, sec 3.1.1: "the bandwidth of the servo system is 24 Hz"
     return math.sqrt(servo_stiffness / servo_mass) / (2.0 * math.pi)
 
 
 def transition_matrix(servo_mass: float, servo_damping: float, servo_stiffness: float,
                       step: float) -> tuple[float, float, float, float]:
     """Phi(h) = expm(A h) of m2 r'' + b2 r' + K2 (r - r_ref) = 0, as (phi11, phi12, phi21, phi22)."""
-    # 000_ce02b1a2665016a5.txt servo transfer function, state space [r - r_ref, r']
+    # Sugar & Kumar 2002, servo transfer function, state space [r - r_ref, r']
     a = np.array([[0.0, 1.0], [-servo_stiffness / servo_mass, -servo_damping / servo_mass]])
     phi = expm(a * step)
     return float(phi[0, 0]), float(phi[0, 1]), float(phi[1, 0]), float(phi[1, 1])

@@ -1,7 +1,7 @@
 """The simulated arm: three servo + spring + end-mass limbs, the mechanism, its environment and sensors.
 
 State: end-effector pose X and twist X' (arm_base), and per limb the servo position r = q - d and
-velocity (eqs 26-27). One `step()` advances `step` seconds (the sample and control period, 1 ms by
+velocity (eq 26–27). One `step()` advances `step` seconds (the sample and control period, 1 ms by
 default) with the actuator setpoints held (zero-order hold, as the embedded motor controllers get them)
 and returns the sensor sample at the new time.
 

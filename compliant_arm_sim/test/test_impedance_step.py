@@ -43,7 +43,7 @@ def linear_model(D):
     eye, Mi = np.eye(3), np.linalg.inv(M)
     X, V, R, RD, VF, PD = (slice(3 * i, 3 * i + 3) for i in range(6))
     A, E = np.zeros((18, 18)), np.zeros(18)
-    # M X'' = B f + W, f = -K_act (B^T X - r) - b1 (B^T X' - r') (eqs 28, 41; l - d = B^T X at home)
+    # M X'' = B f + W, f = -K_act (B^T X - r) - b1 (B^T X' - r') (eq 28, eq 41; l - d = B^T X at home)
     A[X, V] = eye
     A[V, X] = -Mi @ B @ np.diag(kact) @ B.T
     A[V, R] = Mi @ B @ np.diag(kact)

@@ -251,7 +251,7 @@ def test_external_wrench_settles_where_the_passive_stiffness_says(driver):
     assert len(pairs) > 20
     poses = np.array([pose for pose, _ in pairs])
     displacement = poses.mean(axis=0) - HOME
-    # 000_ce02b1a2665016a5.txt eq 34, motors still: K = K_act B B^T at home, Delta X = K^-1 W
+    # Sugar & Kumar 2002, eq 34, motors still: K = K_act B B^T at home, Delta X = K^-1 W
     K = passive_stiffness(force_transmission_matrix(CONFIG.geometry, HOME), K_ACT)
     linear = np.linalg.solve(K, wrench)
     np.testing.assert_allclose(displacement, linear, rtol=0.02)
@@ -270,7 +270,7 @@ def test_clamped_mode_setpoint_response_and_refused_mode_keeps_the_old(driver):
     assert driver.set_parameter("environment.mode", "clamped") == (True, "")
     assert driver.get_parameter("environment.mode").string_value == "clamped"
     home_lengths = inverse_kinematics(CONFIG.geometry, HOME)
-    # second-order step response of the 24 Hz, zeta = 0.545 servo (000_ce02b1a2665016a5.txt sec 3.1.1)
+    # second-order step response of the 24 Hz, zeta = 0.545 servo (Sugar & Kumar 2002, sec 3.1.1)
     m2, b2, k2 = CONFIG.limbs.servo_mass, CONFIG.limbs.servo_damping, CONFIG.limbs.servo_stiffness
     zeta, wn = b2 / (2.0 * math.sqrt(k2 * m2)), math.sqrt(k2 / m2)
     # 0.25 mm: the servo's reference takes it in one step (max_speed x 1 ms), a plain step for the loop

@@ -1,4 +1,4 @@
-"""One limb: eq 23 sign convention and the paper's transfer functions eqs 30-32."""
+"""One limb: eq 23 sign convention and the paper's transfer functions eq 30–32."""
 
 import numpy as np
 import pytest
@@ -19,7 +19,7 @@ SERVO = (LP.servo_mass, LP.servo_damping, LP.servo_stiffness)
 
 
 def test_spring_force_positive_when_compressed():
-    # 000_ce02b1a2665016a5.txt eq 23: l < r + d is a compressed spring pushing outwards
+    # Sugar & Kumar 2002, eq 23: l < r + d is a compressed spring pushing outwards
     assert spring_force(0.50, 0.0, K_ACT, 0.508) == pytest.approx(K_ACT * 0.008)
     assert spring_force(0.52, 0.0, K_ACT, 0.508) == pytest.approx(-K_ACT * 0.012)
     assert spring_force(0.51, 0.002, K_ACT, 0.508) == 0.0
@@ -27,7 +27,7 @@ def test_spring_force_positive_when_compressed():
 
 
 def test_bearing_damping_acts_on_relative_velocity():
-    # 000_ce02b1a2665016a5.txt eq 28: moving limb end and servo together gives no damping force
+    # Sugar & Kumar 2002, eq 28: moving limb end and servo together gives no damping force
     assert limb_end_force(0.508, 0.1, 0.0, 0.1, K_ACT, 0.508, LP.bearing_damping) == 0.0
     assert limb_end_force(0.508, 0.1, 0.0, 0.0, K_ACT, 0.508, LP.bearing_damping) == pytest.approx(-0.933)
 

@@ -20,7 +20,7 @@ def test_lengths_and_limb_wrench_match_inverse_kinematics_and_b(pose):
     np.testing.assert_allclose(mech.limb_lengths(*pose), inverse_kinematics(CONFIG.geometry, pose), atol=1e-15)
     twist = RNG.normal(size=3) * [0.1, 0.1, 0.5]
     B = force_transmission_matrix(CONFIG.geometry, pose)
-    # 000_ce02b1a2665016a5.txt eqs 42, 44: l' = B^T X'
+    # Sugar & Kumar 2002, eq 42, eq 44: l' = B^T X'
     np.testing.assert_allclose(mech.limb_rates(*pose, *twist), B.T @ twist, atol=1e-14)
     r, rd = [0.01, -0.02, 0.005], [0.1, 0.0, -0.2]
     forces, wrench = mech.limb_forces(*pose, *twist, r, rd)

@@ -1,4 +1,4 @@
-"""The simulator reproduces the paper's one-limb results (000_ce02b1a2665016a5.txt sec 3.1.1 and sec 4).
+"""The simulator reproduces the paper's one-limb results (Sugar & Kumar 2002, sec 3.1.1 and sec 4).
 
 - Servo / force-control bandwidth with the end effector clamped: 24 Hz, found from simulated data as the
   frequency where the phase of the measured force over the commanded force crosses -90 deg, both from
@@ -97,7 +97,7 @@ def limb_stiffness_response(k_des: float, frequency: float, amplitude: float, st
     sim = Simulator(CONFIG, step=step, environment=env)
 
     def single_limb_law(lengths, velocities, forces, t):
-        # 000_ce02b1a2665016a5.txt eq 25 with f_des = 0, l_o = home length (eq 29 about home)
+        # Sugar & Kumar 2002, eq 25 with f_des = 0, l_o = home length (eq 29 about home)
         return single_limb_setpoint(lengths[0], k_des, K_ACT, D1, 0.0, D1), 0.0, 0.0
 
     settle = 0.3

@@ -30,7 +30,7 @@ def settle_under(wrench, ramp=1.0, duration=12.0):
 
 
 def test_small_wrench_displaces_by_the_passive_compliance():
-    # 000_ce02b1a2665016a5.txt eq 34 with k = diag(K_act): K = B diag(K_act) B^T, motors still
+    # Sugar & Kumar 2002, eq 34 with k = diag(K_act): K = B diag(K_act) B^T, motors still
     K = passive_stiffness(force_transmission_matrix(CONFIG.geometry, HOME), CONFIG.limbs.spring_stiffness)
     wrench = np.array([0.5, 1.0, 0.02])
     sim = settle_under(wrench)
