@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 27766902846
+    nanoseconds: 28668992530
   starting_time:
-    nanoseconds_since_epoch: 1797364823198236373
-  message_count: 51781
+    nanoseconds_since_epoch: 1797583094096198738
+  message_count: 53235
   topics_with_message_count:
     - topic_metadata:
         name: /diagnostics
@@ -28,7 +28,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-      message_count: 27
+      message_count: 56
     - topic_metadata:
         name: /limb_states
         type: sensor_msgs/msg/JointState
@@ -50,7 +50,29 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-      message_count: 27761
+      message_count: 28341
+    - topic_metadata:
+        name: /arm_markers
+        type: visualization_msgs/msg/MarkerArray
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: unknown
+            depth: 0
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
+      message_count: 837
     - topic_metadata:
         name: /actuator_setpoints
         type: sensor_msgs/msg/JointState
@@ -72,7 +94,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-      message_count: 23993
+      message_count: 24001
   compression_format: ""
   compression_mode: ""
   relative_file_paths:
@@ -80,9 +102,9 @@ rosbag2_bagfile_information:
   files:
     - path: sweep_limb_1_clamped_0.mcap
       starting_time:
-        nanoseconds_since_epoch: 1797364823198236373
+        nanoseconds_since_epoch: 1797583094096198738
       duration:
-        nanoseconds: 27766902846
-      message_count: 51781
+        nanoseconds: 28668992530
+      message_count: 53235
   custom_data: ~
   ros_distro: jazzy

@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 22509033088
+    nanoseconds: 22364421725
   starting_time:
-    nanoseconds_since_epoch: 1797364749713764788
-  message_count: 41938
+    nanoseconds_since_epoch: 1797583022046648494
+  message_count: 41875
   topics_with_message_count:
     - topic_metadata:
         name: /parameter_events
@@ -30,6 +30,28 @@ rosbag2_bagfile_information:
         type_description_hash: RIHS01_043e627780fcad87a22d225bc2a037361dba713fca6a6b9f4b869a5aa0393204
       message_count: 0
     - topic_metadata:
+        name: /arm_markers
+        type: visualization_msgs/msg/MarkerArray
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: unknown
+            depth: 0
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
+      message_count: 671
+    - topic_metadata:
         name: /diagnostics
         type: diagnostic_msgs/msg/DiagnosticArray
         serialization_format: cdr
@@ -50,29 +72,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-      message_count: 43
-    - topic_metadata:
-        name: /limb_states
-        type: sensor_msgs/msg/JointState
-        serialization_format: cdr
-        offered_qos_profiles:
-          - history: unknown
-            depth: 0
-            reliability: reliable
-            durability: volatile
-            deadline:
-              sec: 9223372036
-              nsec: 854775807
-            lifespan:
-              sec: 9223372036
-              nsec: 854775807
-            liveliness: automatic
-            liveliness_lease_duration:
-              sec: 9223372036
-              nsec: 854775807
-            avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-      message_count: 21871
+      message_count: 62
     - topic_metadata:
         name: /actuator_setpoints
         type: sensor_msgs/msg/JointState
@@ -94,7 +94,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-      message_count: 19064
+      message_count: 20118
     - topic_metadata:
         name: /controller_status
         type: compliant_arm_msgs/msg/ControllerStatus
@@ -115,8 +115,30 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_b5c22139bcaf67d98775dd1ed9b22a7548ece468dfea92d570487772a6de591b
-      message_count: 960
+        type_description_hash: RIHS01_d5fcfaac442fd55e24383442c2b75a0f57537e2219b02a90f5f1e1d415e3cae4
+      message_count: 1006
+    - topic_metadata:
+        name: /limb_states
+        type: sensor_msgs/msg/JointState
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: unknown
+            depth: 0
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+      message_count: 20018
   compression_format: ""
   compression_mode: ""
   relative_file_paths:
@@ -124,9 +146,9 @@ rosbag2_bagfile_information:
   files:
     - path: table1_experiment_1_0.mcap
       starting_time:
-        nanoseconds_since_epoch: 1797364749713764788
+        nanoseconds_since_epoch: 1797583022046648494
       duration:
-        nanoseconds: 22509033088
-      message_count: 41938
+        nanoseconds: 22364421725
+      message_count: 41875
   custom_data: ~
   ros_distro: jazzy

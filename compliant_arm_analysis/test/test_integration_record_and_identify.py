@@ -26,6 +26,11 @@ EXPERIMENTS = (TABLE1[0], TABLE1[2])  # two different K, one after the other in 
 TOLERANCE = 0.03
 MOTION_S = 13.0  # [s] of operator motion recorded per K
 RAMP_S = 0.5  # stiffness_controller's stiffness_ramp_time (config/stiffness_controller.yaml)
+# After the first K, before recording: going from the stiff default K to experiment 1's soft one under
+# the operator's grip, the actuators catch up at their speed limit for up to a second after the ramp
+# (setpoint steps of 40 um per sample in one recording), a transient the first segment would include
+# since no K change in the bag tells identify to let it settle.
+SETTLE_S = 3.0
 # What identify needs (limb_states; controller_status for the commanded K) and what shows the run, all
 # with a publisher in this two-node suite (the default list also names the estimators' topics).
 TOPICS = ("limb_states", "actuator_setpoints", "controller_status", "/parameter_events", "/diagnostics")
@@ -154,6 +159,7 @@ def test_recorded_live_suite_identifies_the_commanded_stiffness(launch, ros_node
         assert ros_node.wait_for(lambda k=k: status.applied(k), 5.0 + RAMP_S), (
             f"experiment {experiment.number}'s K never fully applied; last status: {status.messages[-1]}")
         if recorder is None:  # from the first K on, so the bag holds exactly the two commanded K
+            time.sleep(SETTLE_S)
             recorder = _start_recorder(launch, bag)
         time.sleep(MOTION_S)
     assert all(p.alive() for p in loop), "a loop node died while recording"
