@@ -46,13 +46,16 @@ def assert_one_line_refusal(code, err: str, *phrases: str) -> None:
 
 @pytest.fixture(scope="module")
 def short_bag(tmp_path_factory) -> Path:
-    """The first four chunks (about 3 s) of a Table 1 sample bag, cut off as after a crash: identifiable."""
+    """The chunks of the first 6 s of a Table 1 sample bag (its limb states start after a second or two),
+    cut off as after a crash: identifiable."""
     from mcap.reader import make_reader
 
     with open(SAMPLE_MCAP, "rb") as f:
         chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    start = chunks[0].message_start_time
+    cut = next(c for c in chunks if c.message_start_time >= start + 6_000_000_000)
     path = tmp_path_factory.mktemp("short") / "short.mcap"
-    path.write_bytes(SAMPLE_MCAP.read_bytes()[:chunks[4].chunk_start_offset])
+    path.write_bytes(SAMPLE_MCAP.read_bytes()[:cut.chunk_start_offset])
     return path
 
 

@@ -30,8 +30,9 @@ def suite(launch, ros_domain):
         return subprocess.run([str(suite_processes.executable_path(exe)), *args], capture_output=True,
                               text=True, timeout=timeout, env=env)
 
-    # both nodes up, with their topics
-    assert suite_processes.wait_until(lambda: "/ee_pose" in run("topic", "list", *SPIN).stdout, 60)
+    # both nodes up, with their topics (a loaded machine discovers a node's endpoints one by one)
+    wanted = {"/limb_states", "/sim/ee_pose", "/ee_pose", "/ee_wrench"}
+    assert suite_processes.wait_until(lambda: wanted <= set(run("topic", "list", *SPIN).stdout.split()), 60)
     run.env = env
     return run
 
