@@ -64,6 +64,18 @@ def run_relay() -> None:
         rclpy.try_shutdown()
 
 
+def _wobble(msg, home, count: int) -> int:
+    """Fill `msg` with limb state `count`: a slow wobble about home (0.5 mm, 1 Hz) with the spring forces
+    of a small load, stamped now; returns the stamp [ns]."""
+    w = 5e-4 * math.sin(2.0 * math.pi * count / RATE_HZ)
+    msg.position = [home[0] + w, home[1] - w, home[2] + 0.5 * w]
+    msg.velocity = [0.0, 0.0, 0.0]
+    msg.effort = [1751.0 * w, -1751.0 * w, 0.0]
+    stamp = time.monotonic_ns()
+    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
+    return stamp
+
+
 def run_probe(samples: int, block: int) -> None:
     """Send `samples` limb states per path at 1 kHz in alternating blocks; print JSON round trips [us]."""
     import rclpy
@@ -99,14 +111,7 @@ def run_probe(samples: int, block: int) -> None:
         if count >= 2 * samples:
             return
         path = PATHS[(count // block) % 2]
-        # a slow wobble about home (0.5 mm, 1 Hz) with the spring forces of a small load
-        w = 5e-4 * math.sin(2.0 * math.pi * count / RATE_HZ)
-        msg.position = [home[0] + w, home[1] - w, home[2] + 0.5 * w]
-        msg.velocity = [0.0, 0.0, 0.0]
-        msg.effort = [1751.0 * w, -1751.0 * w, 0.0]
-        stamp = time.monotonic_ns()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
-        sent[stamp] = path
+        sent[_wobble(msg, home, count)] = path
         pubs[path].publish(msg)
         count += 1
 
@@ -203,13 +208,7 @@ def run_stream_probe(samples: int, block: int, topic: str, steady: bool) -> None
         if count >= 2 * samples:
             return
         path = STREAM_PATHS[(count // block) % 2]
-        w = 5e-4 * math.sin(2.0 * math.pi * count / RATE_HZ)
-        msg.position = [home[0] + w, home[1] - w, home[2] + 0.5 * w]
-        msg.velocity = [0.0, 0.0, 0.0]
-        msg.effort = [1751.0 * w, -1751.0 * w, 0.0]
-        stamp = time.monotonic_ns()
-        msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
-        sent[stamp] = path
+        sent[_wobble(msg, home, count)] = path
         pub.publish(msg)
         if path == "streaming" and count % every == 0:
             command = messages[0 if steady else (count // every) % 2]
