@@ -92,8 +92,10 @@ class Answers:
         self.poses: list[int] = []
         self.status = None
         self.diagnostics: dict[str, dict[str, str]] = {}
-        node.create_subscription(JointState, "actuator_setpoints", lambda r: self._add(self.setpoints, r), deep, raw=True)
-        node.create_subscription(PoseStamped, "ee_pose", lambda r: self._add(self.poses, r), deep, raw=True)
+        self.answer_subscriptions = [
+            node.create_subscription(JointState, "actuator_setpoints", lambda r: self._add(self.setpoints, r), deep, raw=True),
+            node.create_subscription(PoseStamped, "ee_pose", lambda r: self._add(self.poses, r), deep, raw=True),
+        ]
         node.create_subscription(ControllerStatus, "controller_status", self._on_status, 10)
         node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 100)
 
@@ -139,8 +141,10 @@ def nodes(launch, ros_node):
     node = ros_node.node
     answers = Answers(node)
     pub = node.create_publisher(JointState, "limb_states", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))
-    ready = ros_node.wait_for(lambda: pub.get_subscription_count() >= 2 and node.count_publishers("actuator_setpoints") >= 1
-                              and node.count_publishers("ee_pose") >= 1, 40.0)
+    # Matched endpoints on both sides, not only discovered ones: an answer published before our reader
+    # has matched the node's writer is lost (volatile), and the lockstep would wait for it in vain.
+    ready = ros_node.wait_for(lambda: pub.get_subscription_count() >= 2
+                              and all(s.get_publisher_count() >= 1 for s in answers.answer_subscriptions), 40.0)
     assert ready, f"nodes not up: controller alive={controller.alive()}, estimator alive={estimator.alive()}"
     yield pub, answers, controller, estimator
 

@@ -33,14 +33,16 @@ def test_every_limb_state_gives_its_pose_and_wrench(launch, ros_node, batch_peri
         return on_message
 
     qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-    node.create_subscription(PoseStamped, "ee_pose", keep(poses, lambda m: (
-        m.pose.position.x, m.pose.position.y, 2.0 * math.atan2(m.pose.orientation.z, m.pose.orientation.w))), qos)
-    node.create_subscription(WrenchStamped, "ee_wrench", keep(wrenches, lambda m: (
-        m.wrench.force.x, m.wrench.force.y, m.wrench.torque.z)), qos)
+    answers = [
+        node.create_subscription(PoseStamped, "ee_pose", keep(poses, lambda m: (
+            m.pose.position.x, m.pose.position.y, 2.0 * math.atan2(m.pose.orientation.z, m.pose.orientation.w))), qos),
+        node.create_subscription(WrenchStamped, "ee_wrench", keep(wrenches, lambda m: (
+            m.wrench.force.x, m.wrench.force.y, m.wrench.torque.z)), qos),
+    ]
     pub = node.create_publisher(JointState, "limb_states", qos)
-    assert ros_node.wait_for(lambda: pub.get_subscription_count() >= 1 and node.count_publishers("ee_wrench") >= 1
-                             and node.count_publishers("ee_pose") >= 1, 40.0)
-    time.sleep(0.5)  # the test node's subscriptions matched too
+    # matched on both sides (not only discovered): an answer sent before our readers match is lost
+    assert ros_node.wait_for(lambda: pub.get_subscription_count() >= 1
+                             and all(s.get_publisher_count() >= 1 for s in answers), 40.0)
 
     config = ArmConfig.default()
     core = PoseWrenchEstimator(config)
