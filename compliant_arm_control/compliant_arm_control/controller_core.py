@@ -255,26 +255,34 @@ class StiffnessControllerCore(StreamedTargets):
                         f"joint_stiffness[{i}] = {k} N/m must be in (0, {k_act}] N/m: a series-elastic limb "
                         "cannot be stiffer than its spring (Sugar & Kumar 2002, eq 25).",
                     ), None
-        # K is checked at the pose the arm is at; home_pose enters that check only through force mode's preload
-        rechecks = ("cartesian_stiffness", "mode", "preload_wrench", "stiffness_envelope") + (
-            ("home_pose",) if candidate["mode"] == "force" else ())
+        # K is mapped at the pose the arm is at, its stroke envelope taken about the equilibrium X_o it acts
+        # about (Sugar & Kumar 2002, eq 47): a new home_pose (or streamed target) re-checks it
+        rechecks = ("cartesian_stiffness", "mode", "preload_wrench", "stiffness_envelope", "home_pose")
         if candidate["mode"] in ("cartesian_stiffness", "force") and any(name in changes for name in rechecks):
             preload = terms.preload if terms is not None else self._joint_preload  # terms at construction
             return self._validate_stiffness(
                 np.reshape(candidate["cartesian_stiffness"], (3, 3)), candidate,
-                preload if candidate["mode"] == "force" else None,
+                preload if candidate["mode"] == "force" else None, self._equilibrium_for(candidate, changes),
             ), terms
         return UpdateResult(True), terms
 
+    def _equilibrium_for(self, candidate: Mapping[str, Any], changes: Mapping[str, Any]) -> Sequence[float]:
+        """X_o a candidate K acts about: a home_pose being set, else the streamed target in force, if any."""
+        streamed = getattr(self, "_equilibrium", None)  # (not yet at construction)
+        return candidate["home_pose"] if "home_pose" in changes or streamed is None else streamed.target
+
     def _validate_stiffness(
-        self, K: np.ndarray, candidate: Mapping[str, Any], preload: Sequence[float] | None
+        self, K: np.ndarray, candidate: Mapping[str, Any], preload: Sequence[float] | None,
+        equilibrium: Sequence[float],
     ) -> UpdateResult:
-        """K must pass the arm's achievability check at the current pose and not stiffen a near-singular arm."""
+        """K must pass the arm's achievability check at the current pose (its stroke envelope about the
+        equilibrium) and not stiffen a near-singular arm."""
         # Singularity is this controller's own rule (refuse only stiffening), so H1's limit is lifted.
         check = stiffness.check_stiffness_request(
             K,
             self.config,
-            np.array(self._pose),
+            self._pose,
+            home_pose=equilibrium,
             envelope=candidate["stiffness_envelope"],
             preload=preload,
             symmetry_tolerance=float(candidate["symmetry_tolerance"]),

@@ -20,7 +20,7 @@ import numpy as np
 
 from .arm_config import ArmConfig, LimbParameters
 from .kinematics import inverse_kinematics
-from .stiffness import AXES, DEFAULT_ENVELOPE, DEFAULT_SYMMETRY_TOLERANCE, joint_stiffness
+from .stiffness import AXES, DEFAULT_ENVELOPE, DEFAULT_SYMMETRY_TOLERANCE, joint_stiffness, scale_advice
 from .transmission import force_transmission_matrix
 from .velocity_filter import DEFAULT_CUTOFF_HZ, LowPassDifferentiator
 
@@ -364,7 +364,7 @@ def check_damping_request(
     if scale >= 1.0:
         return DampingCheck(True, "", c, scale, tuple(notes))
     if saturation == scale:
-        return DampingCheck(False, f"{why}; scale D by at most {scale:.3g}", c, scale, tuple(notes))
+        return DampingCheck(False, f"{why}; {scale_advice('D', scale)}", c, scale, tuple(notes))
     servo_hz = math.sqrt(limbs.servo_stiffness / limbs.servo_mass) / (2.0 * math.pi)
     filters = f"the {servo_hz:.3g} Hz servo and the {cutoff_hz:g} Hz velocity filter"
     if ratio[i] > 1.0:
@@ -374,7 +374,7 @@ def check_damping_request(
     else:
         reason = (f"the joint damping c = B^-1 D B^-T, with its coupling terms, makes the limbs push back together "
                   f"at {limit.frequency_hz:.3g} Hz: more than {filters} can deliver passively")
-    return DampingCheck(False, f"{reason}; scale D by at most {scale:.3g}", c, scale, tuple(notes))
+    return DampingCheck(False, f"{reason}; {scale_advice('D', scale)}", c, scale, tuple(notes))
 
 
 def check_damping_values(D: Any, symmetry_tolerance: float = DEFAULT_SYMMETRY_TOLERANCE) -> str:

@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from . import matrix3
 from .arm_config import ArmConfig
 from .kinematics import ForwardKinematics, KinematicsError, inverse_kinematics
 from .transmission import (
@@ -32,6 +33,9 @@ AXES = ("x", "y", "theta")
 # stiffness (the controller's default) is exactly at the limit at home, and an arm at rest sits a few
 # encoder steps off it, where k_ii differs from K_act in the 5th digit: such a K is the springs' own.
 JOINT_STIFFNESS_MARGIN = 1e-3
+# Largest eigenvalue of K_act^-1/2 k K_act^-1/2 above which the arm is not passive in every direction.
+PASSIVE_LIMIT = 1.0 + 1e-9
+Rows3 = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
 
 
 def _matrix(value: Any, name: str) -> np.ndarray:
@@ -154,6 +158,7 @@ def check_stiffness_request(
     config: ArmConfig,
     pose: Sequence[float] | np.ndarray | None = None,
     *,
+    home_pose: Sequence[float] | np.ndarray | None = None,
     envelope: Sequence[float] = DEFAULT_ENVELOPE,
     preload: Sequence[float] | np.ndarray | None = None,
     symmetry_tolerance: float = DEFAULT_SYMMETRY_TOLERANCE,
@@ -161,158 +166,253 @@ def check_stiffness_request(
     require_passive: bool = False,
     kinematics: ForwardKinematics | None = None,
 ) -> StiffnessCheck:
-    """Can the arm hold Cartesian stiffness K (SI) about pose (default home)? Reasons are actionable.
+    """Can the arm hold Cartesian stiffness K (SI) at pose (default home)? Reasons are actionable.
 
     Checks: 9 finite values; symmetric within symmetry_tolerance (relative to sqrt(K_ii K_jj));
-    positive definite; pose not singular; each limb's joint stiffness k_ii <= K_act_i (a limb can only
-    obtain force-deflection slopes below its spring's, Sugar & Kumar 2002, sec 3.1); and the
+    positive definite; pose not singular; each limb's joint stiffness k_ii <= K_act_i at pose (a limb
+    can only obtain force-deflection slopes below its spring's, Sugar & Kumar 2002, sec 3.1); and the
     actuator motion Delta r = (I - K_act^-1 k) B^T Delta X for every Delta X in the box +-envelope
-    [m, m, rad] (plus the preload offset, limb forces `preload` [N]) stays within the stroke.
+    [m, m, rad] about home_pose, the equilibrium X_o that K acts about (l_o of eq 47; default: pose),
+    with B and k there, plus the preload offset (limb forces `preload` [N]), stays within the stroke.
     Eigenvalues of K_act^-1/2 k K_act^-1/2 above 1 mean the arm is not passive in every direction;
     the paper's Table 1 experiments 2 and 3 are like that, so it is only a note unless require_passive.
-    `kinematics` (a ForwardKinematics of config.geometry) computes B and the limb lengths in plain
-    floats: the controller validates every parameter update in its control thread.
+    Plain floats (matrix3; `kinematics`, a ForwardKinematics of config.geometry, for B and the lengths):
+    the controller runs this in its control thread per update and streamed target. numpy only words a
+    refusal, or decides an eigenvalue too close to its limit to call in closed form.
     """
     # Sugar & Kumar 2002, eq 34 and eq 47
+    rows, reason = _stiffness_rows(K, symmetry_tolerance)
+    if rows is None:
+        return StiffnessCheck(False, reason)
+    reason = _definiteness_reason(rows)
+    if reason:
+        return StiffnessCheck(False, reason)
+    geometry, limbs = config.geometry, config.limbs
+    x = _as_pose(geometry, pose)
+    mapped = _mapping_at(geometry, x, rows, kinematics, max_condition)
+    if isinstance(mapped, str):
+        return StiffnessCheck(False, mapped)
+    B, k = mapped
+    env = _envelope(envelope)
+    x_o = x if home_pose is None else _as_pose(geometry, home_pose)
+    about = mapped if isinstance(x, tuple) and x_o == x else _mapping_at(geometry, x_o, rows, kinematics, max_condition)
+    if isinstance(about, str):
+        return StiffnessCheck(False, about)
+    kact = tuple(float(v) for v in limbs.spring_stiffness)
+    stroke = _Stroke(_actuators_at_rest(geometry, limbs, x_o, kinematics, preload, kact), about[0], about[1], kact,
+                     env, (float(limbs.stroke_min), float(limbs.stroke_max)))
+    k_array = np.array(k)
+    ratio = [k[i][i] / kact[i] for i in range(3)]
+    if max(ratio) > 1.0 + JOINT_STIFFNESS_MARGIN:
+        return StiffnessCheck(False, _too_stiff_reason(k, B, kact, ratio, stroke), k_array)
+    notes: list[str] = []
+    message = _not_passive_note(k, kact)
+    if message and require_passive:
+        return StiffnessCheck(False, message + "; lower the stiffness or its coupling terms", k_array)
+    if message:
+        notes.append(message)
+    reason = stroke.reason()
+    return StiffnessCheck(not reason, reason, k_array, tuple(notes))
+
+
+def _stiffness_rows(K: Any, symmetry_tolerance: float) -> tuple[Rows3 | None, str]:
+    """K as three rows of plain floats, or None and why not: 9 finite numbers, symmetric, diagonal > 0."""
     try:
         values = np.asarray(K, dtype=float)
     except (TypeError, ValueError):
         values = None
     if values is None or values.size != 9 or values.shape not in ((9,), (3, 3)):
         shape = "not numeric" if values is None else f"shape {values.shape}"
-        return StiffnessCheck(False, f"K must be 9 numbers (row-major 3x3, SI) or a 3x3 matrix; got {shape}")
-    rows = values.reshape(3, 3).tolist()  # plain floats: element checks without numpy scalars
+        return None, f"K must be 9 numbers (row-major 3x3, SI) or a 3x3 matrix; got {shape}"
+    rows = values.reshape(3, 3).tolist()
     for i in range(3):
         for j in range(3):
             if not math.isfinite(rows[i][j]):
-                return StiffnessCheck(False, f"K[{i}][{j}] = {rows[i][j]} is not finite; give a finite stiffness")
+                return None, f"K[{i}][{j}] = {rows[i][j]} is not finite; give a finite stiffness"
     for i in range(3):
         for j in range(i + 1, 3):
             kij, kji = rows[i][j], rows[j][i]
             scale = max(math.sqrt(abs(rows[i][i] * rows[j][j])), abs(kij), abs(kji), 1e-12)
             if abs(kij - kji) > symmetry_tolerance * scale:
-                return StiffnessCheck(
-                    False,
+                return None, (
                     f"K[{i}][{j}]={kij:.6g} differs from K[{j}][{i}]={kji:.6g} by more than "
                     f"{symmetry_tolerance:.3g} x {scale:.4g}; a stiffness matrix must be symmetric, give equal "
-                    f"{AXES[i]}-{AXES[j]} coupling terms",
+                    f"{AXES[i]}-{AXES[j]} coupling terms"
                 )
     for i in range(3):
         if rows[i][i] <= 0.0:
-            return StiffnessCheck(
-                False, f"K[{i}][{i}] = {rows[i][i]:.6g} must be > 0: the arm must resist motion along {AXES[i]}"
-            )
-    K = values.reshape(3, 3)
-    K = 0.5 * (K + K.T)
-    eigenvalues, eigenvectors = np.linalg.eigh(K)
-    if eigenvalues[0] <= 0.0:
-        return StiffnessCheck(
-            False,
-            f"K is not positive definite: it has eigenvalue {eigenvalues[0]:.4g} along direction "
-            f"{_fmt(eigenvectors[:, 0])} (x, y, theta); reduce the coupling terms so that every "
-            "displacement is resisted",
+            return None, f"K[{i}][{i}] = {rows[i][i]:.6g} must be > 0: the arm must resist motion along {AXES[i]}"
+    # the symmetric part is what is mapped (as 0.5 (K + K^T), the same rounding as the array formulation)
+    return tuple(tuple(0.5 * (rows[i][j] + rows[j][i]) for j in range(3)) for i in range(3)), ""  # type: ignore[return-value]
+
+
+def _definiteness_reason(K: Rows3) -> str:
+    """Why symmetric K is not positive definite, or "" (closed form; numpy when too close to call or to word it)."""
+    eigenvalues, error = matrix3.symmetric_eigenvalues(K)
+    if eigenvalues[0] > error:
+        return ""
+    values, vectors = np.linalg.eigh(np.array(K))
+    if values[0] <= 0.0:
+        return (
+            f"K is not positive definite: it has eigenvalue {values[0]:.4g} along direction "
+            f"{_fmt(vectors[:, 0])} (x, y, theta); reduce the coupling terms so that every "
+            "displacement is resisted"
         )
-    geometry, limbs = config.geometry, config.limbs
-    x = geometry.home_pose if pose is None else np.asarray(pose, dtype=float)
-    try:
-        B = _transmission(geometry, x, kinematics)
-        check_singularity(B, max_condition)
-        k = joint_stiffness(B, K)
-    except (KinematicsError, np.linalg.LinAlgError) as exc:
-        return StiffnessCheck(False, f"cannot control stiffness at pose {_fmt(x)}: {exc}")
-    if not np.all(np.isfinite(k)):
-        return StiffnessCheck(False, f"cannot control stiffness at pose {_fmt(x)}: B is singular there (k is not finite)")
-    kact = limbs.spring_stiffness
-    env = np.asarray(envelope, dtype=float)
-    if env.shape != (3,) or not all(math.isfinite(v) and v >= 0.0 for v in env.tolist()):
-        raise ValueError(f"envelope must be 3 non-negative numbers (m, m, rad), got {envelope!r}")
-    if kinematics is not None and x.shape == (3,):
-        l0 = np.array(kinematics.lengths(*x.tolist()))
-    else:
-        l0 = inverse_kinematics(geometry, x)
-    r0 = l0 - limbs.free_length  # eq 47 at l = l_o
-    if preload is not None:
-        r0 = r0 + _vector(preload, "preload") / kact
-    diag = np.diag(k)
-    ratio = (diag / kact).tolist()
-    worst = max(ratio)
-    if worst > 1.0 + JOINT_STIFFNESS_MARGIN:
-        return StiffnessCheck(False, _too_stiff_reason(K, k, B, kact, ratio, r0, env, limbs), k)
-    notes: list[str] = []
-    root = np.sqrt(kact)
-    scaled = k / root[:, None] / root[None, :]
-    top = float(np.linalg.eigvalsh(0.5 * (scaled + scaled.T))[-1])
-    if top > 1.0 + 1e-9:
-        message = (
+    return ""
+
+
+def _not_passive_note(k: Rows3, kact: Sequence[float]) -> str:
+    """Why k is not passive in every limb motion (top eigenvalue of K_act^-1/2 k K_act^-1/2 above 1), or ""."""
+    root = [math.sqrt(v) for v in kact]
+    scaled = tuple(tuple(k[i][j] / root[i] / root[j] for j in range(3)) for i in range(3))
+    eigenvalues, error = matrix3.symmetric_eigenvalues(tuple(
+        tuple(0.5 * (scaled[i][j] + scaled[j][i]) for j in range(3)) for i in range(3)))
+    if abs(eigenvalues[2] - PASSIVE_LIMIT) > error and eigenvalues[2] < PASSIVE_LIMIT:
+        return ""
+    array = np.array(scaled)  # beyond the limit (or too close to call): numpy words it, as it always did
+    top = float(np.linalg.eigvalsh(0.5 * (array + array.T))[-1])
+    if top > PASSIVE_LIMIT:
+        return (
             f"k exceeds K_act in some combination of limb motions (largest eigenvalue of "
             f"K_act^-1/2 k K_act^-1/2 is {top:.3g} > 1): the actuators push back there and the arm is not "
             "passive in every direction"
         )
-        if require_passive:
-            return StiffnessCheck(False, message + "; lower the stiffness or its coupling terms", k)
-        notes.append(message)
-    beyond = _stroke_excess(k, B, kact, r0, env, limbs)
-    if beyond is not None:
-        i, low, high, fraction = beyond
-        return StiffnessCheck(
-            False,
-            f"limb {i + 1}'s actuator would have to move over [{low:.4g}, {high:.4g}] m to hold K across "
-            f"+-{_fmt(env)} (m, m, rad), beyond its stroke [{limbs.stroke_min:.4g}, {limbs.stroke_max:.4g}] m; "
-            f"request a stiffness closer to the motors-still one or limit motion to {fraction:.0%} of that "
-            "envelope",
-            k,
-            tuple(notes),
-        )
-    return StiffnessCheck(True, "", k, tuple(notes))
+    return ""
 
 
-def _floor_significant(value: float, digits: int = 3) -> float:
-    """`value` > 0 rounded down to `digits` significant digits (a bound stated to a user stays true)."""
-    scale = 10.0 ** (digits - 1 - math.floor(math.log10(value)))
-    return math.floor(value * scale) / scale
+def _as_pose(geometry, pose) -> Any:
+    """pose (default home) as a tuple of 3 floats, or as the array it is when it is not 3 values."""
+    x = np.asarray(geometry.home_pose if pose is None else pose, dtype=float)
+    return tuple(x.tolist()) if x.shape == (3,) else x
 
 
-def _too_stiff_reason(K, k, B, kact, ratio, r0, env, limbs) -> str:
+def _mapping_at(geometry, x, K: Rows3, kinematics: ForwardKinematics | None, max_condition: float):
+    """(B, k = B^-1 K B^-T) at pose x as rows of plain floats, or why K cannot be controlled there."""
+    # Sugar & Kumar 2002, eq 6 and eq 34
+    try:
+        B = _transmission(geometry, x, kinematics)
+        if not (max_condition == math.inf and all(math.isfinite(v) for row in B for v in row)):
+            check_singularity(np.array(B), max_condition)  # cond(B) is only needed against a finite limit
+        try:
+            k = matrix3.joint_stiffness_rows(B, K)
+        except ZeroDivisionError:  # exactly singular: numpy's solver names it, as it always did
+            k = tuple(map(tuple, joint_stiffness(np.array(B), np.array(K)).tolist()))
+    except (KinematicsError, np.linalg.LinAlgError) as exc:
+        return f"cannot control stiffness at pose {_fmt(x)}: {exc}"
+    if not all(math.isfinite(v) for row in k for v in row):
+        return f"cannot control stiffness at pose {_fmt(x)}: B is singular there (k is not finite)"
+    return B, k
+
+
+def _transmission(geometry, pose, kinematics: ForwardKinematics | None) -> Rows3:
+    """B at pose as rows of plain floats: from `kinematics` when given (KinematicsError either way)."""
+    if kinematics is not None and isinstance(pose, tuple):
+        try:
+            return kinematics.transmission_rows(*pose)  # type: ignore[return-value]
+        except ZeroDivisionError:  # a limb of zero length: let the array path say which
+            pass
+    return tuple(map(tuple, force_transmission_matrix(geometry, pose).tolist()))  # type: ignore[return-value]
+
+
+def _envelope(envelope: Sequence[float]) -> tuple[float, float, float]:
+    env = np.asarray(envelope, dtype=float)
+    if env.shape != (3,) or not all(math.isfinite(v) and v >= 0.0 for v in env.tolist()):
+        raise ValueError(f"envelope must be 3 non-negative numbers (m, m, rad), got {envelope!r}")
+    return tuple(env.tolist())  # type: ignore[return-value]
+
+
+def _actuators_at_rest(geometry, limbs, x_o, kinematics, preload, kact) -> tuple[float, ...]:
+    """Actuator positions r_o = l_o - d + K_act^-1 f_des holding the arm at rest at X_o [m]."""
+    # Sugar & Kumar 2002, eq 47 at l = l_o
+    if kinematics is not None and isinstance(x_o, tuple):
+        l_o = kinematics.lengths(*x_o)
+    else:
+        l_o = inverse_kinematics(geometry, x_o).tolist()
+    d = [float(v) for v in limbs.free_length]
+    r0 = [l_o[i] - d[i] for i in range(3)]
+    if preload is not None:
+        f = _vector(preload, "preload").tolist()
+        r0 = [r0[i] + f[i] / kact[i] for i in range(3)]
+    return tuple(r0)
+
+
+def first_of_equals(values: Sequence[float], extreme: float) -> int:
+    """Index of the first value equal to `extreme` but for rounding (1e-9): the limb a reason names does
+    not depend on the last bit of arithmetic (a multiple of the motors-still K needs all three equally)."""
+    tolerance = 1e-9 * abs(extreme)
+    return next(i for i, v in enumerate(values) if abs(v - extreme) <= tolerance or v == extreme)
+
+
+def passing_scale(scale: float) -> float:
+    """The largest multiple of a refused matrix that passes, as told to a user: rounded down to 3
+    significant digits, so that the bound stays true (0 for none, inf for any)."""
+    if scale == math.inf or not scale > 0.0:
+        return scale if scale == math.inf else 0.0
+    unit = 10.0 ** (2 - math.floor(math.log10(scale)))
+    return math.floor(scale * unit) / unit
+
+
+def scale_advice(symbol: str, scale: float, *, capital: bool = False) -> str:
+    """'scale K by at most 0.912': the refusal's offer, shared by the stiffness and the damping checks."""
+    return f"{'Scale' if capital else 'scale'} {symbol} by at most {passing_scale(scale):.3g}"
+
+
+def _too_stiff_reason(k: Rows3, B: Rows3, kact, ratio, stroke: _Stroke) -> str:
     """Why K needs a limb stiffer than its spring, and the largest multiple of K that would do."""
     worst = max(ratio)
-    i = ratio.index(worst)
-    factor = _floor_significant((1.0 + JOINT_STIFFNESS_MARGIN) / worst)
+    i = first_of_equals(ratio, worst)
+    limit = (1.0 + JOINT_STIFFNESS_MARGIN) / worst
     reason = (
-        f"limb {i + 1} would need joint stiffness k{i + 1}{i + 1} = {k[i, i]:.6g} N/m, more than its spring "
+        f"limb {i + 1} would need joint stiffness k{i + 1}{i + 1} = {k[i][i]:.6g} N/m, more than its spring "
         f"K_act = {kact[i]:.6g} N/m (+{JOINT_STIFFNESS_MARGIN:.1%}); a series-elastic limb can only soften its spring. "
     )
-    motors_still = _fmt(np.diag(B @ np.diag(kact) @ B.T))
-    if _stroke_excess(factor * k, B, kact, r0, env, limbs) is None:
-        return reason + (f"Scale K by at most {factor:.3g} or move it toward the motors-still stiffness diag "
-                         f"{motors_still} (SI)")
+    motors_still = _fmt([sum(B[m][j] * kact[j] * B[m][j] for j in range(3)) for m in range(3)])
+    factor = passing_scale(limit)
+    if stroke.excess(factor) is None:
+        return reason + (f"{scale_advice('K', limit, capital=True)} or move it toward the motors-still stiffness "
+                         f"diag {motors_still} (SI)")
     return reason + (f"Scaled by {factor:.3g} it would need more stroke than the actuators have over the envelope; "
                      f"move it toward the motors-still stiffness diag {motors_still} (SI)")
 
 
-def _stroke_excess(k, B, kact, r0, env, limbs):
-    """(limb, low, high, usable fraction of env) of the first limb whose actuator would leave its stroke
-    holding joint stiffness k over +-env about r0, or None."""
-    motion = (np.eye(3) - k / kact[:, None]) @ B.T  # Delta r = (I - K_act^-1 k) B^T Delta X (eq 47)
-    reach = np.abs(motion) @ env
-    low, high = r0 - reach, r0 + reach
-    bad = (low < limbs.stroke_min - 1e-12) | (high > limbs.stroke_max + 1e-12)
-    if not bad.any():
-        return None
-    room = np.minimum(limbs.stroke_max - r0, r0 - limbs.stroke_min)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        shrink = np.where(reach > 0.0, room / reach, np.inf)
-    i = int(np.argmin(shrink))
-    return i, float(low[i]), float(high[i]), max(float(shrink[i]), 0.0)
+@dataclass(frozen=True)
+class _Stroke:
+    """The stroke check about X_o: actuators at rest there (r0), B and k there, K_act, envelope, stroke."""
 
+    r0: tuple[float, ...]
+    B: Rows3
+    k: Rows3
+    kact: tuple[float, ...]
+    env: tuple[float, float, float]
+    limits: tuple[float, float]
 
-def _transmission(geometry, pose: np.ndarray, kinematics: ForwardKinematics | None) -> np.ndarray:
-    """B at pose: plain-float rows from `kinematics` when given (KinematicsError either way)."""
-    if kinematics is None or pose.shape != (3,):
-        return force_transmission_matrix(geometry, pose)
-    try:
-        return np.array(kinematics.transmission_rows(*pose.tolist()))
-    except ZeroDivisionError:  # a limb of zero length: let the array path say which
-        return force_transmission_matrix(geometry, pose)
+    def excess(self, scale: float):
+        """(limb, low, high, usable fraction of env) of the first limb whose actuator would leave its stroke
+        holding joint stiffness scale * k over +-env about r0, or None."""
+        low_limit, high_limit = self.limits
+        B, env, bounds = self.B, self.env, []
+        for i in range(3):
+            # Delta r = (I - K_act^-1 k) B^T Delta X (eq 47), row i, reached at the envelope's worst corner
+            row = [(1.0 if i == j else 0.0) - scale * self.k[i][j] / self.kact[i] for j in range(3)]
+            reach = sum(abs(row[0] * B[m][0] + row[1] * B[m][1] + row[2] * B[m][2]) * env[m] for m in range(3))
+            bounds.append((self.r0[i] - reach, self.r0[i] + reach, reach))
+        if all(low >= low_limit - 1e-12 and high <= high_limit + 1e-12 for low, high, _ in bounds):
+            return None
+        shrink = [min(high_limit - r, r - low_limit) / reach if reach > 0.0 else math.inf
+                  for r, (_, _, reach) in zip(self.r0, bounds, strict=True)]
+        i = first_of_equals(shrink, min(shrink))
+        return i, bounds[i][0], bounds[i][1], max(shrink[i], 0.0)
+
+    def reason(self) -> str:
+        """Why K (scale 1) cannot be held over the envelope within the stroke, or ""."""
+        beyond = self.excess(1.0)
+        if beyond is None:
+            return ""
+        i, low, high, fraction = beyond
+        return (f"limb {i + 1}'s actuator would have to move over [{low:.4g}, {high:.4g}] m to hold K across "
+                f"+-{_fmt(self.env)} (m, m, rad), beyond its stroke [{self.limits[0]:.4g}, {self.limits[1]:.4g}] m; "
+                f"request a stiffness closer to the motors-still one or limit motion to {fraction:.0%} of that "
+                "envelope")
 
 
 def _as_rows(K: Any) -> tuple[tuple[float, float, float], ...]:

@@ -146,7 +146,7 @@ def test_table1_requests_are_accepted_at_home(index):
     check = check_stiffness_request(TABLE1[index], CONFIG)
     assert check.ok, check.reason
     assert check.reason == ""
-    np.testing.assert_allclose(check.joint_stiffness, joint_stiffness(B_HOME, TABLE1[index]))
+    np.testing.assert_allclose(check.joint_stiffness, joint_stiffness(B_HOME, TABLE1[index]), rtol=1e-12, atol=1e-9)
 
 
 def test_table1_coupled_requests_are_not_passive_in_every_direction():

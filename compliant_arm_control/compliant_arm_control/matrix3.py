@@ -1,0 +1,73 @@
+"""3x3 matrix algebra in plain floats: what the controller thread needs without numpy's per-call overhead.
+
+A numpy call on a 3x3 array costs microseconds of dispatch for nanoseconds of arithmetic; the stiffness
+controller validates every update (up to a 100 Hz stream) in its 1 kHz control thread, so the checks use
+these closed forms. Matrices are tuples of three rows.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from .kinematics import inverse_3x3
+
+Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+
+
+def matmul(a: Sequence[Sequence[float]], b: Sequence[Sequence[float]]) -> Rows:
+    """a b."""
+    return tuple(
+        tuple(a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j] for j in range(3)) for i in range(3)
+    )  # type: ignore[return-value]
+
+
+def transpose(a: Sequence[Sequence[float]]) -> Rows:
+    return tuple(tuple(a[j][i] for j in range(3)) for i in range(3))  # type: ignore[return-value]
+
+
+def congruence(p: Sequence[Sequence[float]], k: Sequence[Sequence[float]]) -> Rows:
+    """p k p^T."""
+    return matmul(matmul(p, k), transpose(p))
+
+
+def joint_stiffness_rows(B: Sequence[Sequence[float]], K: Sequence[Sequence[float]]) -> Rows:
+    """k = B^-1 K B^-T; ZeroDivisionError when B is exactly singular or not finite."""
+    # Sugar & Kumar 2002, eq 34
+    return congruence(inverse_3x3(B), K)
+
+
+def symmetrized(a: Sequence[Sequence[float]]) -> Rows:
+    """(a + a^T) / 2, as 0.5 a + 0.5 a^T (no overflow for entries near the float limit)."""
+    return tuple(tuple(0.5 * a[i][j] + 0.5 * a[j][i] for j in range(3)) for i in range(3))  # type: ignore[return-value]
+
+
+def symmetric_eigenvalues(a: Sequence[Sequence[float]]) -> tuple[tuple[float, float, float], float]:
+    """Eigenvalues of a symmetric 3x3 matrix, ascending, and a bound on their rounding error.
+
+    The trigonometric closed form (Smith 1961) on the matrix scaled by its largest entry. Its error is a
+    few ulps of the matrix size for well separated eigenvalues and up to ~sqrt(eps size spread) for a
+    nearly double one (acos is ill-conditioned there); the bound returned covers both generously, so that a caller comparing an
+    eigenvalue with a threshold knows when the comparison is too close to call in closed form.
+    Non-finite input gives non-finite values and an infinite bound.
+    """
+    size = max(abs(v) for row in a for v in row)
+    if not 0.0 < size < math.inf:
+        if size == 0.0:
+            return (0.0, 0.0, 0.0), 0.0
+        return (math.nan, math.nan, math.nan), math.inf
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = ((v / size for v in row) for row in a)
+    off = a01 * a01 + a02 * a02 + a12 * a12
+    q = (a00 + a11 + a22) / 3.0
+    b00, b11, b22 = a00 - q, a11 - q, a22 - q
+    p = math.sqrt((b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) / 6.0)
+    if p == 0.0:
+        return (q * size,) * 3, 1e-13 * abs(q) * size  # type: ignore[return-value]
+    det = b00 * (b11 * b22 - a12 * a12) - a01 * (a01 * b22 - a12 * a02) + a02 * (a01 * a12 - b11 * a02)
+    r = max(-1.0, min(1.0, det / (2.0 * p * p * p)))
+    phi = math.acos(r) / 3.0
+    high = q + 2.0 * p * math.cos(phi)
+    low = q + 2.0 * p * math.cos(phi + 2.0 * math.pi / 3.0)
+    low, middle, high = sorted((low, 3.0 * q - high - low, high))  # the middle one can round past the others
+    bound = (1e-12 * (abs(q) + p) + 1e-7 * math.sqrt((abs(q) + p) * p)) * size
+    return (low * size, middle * size, high * size), bound
