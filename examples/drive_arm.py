@@ -19,7 +19,7 @@ import time
 
 import numpy as np
 
-from compliant_arm_control.client import ArmClient
+from compliant_arm_control import ArmClient
 
 # The paper's Table 1, experiment 1 (N/cm, N, N cm/rad there): diag(1.75, 3.50, 2260) -> SI
 SOFT_K = np.diag([175.0, 350.0, 22.6])

@@ -8,22 +8,27 @@ object through `target_wrench` in force mode. One run each, same base motion, sa
   (c) motors still: K = 0.999 x the springs' own K_act B B^T, so eq 47 keeps the actuators in place
       (they move by 0.1 % of the limb motion) and the springs alone take the base error.
 Prints, per run, the grasp-force error (measured external wrench + requested wrench) against the base
-error, and plots both over time and against each other. Uses the ArmClient (compliant_arm_control.client).
+error and against what K predicts for it (K times the object's offset, Sugar & Kumar 2002, eq 33), plots
+both over time and against each other, and gives a verdict: the compliant arm must hold the grasp force
+closer to the request than the stiff arm, and that one closer than the motors held still, with no fault.
+Exit code 0 when it does, 1 when not. Uses the ArmClient (compliant_arm_control.ros.client).
 
-    python tools/demo_mobile.py [--out DIR] [--duration S]
+    python tools/demo_mobile.py [--out DIR] [--duration S] [--summary FILE.json]
 """
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
 import suite_processes
+from compliant_arm_control import ArmClient
 from compliant_arm_control.arm_config import ArmConfig
-from compliant_arm_control.client import ArmClient
 from compliant_arm_control.controller_core import default_parameters
 from compliant_arm_control.stiffness import check_stiffness_request
 from compliant_arm_control.suite_layout import simulated_arm_nodes
@@ -127,30 +132,59 @@ def set_environment(client, values: dict) -> None:
         raise RuntimeError(f"limb_driver refused the environment {values}")
 
 
-def summarise(name: str, run: dict) -> dict:
+def summarise(name: str, K: np.ndarray, run: dict) -> dict:
+    """The run's figures: grasp force error |F_xy| (rms, max), moment error, the object's offset |d_xy|
+    (rms, max), the actuators' travel, and the force error K predicts from the offset (|(K d)_xy| rms)."""
     error = run["wrench"] + GRASP  # the object feels -W when the grasp is exact (ee_wrench = -B F)
     force = np.hypot(error[:, 0], error[:, 1])
     base = np.hypot(run["base"][:, 0], run["base"][:, 1])
+    predicted = run["base"] @ np.asarray(K).T  # Sugar & Kumar 2002, eq 33: Delta W = K Delta X
     spread = np.ptp(run["setpoints"], axis=0)
-    return {"name": name, "force_rms": float(np.sqrt(np.mean(force ** 2))), "force_max": float(force.max()),
-            "moment_rms": float(np.sqrt(np.mean(error[:, 2] ** 2))), "base_rms_mm": 1e3 * float(np.sqrt(np.mean(base ** 2))),
-            "base_max_mm": 1e3 * float(base.max()), "actuator_travel_mm": 1e3 * float(spread.max()),
-            "force": force, "base": base, "t": run["t"], "fault": run["fault"]}
+    return {"name": name, "force_rms": _rms(force), "force_max": float(force.max()), "moment_rms": _rms(error[:, 2]),
+            "predicted_force_rms": _rms(np.hypot(predicted[:, 0], predicted[:, 1])),
+            "base_rms_mm": 1e3 * _rms(base), "base_max_mm": 1e3 * float(base.max()),
+            "actuator_travel_mm": 1e3 * float(spread.max()), "force": force, "base": base, "t": run["t"],
+            "fault": run["fault"]}
 
 
-def report(results: list[dict]) -> None:
-    print(f"\nGrasp force {GRASP[:2]} N held against a fixed object while the base error moves: the object "
-          f"appears up to {max(r['base_max_mm'] for r in results):.1f} mm (and "
-          f"{1e3 * (abs(BASE_ERROR['base_error.pose'][2]) + BASE_ERROR['base_error.amplitude'][2]):.0f} mrad) "
-          "from where it was grasped")
-    print(f"{'arm':28s} {'|F err| rms':>12s} {'max':>8s} {'M err rms':>10s} {'per mm offset':>15s} {'actuators move':>15s}")
+def _rms(values: np.ndarray) -> float:
+    return float(np.sqrt(np.mean(np.square(values))))
+
+
+def verdict(results: list[dict]) -> tuple[bool, str]:
+    """Does the run show the paper's claim? compliant < stiff < motors still in grasp-force error, no fault."""
+    compliant, stiff, still = results
+    faults = [f"{r['name']}: {r['fault']}" for r in results if r["fault"]]
+    if faults:
+        return False, "a run faulted (" + "; ".join(faults) + ")"
+    if not compliant["force_rms"] < stiff["force_rms"] < still["force_rms"]:
+        return False, (f"the grasp force errors are not in the order compliant < stiff < motors still "
+                       f"({compliant['force_rms']:.3g}, {stiff['force_rms']:.3g}, {still['force_rms']:.3g} N rms)")
+    return True, (f"the compliant arm keeps the grasp force {still['force_rms'] / compliant['force_rms']:.1f} x closer "
+                  f"to the request than motors held still, {stiff['force_rms'] / compliant['force_rms']:.1f} x closer "
+                  "than the stiff arm")
+
+
+def report_lines(results: list[dict], judged: tuple[bool, str]) -> list[str]:
+    """The printed table: one line per run, and the verdict."""
+    lines = [f"Grasp force {GRASP[:2]} N held against a fixed object while the base error moves: the object "
+             f"appears up to {max(r['base_max_mm'] for r in results):.1f} mm (and "
+             f"{1e3 * (abs(BASE_ERROR['base_error.pose'][2]) + BASE_ERROR['base_error.amplitude'][2]):.0f} mrad) "
+             "from where it was grasped",
+             f"{'arm':28s} {'|F err| rms':>12s} {'max':>8s} {'K d rms':>9s} {'M err rms':>10s} {'per mm offset':>15s} "
+             f"{'actuators move':>15s}"]
     for r in results:
-        print(f"{r['name']:28s} {r['force_rms']:10.3f} N {r['force_max']:6.3f} N {r['moment_rms']:8.4f} Nm "
-              f"{r['force_rms'] / r['base_rms_mm']:11.3f} N/mm {r['actuator_travel_mm']:12.2f} mm"
-              + (f"   fault: {r['fault']}" if r["fault"] else ""))
-    ratio = results[2]["force_rms"] / results[0]["force_rms"]
-    print(f"the compliant arm keeps the grasp force {ratio:.1f} x closer to the request than motors held still, "
-          f"{results[1]['force_rms'] / results[0]['force_rms']:.1f} x closer than the stiff arm")
+        lines.append(f"{r['name']:28s} {r['force_rms']:10.3f} N {r['force_max']:6.3f} N {r['predicted_force_rms']:7.3f} N "
+                     f"{r['moment_rms']:8.4f} Nm {r['force_rms'] / r['base_rms_mm']:11.3f} N/mm "
+                     f"{r['actuator_travel_mm']:12.2f} mm" + (f"   fault: {r['fault']}" if r["fault"] else ""))
+    lines.append(("verdict: shown: " if judged[0] else "verdict: NOT shown: ") + judged[1])
+    return lines
+
+
+def summary_record(results: list[dict], judged: tuple[bool, str]) -> dict:
+    """What --summary writes: the verdict and every run's scalar figures (JSON)."""
+    scalars = [{k: v for k, v in r.items() if not isinstance(v, np.ndarray)} for r in results]
+    return {"shown": judged[0], "verdict": judged[1], "grasp_n": GRASP.tolist(), "runs": scalars}
 
 
 def plot(results: list[dict], path: Path) -> None:
@@ -182,18 +216,27 @@ def run_demo(args) -> int:
     results = []
     for name, K in runs(config):
         say(f"run {name}: K diag {np.round(np.diag(K), 1)} (SI), grasp {GRASP} N, base moving for {args.duration} s")
-        results.append(summarise(name, one_run(domain, out / "logs", K, args.duration)))
-    report(results)
+        results.append(summarise(name, K, one_run(domain, out / "logs", K, args.duration)))
+    judged = verdict(results)
+    print("\n" + "\n".join(report_lines(results, judged)))
+    if args.summary:
+        Path(args.summary).write_text(json.dumps(summary_record(results, judged), indent=1))
     plot(results, out / "mobile_base.png")
     say(f"plot: {out / 'mobile_base.png'}")
-    return 0
+    return 0 if judged[0] else 1
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="demo_mobile_output", help="directory for the plot and the logs")
-    parser.add_argument("--duration", type=float, default=14.0, help="seconds of base motion per run")
+    parser.add_argument("--duration", type=float, default=14.0,
+                        help=f"seconds of base motion per run (the first {SETTLE:g} s do not count)")
+    parser.add_argument("--summary", default=None, help="also write the verdict and the figures to this JSON file")
     args = parser.parse_args(argv)
+    if not args.duration > SETTLE:
+        print(f"demo_mobile: --duration {args.duration:g} s is too short: the first {SETTLE:g} s after the grasp "
+              "do not count; give more", file=sys.stderr)
+        return 2
     return suite_processes.run_script("demo-mobile", lambda: run_demo(args))
 
 

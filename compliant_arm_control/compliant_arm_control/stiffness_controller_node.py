@@ -1,7 +1,7 @@
 """stiffness_controller: limb_states + Cartesian stiffness K -> actuator_setpoints (eq 47), every input.
 
 Subscribes  limb_states (sensor_msgs/JointState: l [m], F [N]); target_pose, target_wrench,
-            stiffness_command (target_stream_inputs: streamed equilibrium, wrench and K).
+            stiffness_command (ros.target_stream_inputs: streamed equilibrium, wrench and K).
 Publishes   actuator_setpoints (JointState, position = r_des [m], stamped with the input's stamp),
             controller_status (compliant_arm_msgs/ControllerStatus, status_rate), /diagnostics.
 Parameters  controller_parameters.STIFFNESS_CONTROLLER_PARAMETERS and arm.* (config/arm.yaml);
@@ -28,6 +28,7 @@ from .joint_state_cdr import JointStateDecodeError, JointStateDecoder, JointStat
 from .ros.parameters import declare_arm_config, declare_parameters
 from .ros.qos import PUBLISHER_HISTORY, limb_qos
 from .ros.spin import spin_node
+from .ros.target_stream_inputs import TargetStreamInputs
 from .safety import (
     LIMB_NAMES,
     InvalidLimbState,
@@ -35,7 +36,6 @@ from .safety import (
     ordered_limb_state,
     plausible_actuator_range,
 )
-from .target_stream_inputs import TargetStreamInputs
 
 DIAGNOSTICS_PERIOD = 1.0  # [s] between /diagnostics reports unless the level changes
 

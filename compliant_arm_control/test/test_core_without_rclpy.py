@@ -18,9 +18,9 @@ PACKAGES = ("compliant_arm_control", "compliant_arm_sim", "compliant_arm_analysi
 # The ROS side: the ros subpackage, node modules, ROS command-line tools and the console-script shims.
 ROS_SIDE_SUFFIXES = ("_node", "_cli")
 ROS_SIDE_NAMES = {"executables"}
-# ROS-side modules that still sit beside the core (the user's ArmClient, the controller's topic inputs):
-# they belong in compliant_arm_control.ros; named here until they move, so nothing else can slip in.
-ROS_SIDE_PENDING_MOVE = {"client", "target_stream_inputs", "player", "player_controls"}
+# ROS-side modules that still sit beside the core: they belong in a ros subpackage; named here until they
+# move, so nothing else can slip in.
+ROS_SIDE_PENDING_MOVE = {"player", "player_controls"}
 
 BLOCK_RCLPY = """
 import importlib.abc, sys

@@ -27,7 +27,7 @@ def _files(executable: str):
 
 @pytest.fixture
 def two_arms(launch, ros_domain, tmp_path, monkeypatch):
-    from compliant_arm_control.client import ArmClient
+    from compliant_arm_control import ArmClient
 
     monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     monkeypatch.setenv("ROS_STATIC_PEERS", "")

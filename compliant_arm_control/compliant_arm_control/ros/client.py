@@ -1,6 +1,6 @@
 """ArmClient: drive a running compliant arm from a Python script or notebook.
 
-    from compliant_arm_control.client import ArmClient
+    from compliant_arm_control import ArmClient   # (the module: compliant_arm_control.ros.client)
 
     with ArmClient(namespace="") as arm:          # the arm's namespace, as its nodes were started
         arm.wait_until_ready()
@@ -34,9 +34,9 @@ from rclpy.parameter_client import AsyncParameterClient
 
 from compliant_arm_msgs.msg import ControllerStatus, StiffnessEstimate
 
-from .arm_config import ArmConfig
-from .controller_core import PoseWrenchEstimator
-from .target_streams import FRAME
+from ..arm_config import ArmConfig
+from ..controller_core import PoseWrenchEstimator
+from ..target_streams import FRAME
 
 CONTROLLER = "stiffness_controller"
 STREAM_RATE = 100.0  # [Hz] of move_equilibrium's target_pose stream

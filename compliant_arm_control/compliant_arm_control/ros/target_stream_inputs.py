@@ -23,7 +23,7 @@ from rclpy.parameter import Parameter
 
 from compliant_arm_msgs.msg import CartesianStiffness
 
-from .target_streams import STREAMS, Coalescer, StreamRefused, check_frame
+from ..target_streams import STREAMS, Coalescer, StreamRefused, check_frame
 
 QUEUE_DEPTH = 10
 LOG_PERIOD = 1.0  # [s] between log lines about refused stream messages
