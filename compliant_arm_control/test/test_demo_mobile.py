@@ -114,6 +114,6 @@ def test_the_shortened_scenario_shows_the_compliant_arm_holding_the_grasp_best(r
     compliant, stiff, still = record["runs"]
     # the base error reaches the object: up to |E| + |A| in the plane, ramped in over 2 s
     assert 3.0 < compliant["base_max_mm"] < 1e3 * math.hypot(0.008, 0.006) + 0.5
-    # and the grasp force error is what K does to that offset (eq 33), within 30 %, for each arm
+    # and the grasp force error is what K does to that offset (eq 33), within 20 % (0.4-6 % measured), each arm
     for run in (compliant, stiff, still):
-        assert run["force_rms"] == pytest.approx(run["predicted_force_rms"], rel=0.3), run
+        assert run["force_rms"] == pytest.approx(run["predicted_force_rms"], rel=0.2), run
