@@ -13,6 +13,7 @@ from compliant_arm_control.kinematics import inverse_kinematics
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = 400
+IN_FLIGHT = 5  # states sent before waiting for their answers: under the node's input queue of 10 (ros/qos.py)
 
 
 @pytest.mark.parametrize("batch_period", [0.01, 0.0])
@@ -58,6 +59,9 @@ def test_every_limb_state_gives_its_pose_and_wrench(launch, ros_node, batch_peri
         sent[stamp] = core.estimate(lengths, forces)
         pub.publish(msg)
         time.sleep(0.001)
+        if (i + 1) % IN_FLIGHT == 0:  # a correctness test, not a throughput one: never overrun the input queue
+            assert ros_node.wait_for(lambda n=i + 1: len(poses) >= n and len(wrenches) >= n, 10.0), (
+                f"{len(poses)} poses, {len(wrenches)} wrenches of the first {i + 1} states")
     assert ros_node.wait_for(lambda: len(poses) >= SAMPLES and len(wrenches) >= SAMPLES, 20.0), (
         f"{len(poses)} poses, {len(wrenches)} wrenches of {SAMPLES}")
     with lock:
