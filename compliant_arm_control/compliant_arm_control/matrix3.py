@@ -16,14 +16,17 @@ Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float
 
 
 def matmul(a: Sequence[Sequence[float]], b: Sequence[Sequence[float]]) -> Rows:
-    """a b."""
-    return tuple(
-        tuple(a[i][0] * b[0][j] + a[i][1] * b[1][j] + a[i][2] * b[2][j] for j in range(3)) for i in range(3)
-    )  # type: ignore[return-value]
+    """a b (written out: a loop of generators costs several times the arithmetic)."""
+    (a0, a1, a2), (a3, a4, a5), (a6, a7, a8) = a
+    (b0, b1, b2), (b3, b4, b5), (b6, b7, b8) = b
+    return ((a0 * b0 + a1 * b3 + a2 * b6, a0 * b1 + a1 * b4 + a2 * b7, a0 * b2 + a1 * b5 + a2 * b8),
+            (a3 * b0 + a4 * b3 + a5 * b6, a3 * b1 + a4 * b4 + a5 * b7, a3 * b2 + a4 * b5 + a5 * b8),
+            (a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7, a6 * b2 + a7 * b5 + a8 * b8))
 
 
 def transpose(a: Sequence[Sequence[float]]) -> Rows:
-    return tuple(tuple(a[j][i] for j in range(3)) for i in range(3))  # type: ignore[return-value]
+    (a0, a1, a2), (a3, a4, a5), (a6, a7, a8) = a
+    return ((a0, a3, a6), (a1, a4, a7), (a2, a5, a8))
 
 
 def congruence(p: Sequence[Sequence[float]], k: Sequence[Sequence[float]]) -> Rows:
@@ -35,6 +38,14 @@ def joint_stiffness_rows(B: Sequence[Sequence[float]], K: Sequence[Sequence[floa
     """k = B^-1 K B^-T; ZeroDivisionError when B is exactly singular or not finite."""
     # Sugar & Kumar 2002, eq 34
     return congruence(inverse_3x3(B), K)
+
+
+def scaled_symmetric(a: Sequence[Sequence[float]], scale: Sequence[float]) -> Rows:
+    """The symmetric part of D a D, D = diag(scale)."""
+    (a0, a1, a2), (a3, a4, a5), (a6, a7, a8) = a
+    s0, s1, s2 = scale
+    x01, x02, x12 = 0.5 * (a1 + a3) * s0 * s1, 0.5 * (a2 + a6) * s0 * s2, 0.5 * (a5 + a7) * s1 * s2
+    return ((a0 * s0 * s0, x01, x02), (x01, a4 * s1 * s1, x12), (x02, x12, a8 * s2 * s2))
 
 
 def symmetrized(a: Sequence[Sequence[float]]) -> Rows:
@@ -51,12 +62,13 @@ def symmetric_eigenvalues(a: Sequence[Sequence[float]]) -> tuple[tuple[float, fl
     eigenvalue with a threshold knows when the comparison is too close to call in closed form.
     Non-finite input gives non-finite values and an infinite bound.
     """
-    size = max(abs(v) for row in a for v in row)
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = a
+    size = max(abs(a00), abs(a01), abs(a02), abs(a11), abs(a12), abs(a22))
     if not 0.0 < size < math.inf:
         if size == 0.0:
             return (0.0, 0.0, 0.0), 0.0
         return (math.nan, math.nan, math.nan), math.inf
-    (a00, a01, a02), (_, a11, a12), (_, _, a22) = ((v / size for v in row) for row in a)
+    a00, a01, a02, a11, a12, a22 = a00 / size, a01 / size, a02 / size, a11 / size, a12 / size, a22 / size
     off = a01 * a01 + a02 * a02 + a12 * a12
     q = (a00 + a11 + a22) / 3.0
     b00, b11, b22 = a00 - q, a11 - q, a22 - q

@@ -263,13 +263,11 @@ def _definiteness_reason(K: Rows3) -> str:
 
 def _not_passive_note(k: Rows3, kact: Sequence[float]) -> str:
     """Why k is not passive in every limb motion (top eigenvalue of K_act^-1/2 k K_act^-1/2 above 1), or ""."""
-    root = [math.sqrt(v) for v in kact]
-    scaled = tuple(tuple(k[i][j] / root[i] / root[j] for j in range(3)) for i in range(3))
-    eigenvalues, error = matrix3.symmetric_eigenvalues(tuple(
-        tuple(0.5 * (scaled[i][j] + scaled[j][i]) for j in range(3)) for i in range(3)))
+    eigenvalues, error = matrix3.symmetric_eigenvalues(matrix3.scaled_symmetric(k, [v ** -0.5 for v in kact]))
     if abs(eigenvalues[2] - PASSIVE_LIMIT) > error and eigenvalues[2] < PASSIVE_LIMIT:
         return ""
-    array = np.array(scaled)  # beyond the limit (or too close to call): numpy words it, as it always did
+    root = np.sqrt(kact)  # beyond the limit (or too close to call): numpy words it, as it always did
+    array = np.asarray(k) / root[:, None] / root[None, :]
     top = float(np.linalg.eigvalsh(0.5 * (array + array.T))[-1])
     if top > PASSIVE_LIMIT:
         return (
@@ -390,11 +388,21 @@ class _Stroke:
         """(limb, low, high, usable fraction of env) of the first limb whose actuator would leave its stroke
         holding joint stiffness scale * k over +-env about r0, or None."""
         low_limit, high_limit = self.limits
-        B, env, bounds = self.B, self.env, []
+        (b0, b1, b2), (b3, b4, b5), (b6, b7, b8) = self.B
+        e0, e1, e2 = self.env
+        bounds = []
         for i in range(3):
             # Delta r = (I - K_act^-1 k) B^T Delta X (eq 47), row i, reached at the envelope's worst corner
-            row = [(1.0 if i == j else 0.0) - scale * self.k[i][j] / self.kact[i] for j in range(3)]
-            reach = sum(abs(row[0] * B[m][0] + row[1] * B[m][1] + row[2] * B[m][2]) * env[m] for m in range(3))
+            k_i, kact_i = self.k[i], self.kact[i]
+            m0, m1, m2 = -scale * k_i[0] / kact_i, -scale * k_i[1] / kact_i, -scale * k_i[2] / kact_i
+            if i == 0:
+                m0 += 1.0
+            elif i == 1:
+                m1 += 1.0
+            else:
+                m2 += 1.0
+            reach = (abs(m0 * b0 + m1 * b1 + m2 * b2) * e0 + abs(m0 * b3 + m1 * b4 + m2 * b5) * e1
+                     + abs(m0 * b6 + m1 * b7 + m2 * b8) * e2)
             bounds.append((self.r0[i] - reach, self.r0[i] + reach, reach))
         if all(low >= low_limit - 1e-12 and high <= high_limit + 1e-12 for low, high, _ in bounds):
             return None
