@@ -27,7 +27,7 @@ from ..target_streams import STREAMS, Coalescer, StreamRefused, check_frame
 
 QUEUE_DEPTH = 10
 LOG_PERIOD = 1.0  # [s] between log lines about refused stream messages
-# [s] between two validations of one topic: 100 Hz, each a parameter check (0.3-0.9 ms measured)
+# [s] between two validations of one topic: 100 Hz, each a parameter check (0.2-0.3 ms measured)
 MIN_INTERVAL = 0.01
 
 
