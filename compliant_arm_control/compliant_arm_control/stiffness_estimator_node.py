@@ -3,7 +3,9 @@
 Subscribes  limb_states (sensor_msgs/JointState), taken in a batch before each fit (PolledSubscription,
             raw): one executor wake-up per fit instead of one per sample. Each sample gives the pose and
             the external wrench as wrench_estimator computes them (same checks; bad samples counted).
-Publishes   stiffness_estimate (compliant_arm_msgs/StiffnessEstimate, publish_rate) with standard errors;
+Publishes   stiffness_estimate (compliant_arm_msgs/StiffnessEstimate, publish_rate) with standard errors
+            (the larger of the window's Newey-West error and the scatter of the last disjoint windows'
+            estimates, estimate_spread.py);
             valid = false and a message naming the direction when the motion does not excite all three;
             /diagnostics once a second.
 Parameters  controller_parameters.STIFFNESS_ESTIMATOR_PARAMETERS (window_s, min_motion, fit_damping, ...).
@@ -22,6 +24,7 @@ from compliant_arm_msgs.msg import StiffnessEstimate
 
 from .controller_core import PoseWrenchEstimator
 from .controller_parameters import STIFFNESS_ESTIMATOR_PARAMETERS, check_value, spec_table
+from .estimate_spread import EstimateHistory, published_stderr
 from .joint_state_cdr import JointStateDecoder
 from .online_estimator import SampleWindow, fit_stiffness
 from .ros.diagnostics import OK, WARN, create_diagnostics_publisher, diagnostic_array
@@ -45,6 +48,7 @@ class StiffnessEstimatorNode(Node):
         self._estimator = PoseWrenchEstimator(config)
         self._decode = JointStateDecoder()
         self._window = SampleWindow(int(self.values["max_samples"]))
+        self._history = EstimateHistory()
         self._drops = InputDrops()
         self._pub = self.create_publisher(StiffnessEstimate, "stiffness_estimate", 10)
         self._diag_pub = create_diagnostics_publisher(self)
@@ -93,8 +97,12 @@ class StiffnessEstimatorNode(Node):
             v = self.values
             t, X, W = self._window.window(self._window.latest_time(), float(v["window_s"]))
             fit = fit_stiffness(t, X, W, v["min_motion"], int(v["min_samples"]), bool(v["fit_damping"]))
+            stderr = fit.stderr
+            if fit.valid:
+                self._history.add(fit.t_start, fit.t_end, float(v["window_s"]), fit.stiffness)
+                stderr = published_stderr(stderr, self._history.spread(fit.t_end, float(v["window_s"])))
             msg.stiffness = fit.stiffness.ravel().tolist()
-            msg.stderr = fit.stderr.ravel().tolist()
+            msg.stderr = stderr.ravel().tolist()
             msg.residual_rms = fit.residual_rms
             msg.samples = fit.samples
             msg.window_start = time_from_seconds(fit.t_start)

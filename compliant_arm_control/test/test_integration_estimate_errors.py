@@ -1,0 +1,115 @@
+"""The live estimate's published standard errors against the spread of its published estimates.
+
+limb_driver (simulated operator moving the arm), wrench_estimator, stiffness_controller (Table 1
+experiment 1's K, the 1 kHz loop real-time as in the live-estimate test) and stiffness_estimator as
+separate processes. Once the estimator has SPREAD_WINDOWS disjoint windows of operator motion behind it,
+the stiffness_estimate messages over several more disjoint windows are judged: the RMS of the stderr
+they claim must be within a factor 2 either way of the spread of the K they publish, for every entry.
+"""
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import suite_processes
+from compliant_arm_analysis.paper_table1 import TABLE1
+from compliant_arm_control.estimate_spread import SPREAD_WINDOWS
+from compliant_arm_control.suite_layout import simulated_arm_nodes
+from suite_processes import ROOT
+
+K1 = TABLE1[0].desired
+WINDOW = 4.0  # [s] stiffness_estimator's default window_s
+JUDGED_WINDOWS = 6  # disjoint windows of estimates judged, after the history is full
+FADE_IN = 0.7  # [s] the operator's 0.5 s fade-in and some
+FACTOR = 2.0
+
+
+def _files(executable: str):
+    spec = next(s for s in simulated_arm_nodes() if s.executable == executable)
+    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
+
+
+class Estimates:
+    def __init__(self, node):
+        from compliant_arm_msgs.msg import StiffnessEstimate
+
+        self.lock = threading.Lock()
+        self.messages: list = []
+        node.create_subscription(StiffnessEstimate, "stiffness_estimate", self._keep, 100)
+
+    def _keep(self, msg) -> None:
+        with self.lock:
+            self.messages.append(msg)
+
+    def valid_from(self, t_ns: int) -> list:
+        with self.lock:
+            return [m for m in self.messages if m.valid and _ns(m.window_start) >= t_ns]
+
+
+def _set(ros_node, client, name, value) -> None:
+    from rclpy.parameter import Parameter
+
+    future = client.set_parameters([Parameter(name, value=value)])
+    assert ros_node.wait_for(future.done, 10.0)
+    result = future.result().results[0]
+    assert result.successful, result.reason
+
+
+def _ns(stamp) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec
+
+
+def test_published_stderr_is_within_a_factor_two_of_the_spread_of_published_estimates(launch, ros_node):
+    from rclpy.parameter_client import AsyncParameterClient
+
+    names = ("limb_driver", "wrench_estimator", "stiffness_controller", "stiffness_estimator")
+    processes = [launch(n, param_files=_files(n), scheduling=suite_processes.measured_loop_scheduling(n))
+                 for n in names]
+    for p in processes:
+        if p.name in ("limb_driver", "stiffness_controller"):
+            got = suite_processes.scheduling_of(p.popen.pid)
+            if not got.startswith("SCHED_FIFO"):
+                pytest.skip(f"the live estimate needs SCHED_FIFO for {p.name} (root or CAP_SYS_NICE), "
+                            f"which this machine did not grant: {got}")
+    estimates = Estimates(ros_node.node)
+    assert ros_node.wait_for(lambda: bool(estimates.messages), 40.0), [(p.name, p.alive()) for p in processes]
+    clients = {n: AsyncParameterClient(ros_node.node, n) for n in ("stiffness_controller", "limb_driver")}
+    for client in clients.values():
+        assert client.wait_for_services(timeout_sec=10.0)
+    _set(ros_node, clients["stiffness_controller"], "cartesian_stiffness", [float(v) for v in K1.ravel()])
+    _set(ros_node, clients["limb_driver"], "environment.mode", "operator")
+    # the estimates' history of motion is still filling for SPREAD_WINDOWS windows: judged after it
+    # (limb_states, hence the windows, are stamped with the wall clock)
+    judged_from = time.time_ns() + int((FADE_IN + SPREAD_WINDOWS * WINDOW) * 1e9)
+    span = int(JUDGED_WINDOWS * WINDOW * 1e9)
+
+    def judged():
+        return [m for m in estimates.valid_from(judged_from) if _ns(m.window_end) <= judged_from + span + WINDOW * 1e9]
+
+    done = ros_node.wait_for(
+        lambda: any(_ns(m.window_start) > judged_from + span for m in estimates.valid_from(judged_from)),
+        FADE_IN + (SPREAD_WINDOWS + JUDGED_WINDOWS + 1) * WINDOW * 2.0)
+    assert done, f"no estimate {JUDGED_WINDOWS} windows into the judged span: {estimates.messages[-1].message!r}"
+    messages = judged()
+    disjoint = _disjoint(messages)
+    assert len(disjoint) >= JUDGED_WINDOWS, f"{len(disjoint)} disjoint windows among {len(messages)} estimates"
+    K = np.array([np.reshape(m.stiffness, (3, 3)) for m in messages])
+    claimed = np.array([np.reshape(m.stderr, (3, 3)) for m in messages])
+    spread = np.std(K, axis=0, ddof=1)
+    ratio = np.sqrt(np.mean(claimed**2, axis=0)) / spread
+    print(f"{len(messages)} estimates over {len(disjoint)} disjoint windows; claimed / spread:\n{np.round(ratio, 2)}")
+    assert np.all((ratio > 1 / FACTOR) & (ratio < FACTOR)), (np.round(ratio, 2), spread)
+    assert all(p.alive() for p in processes)
+
+
+def _disjoint(messages: list) -> list:
+    """The estimates of disjoint windows, oldest first, each the first to start after the last one ended."""
+    picked, after = [], -1
+    for m in messages:
+        if _ns(m.window_start) > after:
+            picked.append(m)
+            after = _ns(m.window_end)
+    return picked
