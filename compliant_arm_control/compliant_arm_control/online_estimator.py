@@ -6,8 +6,10 @@ actual stiffness (Sugar & Kumar 2002, sec 3.3, Table 1). Standard errors are aut
 residuals of 1 kHz samples are strongly correlated (the arm moves slowly against them), and the iid formula
 sigma^2 (A^T A)^-1 claimed errors about 6 times smaller than the spread of estimates over disjoint windows.
 They use the Newey-West (Bartlett-kernel) long-run variance with Andrews' AR(1) plug-in bandwidth, the
-same estimator as offline identification. A window whose motion does not excite all three directions gives no number but a message
-naming the direction that is missing.
+same estimator as offline identification. That error sees noise, not the systematic error of a window
+under operator motion (which window of the operator's cycle it is), 4-16 times larger: stiffness_estimator
+publishes the larger of it and the spread of recent disjoint windows (estimate_spread.py). A window whose
+motion does not excite all three directions gives no number but a message naming the direction missing.
 """
 
 from __future__ import annotations

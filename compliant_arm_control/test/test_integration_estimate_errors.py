@@ -100,7 +100,10 @@ def test_published_stderr_is_within_a_factor_two_of_the_spread_of_published_esti
     claimed = np.array([np.reshape(m.stderr, (3, 3)) for m in messages])
     spread = np.std(K, axis=0, ddof=1)
     ratio = np.sqrt(np.mean(claimed**2, axis=0)) / spread
-    print(f"{len(messages)} estimates over {len(disjoint)} disjoint windows; claimed / spread:\n{np.round(ratio, 2)}")
+    d = np.sqrt(np.diag(K1))
+    print(f"{len(messages)} estimates over {len(disjoint)} disjoint windows; claimed / spread:\n{np.round(ratio, 2)}\n"
+          f"spread / sqrt(K_ii K_jj):\n{np.round(spread / np.outer(d, d), 4)}\n"
+          f"median K - K1 (same scale):\n{np.round((np.median(K, axis=0) - K1) / np.outer(d, d), 4)}")
     assert np.all((ratio > 1 / FACTOR) & (ratio < FACTOR)), (np.round(ratio, 2), spread)
     assert all(p.alive() for p in processes)
 
