@@ -20,7 +20,7 @@ import numpy as np
 
 SPREAD_WINDOWS = 4  # disjoint windows whose scatter is the error: 3 degrees of freedom, 4 window lengths of history
 MIN_SPREAD_WINDOWS = 2  # fewer: only the within-window error is known
-HISTORY = 4096  # estimates kept (at 10 Hz over 4 s windows, SPREAD_WINDOWS need 160)
+HISTORY = 8192  # estimates kept: 13 min at 10 Hz, so SPREAD_WINDOWS disjoint windows up to window_s = 200 s
 
 
 class EstimateHistory:
