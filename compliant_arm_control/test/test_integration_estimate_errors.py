@@ -4,7 +4,8 @@ limb_driver (simulated operator moving the arm), wrench_estimator, stiffness_con
 experiment 1's K, the 1 kHz loop real-time as in the live-estimate test) and stiffness_estimator as
 separate processes. Once the estimator has SPREAD_WINDOWS disjoint windows of operator motion behind it,
 the stiffness_estimate messages over several more disjoint windows are judged: the RMS of the stderr
-they claim must be within a factor 2 either way of the spread of the K they publish, for every entry.
+they claim must be within a factor 2 either way of the spread of the K published under the motion
+(those windows and the history their claims come from), for every entry.
 """
 from __future__ import annotations
 
@@ -81,27 +82,30 @@ def test_published_stderr_is_within_a_factor_two_of_the_spread_of_published_esti
         assert client.wait_for_services(timeout_sec=10.0)
     _set(ros_node, clients["stiffness_controller"], "cartesian_stiffness", [float(v) for v in K1.ravel()])
     _set(ros_node, clients["limb_driver"], "environment.mode", "operator")
-    # the estimates' history of motion is still filling for SPREAD_WINDOWS windows: judged after it
+    # the estimates' history of motion is still filling for SPREAD_WINDOWS windows: claims judged after it
     # (limb_states, hence the windows, are stamped with the wall clock)
-    judged_from = time.time_ns() + int((FADE_IN + SPREAD_WINDOWS * WINDOW) * 1e9)
+    motion_from = time.time_ns() + int(FADE_IN * 1e9)
+    judged_from = motion_from + int(SPREAD_WINDOWS * WINDOW * 1e9)
     span = int(JUDGED_WINDOWS * WINDOW * 1e9)
 
-    def judged():
-        return [m for m in estimates.valid_from(judged_from) if _ns(m.window_end) <= judged_from + span + WINDOW * 1e9]
+    def between(start):
+        return [m for m in estimates.valid_from(start) if _ns(m.window_end) <= judged_from + span + WINDOW * 1e9]
 
     done = ros_node.wait_for(
         lambda: any(_ns(m.window_start) > judged_from + span for m in estimates.valid_from(judged_from)),
         FADE_IN + (SPREAD_WINDOWS + JUDGED_WINDOWS + 1) * WINDOW * 2.0)
     assert done, f"no estimate {JUDGED_WINDOWS} windows into the judged span: {estimates.messages[-1].message!r}"
-    messages = judged()
+    # claims of the judged span against the spread of every estimate of motion, the claims' history
+    # included: a stall of a loaded machine then counts in both
+    messages, repeats = between(judged_from), between(motion_from)
     disjoint = _disjoint(messages)
     assert len(disjoint) >= JUDGED_WINDOWS, f"{len(disjoint)} disjoint windows among {len(messages)} estimates"
-    K = np.array([np.reshape(m.stiffness, (3, 3)) for m in messages])
+    K = np.array([np.reshape(m.stiffness, (3, 3)) for m in repeats])
     claimed = np.array([np.reshape(m.stderr, (3, 3)) for m in messages])
     spread = np.std(K, axis=0, ddof=1)
     ratio = np.sqrt(np.mean(claimed**2, axis=0)) / spread
     d = np.sqrt(np.diag(K1))
-    print(f"{len(messages)} estimates over {len(disjoint)} disjoint windows; claimed / spread:\n{np.round(ratio, 2)}\n"
+    print(f"{len(repeats)} estimates, {len(messages)} judged over {len(disjoint)} disjoint windows; claimed / spread:\n{np.round(ratio, 2)}\n"
           f"spread / sqrt(K_ii K_jj):\n{np.round(spread / np.outer(d, d), 4)}\n"
           f"median K - K1 (same scale):\n{np.round((np.median(K, axis=0) - K1) / np.outer(d, d), 4)}")
     assert np.all((ratio > 1 / FACTOR) & (ratio < FACTOR)), (np.round(ratio, 2), spread)
