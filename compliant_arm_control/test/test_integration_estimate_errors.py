@@ -95,9 +95,9 @@ def test_published_stderr_is_within_a_factor_two_of_the_spread_of_published_esti
         lambda: any(_ns(m.window_start) > judged_from + span for m in estimates.valid_from(judged_from)),
         FADE_IN + (SPREAD_WINDOWS + JUDGED_WINDOWS + 1) * WINDOW * 2.0)
     assert done, f"no estimate {JUDGED_WINDOWS} windows into the judged span: {estimates.messages[-1].message!r}"
-    # claims of the judged span against the spread of every estimate of motion, the claims' history
-    # included: a stall of a loaded machine then counts in both
-    messages, repeats = between(judged_from), between(motion_from)
+    # claims of the judged span against the spread of every estimate from the oldest window their spreads
+    # use on (a stall of a loaded machine then counts in both; the first window of motion is not one)
+    messages, repeats = between(judged_from), between(judged_from - int((SPREAD_WINDOWS - 1) * WINDOW * 1e9))
     disjoint = _disjoint(messages)
     assert len(disjoint) >= JUDGED_WINDOWS, f"{len(disjoint)} disjoint windows among {len(messages)} estimates"
     K = np.array([np.reshape(m.stiffness, (3, 3)) for m in repeats])
