@@ -96,8 +96,8 @@ def run_naive_player(bag: str, rate: float) -> None:
     from mcap.reader import make_reader
     from sensor_msgs.msg import JointState
 
-    from compliant_arm_analysis.player import publisher_qos
     from compliant_arm_analysis.player_source import BagSource
+    from compliant_arm_analysis.ros.player_publishers import publisher_qos
 
     source = BagSource(bag)
     rclpy.init()
@@ -121,6 +121,38 @@ def run_naive_player(bag: str, rate: float) -> None:
     rclpy.shutdown()
 
 
+def run_floor_player(bag: str, rate: float) -> None:
+    """The floor: every message read into memory first, then published when due by a busy-wait (no
+    reading, no sleeping, no other thread), so only rclpy's publish cost and the machine limit it."""
+    import rclpy
+    from sensor_msgs.msg import JointState
+
+    from compliant_arm_analysis.playback_schedule import Window
+    from compliant_arm_analysis.player_source import BagSource
+    from compliant_arm_analysis.ros.player_publishers import publisher_qos
+
+    source = BagSource(bag)
+    rclpy.init()
+    node = rclpy.create_node("floor_player")
+    pubs = {t: node.create_publisher(JointState, t, publisher_qos(source.topics[t].offered_qos))
+            for t in source.topics}
+    plan = [(r.log_time - source.start_ns, pubs[r.topic], r.data)
+            for r in source.records(list(pubs), Window(source.start_ns, None))]
+    while not all(p.get_subscription_count() for p in pubs.values()):
+        time.sleep(0.05)
+    time.sleep(0.5)
+    now = time.monotonic_ns
+    start = now()
+    for offset, publisher, data in plan:
+        due = start + offset / rate
+        while now() < due:
+            pass
+        publisher.publish(data)
+    for p in pubs.values():
+        p.wait_for_all_acked()
+    rclpy.shutdown()
+
+
 # ---------------------------------------------------------------------- one measurement
 
 def measure(kind: str, bag: Path, rate: float, expected: int, seconds: float, workdir: Path) -> dict:
@@ -134,7 +166,7 @@ def measure(kind: str, bag: Path, rate: float, expected: int, seconds: float, wo
         exe = INSTALL / "compliant_arm_analysis" / "lib" / "compliant_arm_analysis" / "player"
         command = [str(exe), str(bag), "--rate", str(rate), "--start-paused", "--disable-keyboard-controls"]
     else:
-        command = [sys.executable, __file__, "--naive", str(bag), "--rate", str(rate)]
+        command = [sys.executable, __file__, f"--{kind}", str(bag), "--rate", str(rate)]
     busy0, steal0, total0 = machine_cpu_ticks()
     proc = subprocess.Popen(command, env=env, stdin=subprocess.DEVNULL)
     _, status, usage = os.wait4(proc.pid, 0)
@@ -170,12 +202,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--rates", type=float, nargs="+", default=[1.0, 5.0])
-    parser.add_argument("--players", nargs="+", default=["player", "naive"], choices=("player", "naive"))
+    parser.add_argument("--players", nargs="+", default=["player", "naive"], choices=("player", "naive", "floor"))
     parser.add_argument("--json", action="store_true", help="print the results as JSON too")
     parser.add_argument("--receive", help=argparse.SUPPRESS)
     parser.add_argument("--expect", type=int, help=argparse.SUPPRESS)
     parser.add_argument("--resume-player", action="store_true", help=argparse.SUPPRESS)
     parser.add_argument("--naive", help=argparse.SUPPRESS)
+    parser.add_argument("--floor", help=argparse.SUPPRESS)
     parser.add_argument("--rate", type=float, default=1.0, help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
     if args.receive:
@@ -183,6 +216,9 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.naive:
         run_naive_player(args.naive, args.rate)
+        return 0
+    if args.floor:
+        run_floor_player(args.floor, args.rate)
         return 0
     from compliant_arm_analysis.synthetic_bags import write_timed_bag
 

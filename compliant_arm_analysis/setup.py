@@ -28,7 +28,7 @@ setup(
             "recorder = compliant_arm_analysis.executables:recorder",
             "identify = compliant_arm_analysis.offline_tools:identify",
             "stack_stiffness = compliant_arm_analysis.offline_tools:stack_stiffness",
-            "player = compliant_arm_analysis.player:main",
+            "player = compliant_arm_analysis.ros.player:main",
         ],
     },
 )

@@ -10,6 +10,10 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/CartesianStiffness.msg"
   "msg/ControllerStatus.msg"
   "msg/StiffnessEstimate.msg"
+  "srv/Burst.srv"
+  "srv/GetRate.srv"
+  "srv/Seek.srv"
+  "srv/SetRate.srv"
   DEPENDENCIES std_msgs builtin_interfaces
 )
 

@@ -163,6 +163,11 @@ class McapFileReader(SummaryReading, RecordScanning):
         for want, exp in self.expected.items():
             if topic_matches(want, ch.topic) and normalize_type_name(exp) != type_name:
                 raise BagError(f"{self.path}: topic {ch.topic} has type {type_name}, expected {normalize_type_name(exp)}")
+        self.targets[ch.id] = self._topic_target(ch, type_name, schema)
+
+    def _topic_target(self, ch: ChannelRecord, type_name: str, schema: SchemaRecord) -> TopicAccumulator | None:
+        """What receives the channel's messages (add_block): its topic's accumulator, made on first sight.
+        A subclass may collect something else (player_source keeps the raw bytes)."""
         acc = self.acc.get(ch.topic)
         if acc is None:
             try:
@@ -172,7 +177,7 @@ class McapFileReader(SummaryReading, RecordScanning):
             acc = self.acc[ch.topic] = TopicAccumulator(ch.topic, type_name, defs)
         elif acc.type_name != type_name:
             raise BagError(f"{self.path}: topic {ch.topic} has two types: {acc.type_name} and {type_name}")
-        self.targets[ch.id] = acc
+        return acc
 
     def _unsupported(self, ch: ChannelRecord, what: str) -> None:
         if self.wanted is not None:

@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import suite_processes
-from compliant_arm_analysis import player as player_cli
+from compliant_arm_analysis.ros import player as player_cli
 from compliant_arm_analysis.synthetic_bags import START_NS, write_timed_bag
 
 TOPICS = ("/replay/a", "/replay/b")

@@ -20,7 +20,7 @@ ROS_SIDE_SUFFIXES = ("_node", "_cli")
 ROS_SIDE_NAMES = {"executables"}
 # ROS-side modules that still sit beside the core (the user's ArmClient, the controller's topic inputs):
 # they belong in compliant_arm_control.ros; named here until they move, so nothing else can slip in.
-ROS_SIDE_PENDING_MOVE = {"client", "target_stream_inputs", "player", "player_controls"}
+ROS_SIDE_PENDING_MOVE = {"client", "target_stream_inputs"}
 
 BLOCK_RCLPY = """
 import importlib.abc, sys

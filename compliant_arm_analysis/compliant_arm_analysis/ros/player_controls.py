@@ -1,19 +1,24 @@
-"""What the `player` node does beside publishing: rosbag2's control services (as std_srvs/Trigger),
-the `rate` parameter, /clock for use_sim_time nodes, and the terminal's keys and status line."""
+"""What the `player` node does beside publishing: rosbag2's control services, the `rate` parameter,
+/clock for use_sim_time nodes, and the terminal's keys and status line."""
 from __future__ import annotations
 
 import sys
 import threading
 from typing import Any
 
-from .playback_schedule import NS, format_progress
+from ..playback_schedule import NS, format_progress
 
 
 def add_control_services(node: Any, player: Any) -> None:
-    """rosbag2's control services under the node's private namespace, as std_srvs/Trigger."""
+    """rosbag2's control services under the node's private namespace (rosbag2 PlayerImpl's names and
+    semantics). Those without a number to carry are std_srvs/Trigger (rosbag2_interfaces is not part of
+    every install); set_rate / get_rate / burst / seek use compliant_arm_msgs types with
+    rosbag2_interfaces' fields. ~/set_rate goes through the `rate` parameter, so both agree."""
     from std_srvs.srv import Trigger
 
-    def service(name: str, act):
+    from compliant_arm_msgs.srv import Burst, GetRate, Seek, SetRate
+
+    def trigger(name: str, act):
         def callback(_request, response):
             response.success, response.message = act()
             return response
@@ -35,15 +40,46 @@ def add_control_services(node: Any, player: Any) -> None:
         ok = player.play_next()
         return ok, "published the next message" if ok else "not paused, or no message left"
 
-    service("pause", pause)
-    service("resume", resume)
-    service("toggle_paused", toggle)
-    service("play_next", play_next)
-    service("is_paused", lambda: (player.clock.paused, str(player.clock.paused).lower()))
+    def stop():
+        player.stop()
+        return True, "stopping"
+
+    trigger("pause", pause)
+    trigger("resume", resume)
+    trigger("toggle_paused", toggle)
+    trigger("is_paused", lambda: (player.clock.paused, str(player.clock.paused).lower()))
+    trigger("play_next", play_next)
+    trigger("stop", stop)
+
+    def set_rate(request, response):
+        from rclpy.parameter import Parameter
+
+        result = node.set_parameters([Parameter("rate", value=float(request.rate))])[0]
+        response.success = result.successful
+        if not result.successful:
+            node.get_logger().warning(result.reason)
+        return response
+
+    def get_rate(_request, response):
+        response.rate = float(player.clock.rate)
+        return response
+
+    def burst(request, response):
+        response.actually_burst = player.burst(int(request.num_messages))
+        return response
+
+    def seek(request, response):
+        response.success = player.seek(request.time.sec * NS + request.time.nanosec)
+        return response
+
+    node.create_service(SetRate, "~/set_rate", set_rate)
+    node.create_service(GetRate, "~/get_rate", get_rate)
+    node.create_service(Burst, "~/burst", burst)
+    node.create_service(Seek, "~/seek", seek)
 
 
 def add_rate_parameter(node: Any, player: Any) -> None:
-    """`rate` parameter: rosbag2's ~/get_rate and ~/set_rate as a parameter (refused when not > 0)."""
+    """`rate` parameter (refused when not a finite number > 0, the rate in force kept)."""
     from rcl_interfaces.msg import ParameterDescriptor, SetParametersResult
 
     node.declare_parameter("rate", float(player.clock.rate),
