@@ -3,9 +3,9 @@ from __future__ import annotations
 
 import signal
 import subprocess
-import threading
 import time
 
+import player_fixtures as pf  # shared player test helpers; this folder is on pytest's pythonpath
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -26,59 +26,10 @@ def timed_bag(tmp_path_factory):
     return path
 
 
-class Inbox:
-    """Raw messages of some topics with their arrival times, gathered by the test node."""
-
-    def __init__(self, node, topics, msg_type=None, raw=True):
-        from rclpy.qos import QoSProfile, ReliabilityPolicy
-        from sensor_msgs.msg import JointState
-
-        self.lock = threading.Lock()
-        self.items: dict[str, list[tuple[float, object]]] = {t: [] for t in topics}
-        qos = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        for t in topics:
-            node.create_subscription(msg_type or JointState, t, self._saver(t), qos, raw=raw)
-
-    def _saver(self, topic):
-        def save(msg):
-            with self.lock:
-                self.items[topic].append((time.monotonic(), msg))
-        return save
-
-    def count(self, topic=None):
-        with self.lock:
-            return sum(len(v) for k, v in self.items.items() if topic in (None, k))
-
-    def ks(self, topic):
-        from compliant_arm_control.joint_state_cdr import decode_joint_state
-
-        with self.lock:
-            return [int(decode_joint_state(m).position[0]) for _, m in self.items[topic]]
-
-
-def _start(launch, bag, *args):
-    return launch("player", str(bag), "--disable-keyboard-controls", *args, ros_args=False)
-
-
-def _play_when_matched(launch, ros_node, bag, topics, *args):
-    """Start paused, resume once the test node sees the player's publishers of `topics` (a --delay
-    long enough for discovery on a loaded machine would be several seconds)."""
-    proc = _start(launch, bag, "--start-paused", *args)
-    node = ros_node.node
-    assert ros_node.wait_for(lambda: all(node.count_publishers(t) for t in topics), 20.0), proc.output()
-    time.sleep(0.5)  # the other direction of the match
-    assert _call(ros_node, "resume").success
-    return proc
-
-
-def _exit_code(proc, timeout):
-    return proc.popen.wait(timeout)
-
-
 def test_plays_every_message_in_order_with_its_bytes_at_the_recorded_pace(launch, ros_node, timed_bag):
-    inbox = Inbox(ros_node.node, TOPICS)
-    proc = _play_when_matched(launch, ros_node, timed_bag, TOPICS)
-    assert _exit_code(proc, 30) == 0, proc.output()
+    inbox = pf.Inbox(ros_node.node, TOPICS)
+    proc = pf.play_when_matched(launch, ros_node, timed_bag, TOPICS)
+    assert pf.exit_code(proc, 30) == 0, proc.output()
     n = int(SECONDS * HZ)
     assert ros_node.wait_for(lambda: inbox.count() == 2 * n, 5.0), (inbox.count(), proc.output())
     for t in TOPICS:
@@ -89,10 +40,10 @@ def test_plays_every_message_in_order_with_its_bytes_at_the_recorded_pace(launch
 
 
 def test_rate_topics_remap_offset_and_duration(launch, ros_node, timed_bag):
-    inbox = Inbox(ros_node.node, ["/renamed", TOPICS[1]])
-    proc = _play_when_matched(launch, ros_node, timed_bag, ["/renamed"], "--rate", "4", "--topics", TOPICS[0],
+    inbox = pf.Inbox(ros_node.node, ["/renamed", TOPICS[1]])
+    proc = pf.play_when_matched(launch, ros_node, timed_bag, ["/renamed"], "--rate", "4", "--topics", TOPICS[0],
                   "--remap", f"{TOPICS[0]}:=/renamed", "--start-offset", "0.5", "--playback-duration", "1.0")
-    assert _exit_code(proc, 30) == 0, proc.output()
+    assert pf.exit_code(proc, 30) == 0, proc.output()
     assert ros_node.wait_for(lambda: inbox.count("/renamed") >= 201, 5.0), proc.output()
     time.sleep(0.3)
     assert inbox.ks("/renamed") == list(range(100, 301))  # bag seconds 0.5 .. 1.5 inclusive
@@ -102,39 +53,29 @@ def test_rate_topics_remap_offset_and_duration(launch, ros_node, timed_bag):
 
 
 def test_exclude_regex_and_playback_until(launch, ros_node, timed_bag):
-    inbox = Inbox(ros_node.node, TOPICS)
+    inbox = pf.Inbox(ros_node.node, TOPICS)
     until = START_NS + 250_000_000
-    proc = _play_when_matched(launch, ros_node, timed_bag, [TOPICS[0]], "-x", ".*/b",
+    proc = pf.play_when_matched(launch, ros_node, timed_bag, [TOPICS[0]], "-x", ".*/b",
                               "--playback-until-nsec", str(until))
-    assert _exit_code(proc, 30) == 0, proc.output()
+    assert pf.exit_code(proc, 30) == 0, proc.output()
     assert ros_node.wait_for(lambda: inbox.count() >= 51, 5.0)
     time.sleep(0.3)
     assert inbox.ks(TOPICS[0]) == list(range(51)) and inbox.count(TOPICS[1]) == 0
 
 
-def _call(ros_node, name, timeout=10.0):
-    from std_srvs.srv import Trigger
-
-    client = ros_node.node.create_client(Trigger, f"/rosbag2_player/{name}")
-    assert client.wait_for_service(timeout_sec=timeout), f"no service {name}"
-    future = client.call_async(Trigger.Request())
-    assert ros_node.wait_for(future.done, timeout)
-    return future.result()
-
-
 def test_start_paused_play_next_resume_and_is_paused(launch, ros_node, timed_bag):
-    inbox = Inbox(ros_node.node, TOPICS)
-    proc = _start(launch, timed_bag, "--start-paused", "--topics", TOPICS[0])
-    assert _call(ros_node, "is_paused").success
+    inbox = pf.Inbox(ros_node.node, TOPICS)
+    proc = pf.start(launch, timed_bag, "--start-paused", "--topics", TOPICS[0])
+    assert pf.call(ros_node, "is_paused").success
     time.sleep(1.5)  # discovery; nothing may arrive while paused
     assert inbox.count() == 0
     for _ in range(3):
-        assert _call(ros_node, "play_next").success
+        assert pf.call(ros_node, "play_next").success
     assert ros_node.wait_for(lambda: inbox.count() == 3, 5.0)
     assert inbox.ks(TOPICS[0]) == [0, 1, 2]
-    assert _call(ros_node, "toggle_paused").message == "resumed"
-    assert not _call(ros_node, "play_next").success  # only while paused, as rosbag2
-    assert _exit_code(proc, 30) == 0, proc.output()
+    assert pf.call(ros_node, "toggle_paused").message == "resumed"
+    assert not pf.call(ros_node, "play_next").success  # only while paused, as rosbag2
+    assert pf.exit_code(proc, 30) == 0, proc.output()
     assert ros_node.wait_for(lambda: inbox.count() == 400, 5.0)
     assert inbox.ks(TOPICS[0]) == list(range(400))
 
@@ -143,7 +84,7 @@ def test_rate_parameter_changes_the_pace_and_refuses_nonsense(launch, ros_node, 
     from rcl_interfaces.srv import SetParameters
     from rclpy.parameter import Parameter
 
-    proc = _start(launch, timed_bag, "--start-paused", "--loop")
+    proc = pf.start(launch, timed_bag, "--start-paused", "--loop")
     client = ros_node.node.create_client(SetParameters, "/rosbag2_player/set_parameters")
     assert client.wait_for_service(timeout_sec=10)
 
@@ -156,7 +97,7 @@ def test_rate_parameter_changes_the_pace_and_refuses_nonsense(launch, ros_node, 
     assert not refused.successful and "-2.0" in refused.reason and "positive" in refused.reason
     assert set_rate(3.0).successful
     proc.popen.send_signal(signal.SIGINT)
-    assert _exit_code(proc, 10) == 0
+    assert pf.exit_code(proc, 10) == 0
 
 
 def test_clock_publishes_bag_time_for_sim_time_nodes(launch, ros_node, timed_bag):
@@ -167,8 +108,8 @@ def test_clock_publishes_bag_time_for_sim_time_nodes(launch, ros_node, timed_bag
     ros_node.node.create_subscription(
         Clock, "/clock", lambda m: stamps.append(m.clock.sec * 10**9 + m.clock.nanosec),
         QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
-    proc = _play_when_matched(launch, ros_node, timed_bag, ["/clock"], "--clock", "50")
-    assert _exit_code(proc, 30) == 0, proc.output()
+    proc = pf.play_when_matched(launch, ros_node, timed_bag, ["/clock"], "--clock", "50")
+    assert pf.exit_code(proc, 30) == 0, proc.output()
     assert len(stamps) > 50, len(stamps)  # 50 Hz over > 2 s
     assert all(START_NS <= s <= START_NS + int(SECONDS * 1e9) for s in stamps)
     assert stamps == sorted(stamps)
@@ -176,11 +117,11 @@ def test_clock_publishes_bag_time_for_sim_time_nodes(launch, ros_node, timed_bag
 
 
 def test_ctrl_c_while_looping_exits_zero(launch, timed_bag):
-    proc = _start(launch, timed_bag, "--loop")
+    proc = pf.start(launch, timed_bag, "--loop")
     time.sleep(3.0)
     assert proc.alive()
     proc.popen.send_signal(signal.SIGINT)
-    assert _exit_code(proc, 10) == 0, proc.output()
+    assert pf.exit_code(proc, 10) == 0, proc.output()
 
 
 @pytest.mark.parametrize("args, says", [
@@ -192,6 +133,7 @@ def test_ctrl_c_while_looping_exits_zero(launch, timed_bag):
     (["{bag}", "--start-offset", "-1"], "--start-offset"),
     (["{bag}", "--playback-until-sec", "1", "--playback-until-nsec", "2"], "not allowed with"),
     (["{bag}", "--read-ahead-queue-size", "0"], "--read-ahead-queue-size"),
+    (["{bag}", "--qos-profile-overrides-path", "no/such.yaml"], "cannot read it"),
     ([], "bag_path"),
 ])
 def test_bad_arguments_are_one_line_and_exit_two(timed_bag, args, says):
