@@ -1,6 +1,6 @@
 """Publication timing of `player` against a naive player on the `mcap` reader, same bag, same run.
 
-    python benchmarks/bench_player.py [--seconds 60] [--rates 1 5] [--players player naive]
+    python benchmarks/bench_player.py [--seconds 60] [--rates 1 5] [--players player naive floor]
 (inside tools/isolated.sh with the workspace environment; `make bench` runs it with the others).
 
 The bag (synthetic_bags.write_timed_bag): --seconds of 5 JointState topics at 1 kHz, reliable.
@@ -14,7 +14,9 @@ outside, so the error of message k is its lateness minus the median lateness (a 
 not an error; drift, jitter and stalls are). Reported: p50 / p99 / max of |error| of the send time
 and of the receive time, messages lost (due but never received), and the player's CPU time.
 The naive player sleeps (time.sleep) until each message is due, then publishes the stored bytes on
-publishers of the same QoS: the usual few-line replay loop.
+publishers of the same QoS: the usual few-line replay loop. The floor player shows what Python and
+rclpy allow on the machine: every message in memory before it starts, a busy-wait until each is due,
+then the publisher handle's publish_raw (as `player` calls it), nothing else in the process.
 """
 from __future__ import annotations
 
@@ -136,18 +138,18 @@ def run_floor_player(bag: str, rate: float) -> None:
     node = rclpy.create_node("floor_player")
     pubs = {t: node.create_publisher(JointState, t, publisher_qos(source.topics[t].offered_qos))
             for t in source.topics}
-    plan = [(r.log_time - source.start_ns, pubs[r.topic], r.data)
+    plan = [(r.log_time - source.start_ns, pubs[r.topic].handle.publish_raw, r.data)
             for r in source.records(list(pubs), Window(source.start_ns, None))]
     while not all(p.get_subscription_count() for p in pubs.values()):
         time.sleep(0.05)
     time.sleep(0.5)
     now = time.monotonic_ns
     start = now()
-    for offset, publisher, data in plan:
+    for offset, publish, data in plan:
         due = start + offset / rate
         while now() < due:
             pass
-        publisher.publish(data)
+        publish(data)
     for p in pubs.values():
         p.wait_for_all_acked()
     rclpy.shutdown()
@@ -202,7 +204,8 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=60.0)
     parser.add_argument("--rates", type=float, nargs="+", default=[1.0, 5.0])
-    parser.add_argument("--players", nargs="+", default=["player", "naive"], choices=("player", "naive", "floor"))
+    parser.add_argument("--players", nargs="+", default=["player", "naive", "floor"],
+                        choices=("player", "naive", "floor"))
     parser.add_argument("--json", action="store_true", help="print the results as JSON too")
     parser.add_argument("--receive", help=argparse.SUPPRESS)
     parser.add_argument("--expect", type=int, help=argparse.SUPPRESS)

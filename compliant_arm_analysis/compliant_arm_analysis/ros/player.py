@@ -145,8 +145,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = {s: signal.signal(s, lambda *_: player.stop()) for s in (signal.SIGINT, signal.SIGTERM)}
     add_rate_parameter(node, player)
     add_control_services(node, player)
-    if args.clock:
-        add_clock_publisher(node, player, args.clock)
+    last_clock_tick = add_clock_publisher(node, player, args.clock) if args.clock else None
     terminal = Terminal(player, not args.disable_keyboard_controls)
     node.create_timer(PROGRESS_PERIOD_S, terminal.progress)
     executor = SingleThreadedExecutor()
@@ -164,6 +163,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     sys.setswitchinterval(0.0005)  # the bag reader thread hands the interpreter back within 0.5 ms
     try:
         player.run()
+        if last_clock_tick is not None:
+            last_clock_tick()
         _wait_for_acks(player.publishers, args.wait_for_all_acked)
     finally:
         terminal.close()

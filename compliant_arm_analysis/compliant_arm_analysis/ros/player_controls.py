@@ -97,8 +97,10 @@ def add_rate_parameter(node: Any, player: Any) -> None:
     node.add_on_set_parameters_callback(on_set)
 
 
-def add_clock_publisher(node: Any, player: Any, hz: float) -> None:
-    """/clock at hz (wall time) carrying the playback's bag time, as rosbag2's --clock."""
+def add_clock_publisher(node: Any, player: Any, hz: float):
+    """/clock at hz (wall time) carrying the playback's bag time, as rosbag2's --clock; returns the tick
+    function, which main calls once more when the playback is over: bag time then reaches the window's
+    end, so a sim-time node's timer (an estimator's fit) also runs after the last message."""
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rosgraph_msgs.msg import Clock
 
@@ -111,6 +113,7 @@ def add_clock_publisher(node: Any, player: Any, hz: float) -> None:
         publisher.publish(msg)
 
     node.create_timer(1.0 / hz, tick)
+    return tick
 
 
 class Terminal:

@@ -42,7 +42,7 @@ class Player:
         self.stopped = False
         self.published = 0
         self._requests: deque[_Request] = deque()
-        self._buffer: deque[tuple[int, Any, bytes, str]] = deque()  # (log_time, publisher, data, topic)
+        self._buffer: deque[tuple[int, Any, bytes, str]] = deque()  # (log_time, publish_raw, data, topic)
         self._generation: object | None = None  # the reader that may fill the buffer
         self._reader: threading.Thread | None = None
         self._reader_done = threading.Event()
@@ -147,7 +147,7 @@ class Player:
 
     def _publish(self, item: tuple[int, Any, bytes, str]) -> None:
         try:
-            item[1].publish(item[2])
+            item[1](item[2])
             self.published += 1
         except Exception as exc:  # a failed publish skips one message, as rosbag2 does
             print(f"player: failed to publish on {item[3]}: {exc}", file=sys.stderr)
@@ -188,12 +188,15 @@ class Player:
         steps of well under a millisecond; main() makes the switch interval 0.5 ms)."""
         generation = self._generation = object()
         done = self._reader_done = threading.Event()
-        buffer, publishers, limit = self._buffer, self.publishers, self.read_ahead
+        buffer, limit = self._buffer, self.read_ahead
+        # the publisher handle's publish_raw: rclpy's Publisher.publish adds a handle context and two type
+        # checks, a fifth of the cost of publishing a JointState (18 against 23 us of CPU measured here)
+        publish = {topic: publisher.handle.publish_raw for topic, publisher in self.publishers.items()}
 
         def deliver(batch: list[Raw]) -> None:
             if self._generation is not generation:
                 raise StopReading
-            buffer.extend([(t, publishers[topic], data, topic) for t, topic, data in batch])
+            buffer.extend([(t, publish[topic], data, topic) for t, topic, data in batch])
             while len(buffer) >= limit:
                 if self._generation is not generation:
                     raise StopReading
@@ -201,7 +204,7 @@ class Player:
 
         def read() -> None:
             try:
-                self.source.read(list(publishers), window, deliver)
+                self.source.read(list(publish), window, deliver)
             except Exception as exc:  # a bag that breaks mid-read ends the playback, said on stderr
                 print(f"player: reading the bag failed: {exc}", file=sys.stderr)
             finally:
