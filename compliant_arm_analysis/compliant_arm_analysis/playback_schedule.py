@@ -10,8 +10,8 @@ PlayerImpl and rosbag2_cpp's TimeControllerClock) are testable in microseconds:
 - `playback_window` turns `--start-offset`, `--playback-duration`, `--playback-until-*` into the
   bag-time interval to play (rosbag2's configure_play_until_timestamp).
 - `wait_until` sleeps until close to a deadline, then spin-waits the rest (SpinMargin: the recent
-  sleeps' overshoot, at most 0.5 ms): a sleep alone overshoots by 50-100 us on Linux and by
-  milliseconds under load; spinning the whole wait would burn a core.
+  sleeps' overshoot when that is under 0.2 ms, else no spin): a sleep alone overshoots by 50-100 us
+  on Linux and by milliseconds under load; spinning the whole wait would burn a core.
 - `format_progress` is the one-line terminal status.
 """
 from __future__ import annotations
@@ -22,7 +22,7 @@ import time
 from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
-SPIN_MARGIN_NS = 500_000  # spin-wait at most the last 0.5 ms before a message is due
+SPIN_MARGIN_NS = 200_000  # spin-wait at most the last 0.2 ms before a message is due
 MIN_SPIN_NS = 50_000
 MAX_SLEEP_NS = 50_000_000  # re-check pause / rate changes at least every 50 ms while waiting
 NS = 1_000_000_000
@@ -178,21 +178,24 @@ def until_timestamp_ns(until_sec: float = -1.0, until_nsec: int = -1) -> int:
 
 class SpinMargin:
     """How long before a deadline to stop sleeping and start spinning: the 90th percentile of the
-    recent sleeps' overshoot plus 20 us, between MIN_SPIN_NS and SPIN_MARGIN_NS. On a quiet machine
-    a sleep overshoots by ~60 us, so spinning costs ~10 % of a core at 1 kHz instead of 50 %; on a
-    loaded one the margin grows to 0.5 ms (beyond that, spinning only takes CPU from others)."""
+    recent sleeps' overshoot plus 20 us, at least MIN_SPIN_NS; no spinning at all once that exceeds
+    SPIN_MARGIN_NS. On a quiet machine a sleep overshoots by ~60 us, and an 80 us spin makes the
+    message punctual for ~10 % of a core at 1 kHz. On a loaded one sleeps overshoot by milliseconds,
+    which no short spin fixes, and a thread that spins is one the scheduler preempts: measured at
+    load 14-16 on 2 cores, rate 5 (25 000 messages/s), sleep-only waits gave a p99 of 17-64 ms where
+    spinning the last 0.5 ms gave 220-1100 ms."""
 
     def __init__(self, history: int = 64):
-        self._samples = [SPIN_MARGIN_NS] * history
+        self._samples = [0] * history
         self._i = 0
-        self.value = SPIN_MARGIN_NS
+        self.value = MIN_SPIN_NS
 
     def record(self, overshoot_ns: int) -> None:
         self._samples[self._i] = max(0, int(overshoot_ns))
         self._i = (self._i + 1) % len(self._samples)
         if self._i % 8 == 0:
-            p90 = sorted(self._samples)[int(0.9 * (len(self._samples) - 1))]
-            self.value = min(SPIN_MARGIN_NS, max(MIN_SPIN_NS, p90 + 20_000))
+            wanted = sorted(self._samples)[int(0.9 * (len(self._samples) - 1))] + 20_000
+            self.value = max(MIN_SPIN_NS, wanted) if wanted <= SPIN_MARGIN_NS else 0
 
 
 def wait_until(deadline: Callable[[], int | None], wake: threading.Event,

@@ -134,8 +134,8 @@ def test_wait_until_sleeps_to_the_margin_then_spins_to_the_deadline_never_before
     fake = {"t": 0}
     reads = []
 
-    def now():  # each read of the clock advances it 50 us
-        fake["t"] += 50_000
+    def now():  # each read of the clock advances it 5 us
+        fake["t"] += 5_000
         reads.append(fake["t"])
         return fake["t"]
 
@@ -147,14 +147,14 @@ def test_wait_until_sleeps_to_the_margin_then_spins_to_the_deadline_never_before
     target = 3_000_000
     assert wait_until(lambda: target, Wake(), now=now)
     assert reads[-1] >= target  # never early
-    assert reads[-1] - target < 50_000  # returns at the first clock read past the deadline
-    spins = [r for r in reads if r > target - 500_000]
-    assert len(spins) >= 5  # the last 0.5 ms was spun, not slept (the margin starts at its maximum)
+    assert reads[-1] - target < 5_000  # returns at the first clock read past the deadline
+    spins = [r for r in reads if r > target - MIN_SPIN_NS]
+    assert len(spins) >= 5  # the last 50 us were spun, not slept (the margin starts at its minimum)
 
 
 def test_spin_margin_follows_the_sleep_overshoot_within_its_bounds():
     m = SpinMargin()
-    assert m.value == SPIN_MARGIN_NS
+    assert m.value == MIN_SPIN_NS
     for _ in range(64):
         m.record(60_000)  # a quiet machine
     assert m.value == 80_000
@@ -162,8 +162,11 @@ def test_spin_margin_follows_the_sleep_overshoot_within_its_bounds():
         m.record(0)
     assert m.value == MIN_SPIN_NS
     for _ in range(64):
-        m.record(5_000_000)  # a loaded one: spinning longer would only take CPU from others
+        m.record(SPIN_MARGIN_NS - 20_000)
     assert m.value == SPIN_MARGIN_NS
+    for _ in range(64):
+        m.record(5_000_000)  # a loaded one: a short spin cannot help, and spinning gets the thread preempted
+    assert m.value == 0
 
 
 def test_wait_until_is_woken_by_a_control_change():
