@@ -135,6 +135,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.parameter import Parameter
     from rclpy.signals import SignalHandlerOptions
 
     from .player_controls import Terminal, add_clock_publisher, add_control_services, add_rate_parameter
@@ -146,7 +147,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     add_rate_parameter(node, player)
     add_control_services(node, player)
     last_clock_tick = add_clock_publisher(node, player, args.clock) if args.clock else None
-    terminal = Terminal(player, not args.disable_keyboard_controls)
+    terminal = Terminal(player, not args.disable_keyboard_controls,
+                        set_rate=lambda rate: node.set_parameters([Parameter("rate", value=float(rate))]))
     node.create_timer(PROGRESS_PERIOD_S, terminal.progress)
     executor = SingleThreadedExecutor()
     executor.add_node(node)

@@ -121,8 +121,9 @@ class Terminal:
 
     KEYS = {" ": "toggle", "\x1b[C": "next", "\x1b[A": "faster", "\x1b[B": "slower"}
 
-    def __init__(self, player: Any, keyboard: bool):
+    def __init__(self, player: Any, keyboard: bool, set_rate=None):
         self.player = player
+        self.set_rate = set_rate or player.set_rate  # main passes the `rate` parameter's setter
         self.show = sys.stdout.isatty()
         self._saved = None
         if keyboard and sys.stdin.isatty():
@@ -153,7 +154,7 @@ class Terminal:
             elif action in ("faster", "slower"):
                 rate = self.player.clock.rate + (0.1 if action == "faster" else -0.1)
                 if rate > 0:
-                    self.player.set_rate(rate)
+                    self.set_rate(rate)
 
     def progress(self) -> None:
         if not self.show:
