@@ -128,3 +128,28 @@ def test_a_qos_override_replaces_the_recorded_profile(launch, ros_node, timed_ba
     assert [int(m.position[0]) for m in late] == [7, 8, 9]
     assert pf.call(ros_node, "stop").success
     assert pf.exit_code(proc, 10) == 0, proc.output()
+
+
+def test_clock_holds_while_paused_and_follows_a_burst_and_a_seek(launch, ros_node, timed_bag):
+    """Under sim time a paused replay is a stopped clock (a sim-time estimator neither fits nor
+    publishes: there is nothing new), and burst / seek move it to the message they reach."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rosgraph_msgs.msg import Clock
+
+    stamps = []
+    ros_node.node.create_subscription(
+        Clock, "/clock", lambda m: stamps.append(m.clock.sec * 10**9 + m.clock.nanosec),
+        QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
+    proc = _paused_player(launch, ros_node, timed_bag, "--clock", "50")
+    assert ros_node.wait_for(lambda: len(stamps) >= 10, 10.0)
+    assert set(stamps) == {START_NS}  # paused at the start: the clock stands still
+    assert _burst(ros_node, 10) == 10
+    ten = START_NS + 9 * 5_000_000  # the 10th message of /replay/a, recorded at 45 ms
+    assert ros_node.wait_for(lambda: stamps[-1] == ten, 5.0), stamps[-3:]
+    assert _seek(ros_node, START_NS + 1_500_000_000)
+    assert ros_node.wait_for(lambda: stamps[-1] == START_NS + 1_500_000_000, 5.0), stamps[-3:]
+    n = len(stamps)
+    assert ros_node.wait_for(lambda: len(stamps) >= n + 10, 5.0)
+    assert set(stamps[n:]) == {START_NS + 1_500_000_000}  # still paused after the seek
+    assert pf.call(ros_node, "stop").success
+    assert pf.exit_code(proc, 10) == 0, proc.output()
