@@ -18,9 +18,6 @@ PACKAGES = ("compliant_arm_control", "compliant_arm_sim", "compliant_arm_analysi
 # The ROS side: the ros subpackage, node modules, ROS command-line tools and the console-script shims.
 ROS_SIDE_SUFFIXES = ("_node", "_cli")
 ROS_SIDE_NAMES = {"executables"}
-# ROS-side modules that still sit beside the core: they belong in a ros subpackage; named here until they
-# move, so nothing else can slip in.
-ROS_SIDE_PENDING_MOVE = {"player", "player_controls"}
 
 BLOCK_RCLPY = """
 import importlib.abc, sys
@@ -42,7 +39,7 @@ def core_modules() -> list[tuple[str, Path]]:
     for package in PACKAGES:
         for path in sorted((ROOT / package / package).glob("*.py")):
             stem = path.stem
-            if (stem == "__init__" or stem in ROS_SIDE_NAMES | ROS_SIDE_PENDING_MOVE
+            if (stem == "__init__" or stem in ROS_SIDE_NAMES
                     or stem.endswith(ROS_SIDE_SUFFIXES)):
                 continue
             modules.append((f"{package}.{stem}", path))
