@@ -1,11 +1,12 @@
 """`make bags`: record the sample bags of this folder from the running suite with the real `recorder`.
 
     python bags/make_bags.py [--out DIR] [--seconds S] [--sweep-seconds S] [--attempts N] [--full-suite]
-                             [--only NAME ...]
+                             [--separate] [--only NAME ...]
 
-table1_experiment_1/2/3: limb_driver, stiffness_controller and arm_markers run as separate processes
-(the suite's nodes whose topics the bags hold; wrench_estimator and stiffness_estimator are left out so
-the 1 kHz loop has the CPU, --full-suite starts them too); limb_driver's simulated operator moves the end effector along x, y and θ
+table1_experiment_1/2/3: limb_driver, stiffness_controller and arm_markers run in the suite's chosen
+layout (limb_driver and stiffness_controller in one arm_container, arm_markers a process of its own;
+--separate: one process per node); they are the suite's nodes whose topics the bags hold (wrench_estimator
+and stiffness_estimator are left out so the 1 kHz loop has the CPU, --full-suite starts them too); limb_driver's simulated operator moves the end effector along x, y and θ
 (environment.mode = operator); for each experiment K is set at runtime through stiffness_controller's
 parameter service (what `ros2 param set` calls), and once its ramp has settled the recorder records
 that K for S seconds (so each bag is one segment; controller_status in it carries the commanded K).
@@ -62,11 +63,6 @@ def say(text: str) -> None:
     print(f"[{time.monotonic() - _T0:6.1f} s] {text}", flush=True)
 
 
-def config_files(spec) -> list[Path]:
-    """The node's own parameter files (ProcessGroup adds the shared arm.yaml first)."""
-    return [ROOT / package / "config" / name for package, name in spec.config_files][1:]
-
-
 def start_recorder(group, out: Path, topics, wait_for=None) -> suite_processes.SuiteProcess:
     """`recorder -o OUT TOPICS...`, returned once it records `wait_for` (default: every topic but
     /parameter_events, which has no publisher until a parameter changes), or RuntimeError."""
@@ -121,14 +117,14 @@ def sweep_bandwidth(bag: Path) -> float | None:
 
 
 def record_table1(out: Path, domain: int, seconds: float, wanted: set[str], attempts: int,
-                  full_suite: bool) -> None:
+                  full_suite: bool, compose: bool) -> None:
     group = suite_processes.ProcessGroup(domain)  # logs in a temporary folder, shown on failure
     client = None
     try:
         specs = [s for s in simulated_arm_nodes() if full_suite or s.executable in TABLE1_NODES]
-        say(f"starting {', '.join(s.executable for s in specs)} (ROS_DOMAIN_ID={domain})")
-        for spec in specs:
-            group.start(spec.executable, param_files=config_files(spec))
+        procs = group.start_layout(specs, compose)
+        say(f"started {', '.join(s.executable for s in specs)} as {len(procs)} process(es): "
+            f"{', '.join(p.name for p in procs)} (ROS_DOMAIN_ID={domain})")
         client = SuiteClient(domain, "make_bags")
         if not client.wait_for(lambda: client.limb_states > 100, 30.0):
             raise RuntimeError("no limb_states within 30 s:\n" + group.report())
@@ -186,14 +182,13 @@ def run_sweep_publisher(group, domain: int, seconds: float) -> str:
 
 def record_sweep(out: Path, domain: int, seconds: float, attempts: int) -> None:
     bag = out / SWEEP_NAME
-    driver, markers = (next(s for s in simulated_arm_nodes() if s.executable == name)
-                       for name in ("limb_driver", "arm_markers"))
+    specs = [s for s in simulated_arm_nodes() if s.executable in ("limb_driver", "arm_markers")]
     for attempt in range(1, attempts + 1):
         group = suite_processes.ProcessGroup(domain)
         try:
             say(f"starting limb_driver alone (and arm_markers), end effector clamped at home (attempt {attempt})")
-            group.start(driver.executable, param_files=config_files(driver), params={"environment.mode": "clamped"})
-            group.start(markers.executable, param_files=config_files(markers))
+            # no controller, so nothing to compose: a process each in either layout
+            group.start_layout(specs, compose=True, params={"limb_driver": {"environment.mode": "clamped"}})
             recorder = start_recorder(group, bag, SWEEP_TOPICS,
                                       wait_for=("limb_states", "arm_markers", "/diagnostics"))
             say(f"{SWEEP_NAME}: limb {SWEEP_LIMB} setpoint sweeps {SWEEP_BAND[0]}-{SWEEP_BAND[1]} Hz, "
@@ -221,6 +216,8 @@ def main() -> int:
     parser.add_argument("--attempts", type=int, default=3, help="recordings tried per bag before giving up [3]")
     parser.add_argument("--full-suite", action="store_true",
                         help="also run wrench_estimator and stiffness_estimator during the Table 1 runs")
+    parser.add_argument("--separate", action="store_true",
+                        help="one process per node instead of limb_driver + stiffness_controller in one arm_container")
     parser.add_argument("--only", nargs="+", choices=names, default=names, metavar="NAME",
                         help=f"bags to remake (default all: {', '.join(names)})")
     args = parser.parse_args()
@@ -231,7 +228,7 @@ def main() -> int:
 
     def record() -> int:
         if wanted - {SWEEP_NAME}:
-            record_table1(out, domain, args.seconds, wanted, args.attempts, args.full_suite)
+            record_table1(out, domain, args.seconds, wanted, args.attempts, args.full_suite, not args.separate)
         if SWEEP_NAME in wanted:
             record_sweep(out, domain, args.sweep_seconds, args.attempts)
         say(f"done: {', '.join(sorted(wanted))} in {out}")

@@ -1,66 +1,62 @@
 """Soak run (not in CI): the simulated suite at 1 kHz for 10 minutes, memory flat, no control gap, no drops.
 
-    make soak                                  # 10 minutes
+    make soak                                  # 10 minutes, the composed layout
     make soak SOAK_ARGS="--minutes 2"          # a shorter check
-Starts limb_driver (operator mode), wrench_estimator, stiffness_controller, stiffness_estimator and
-recorder as separate processes with the project's process runner, switches K among the Table 1
-matrices every --k-period seconds, and measures:
+    make soak SOAK_ARGS="--separate"           # one process per node
+    make soak SOAK_ARGS="--faults"             # with a kill, pause, flood and malformed input each
+Starts the suite in its chosen layout (limb_driver, stiffness_controller and wrench_estimator in one
+arm_container; stiffness_estimator, arm_markers and the recorder in processes of their own; --separate:
+a process per node) with the project's process runner, switches K among the Table 1 matrices every
+--k-period seconds, and measures:
 - memory: VmRSS of every process every --sample-period seconds (/proc/<pid>/status), with the slope
   of a least-squares line after the warm-up;
 - control gaps: intervals between consecutive limb_states and actuator_setpoints, from the bag's
   header stamps (limb_driver's simulated time; the controller echoes its input's stamp), from the
   recorder's receive times (the bag's log_time) and, with --watch-topics, from a monitoring node in
   this process (off by default: two more 1 kHz readers load the suite it measures);
+- wall-clock timing: limb_driver's publication lateness (its own timing monitor, on /diagnostics)
+  and the controller's answer latency (receive time of a setpoint minus that of the limb state it
+  answers, both at the recorder): a driver that stalls and catches up leaves no gap in the stamps;
 - recording: after the recorder is stopped with SIGINT, whether the bag holds every limb state that
   another subscriber (the controller, the monitor if watching) received, and every 1 ms slot that
   limb_driver did not skip itself.
-Criteria, over the soak window (first K update to the recorder's stop), exit 1 if one fails:
-- every process's |VmRSS slope| <= --max-rss-slope MB/min;
-- no interval over 2 ms between consecutive header stamps of limb_states, nor of actuator_setpoints,
-  in the bag (a driver stall beyond its 5-step catch-up, a state the controller did not answer, or a
-  message the recorder lost all show here);
-- no dropped recording: no limb state that the controller answered or the monitor received is
-  missing from the bag, no 1 ms slot is empty beyond the steps limb_driver reports it skipped, and
-  the recorder's printed count equals what the bag holds;
-- every K update accepted.
-Receive-time gaps (recorder, monitor) are reported, not judged: a Python observer on 2 cores misses
-its own deadlines. Prints a summary table, writes rss.csv and summary.json next to the bag.
+The criteria are in tools/soak_verdict.py, the faults and their judging in tools/soak_faults.py; exit 1
+if one fails. Receive-time gaps (recorder, monitor) are reported, not judged: a Python observer on 2
+cores misses its own deadlines. Prints a summary, writes rss.csv and summary.json next to the bag.
 """
 from __future__ import annotations
 
 import argparse
 import json
 import os
-import re
 import subprocess
 import sys
-import threading
 import time
-from array import array
-from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+from soak_bag import analyse_recording, read_streams, recorder_counts
+from soak_fault_runner import FaultRunner, recorder_bag
+from soak_faults import excused_intervals, fault_schedule, implied_actuator_positions, judge_fault
+from soak_monitor import MemorySeries, Monitor, bootstrapped_in_place, load_average
+from soak_report import print_counts, print_faults, print_gaps, print_memory
+from soak_verdict import failures, lateness_outside
 
 import suite_processes
-from compliant_arm_analysis.bag_reader import read_bag
 from compliant_arm_analysis.paper_table1 import TABLE1
-from compliant_arm_control.cdr import header_stamp_ns
-from compliant_arm_control.ros.polled_subscription import PolledSubscription
+from compliant_arm_control.arm_config import load_arm_config
+from compliant_arm_control.suite_layout import processes as layout_processes
 from compliant_arm_control.suite_layout import simulated_arm_nodes
 from suite_client import SuiteClient
 
 ROOT = Path(__file__).resolve().parent.parent
 
-PERIOD_NS = 1_000_000  # limb_driver's step at rate 1000 Hz (config/limb_driver.yaml)
 # A leak of one pointer (8 B) per 1 kHz message grows 0.46 MB/min, of one Python object (>= 24 B)
 # >= 1.4 MB/min; 0.3 MB/min catches both. Below it stays the growth that is by design: the recorder
 # keeps an index entry per MCAP chunk for the summary written at close (about 1 kB per chunk, some
 # 100 chunks/min here: ~0.1 MB/min). One allocator step (256 kB arena) moves a 9-minute fit by
 # < 0.05 MB/min; runs much shorter than 10 minutes cannot judge memory this finely.
 DEFAULT_MAX_RSS_SLOPE_MB_PER_MIN = 0.3
-TOP_GAPS = 5
-MAX_GAP_MS = 2.0
 _T0 = time.monotonic()
 
 
@@ -68,348 +64,17 @@ def say(text: str) -> None:
     print(f"[{time.monotonic() - _T0:6.1f} s] {text}", flush=True)
 
 
-# ----------------------------------------------------------------------------- processes and memory
+# ----------------------------------------------------------------------------- starting
 
-def proc_status_kb(pid: int) -> dict[str, int]:
-    """VmRSS, RssAnon, VmHWM of `pid` in kB (from /proc/<pid>/status)."""
-    out = {}
-    with open(f"/proc/{pid}/status") as f:
-        for line in f:
-            key, _, value = line.partition(":")
-            if key in ("VmRSS", "RssAnon", "VmHWM"):
-                out[key] = int(value.split()[0])
-    return out
+def start_recorder(group: suite_processes.ProcessGroup, bag: Path) -> suite_processes.SuiteProcess:
+    return group.start("recorder", "-o", str(bag), ros_args=False, name="recorder")
 
 
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of `pid` so far [s] (/proc/<pid>/stat fields 14 and 15)."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rpartition(")")[2].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
-
-
-def load_average() -> float:
-    """The machine's 1-minute load average (other work perturbs the gap figures)."""
-    return float(Path("/proc/loadavg").read_text().split()[0])
-
-
-def children_of(pid: int) -> list[int]:
-    """Processes whose parent is `pid`."""
-    found = []
-    for entry in os.listdir("/proc"):
-        if not entry.isdigit():
-            continue
-        try:
-            stat = Path(f"/proc/{entry}/stat").read_text()
-        except OSError:
-            continue
-        if int(stat.rpartition(")")[2].split()[1]) == pid:
-            found.append(int(entry))
-    return found
-
-
-def bootstrapped_in_place(proc: suite_processes.SuiteProcess) -> str:
-    """'' when proc.popen.pid is the node itself, else what is wrong.
-
-    The ROS wheels' bootstrapper re-executes the interpreter once (os.execve, same pid) with a guard
-    variable set; once that variable is in the pid's environment, the pid runs the node, and a node
-    with child processes would mean its memory is elsewhere.
-    """
-    pid = proc.popen.pid
-    try:
-        environ = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
-        cmdline = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
-    except OSError as exc:
-        return f"cannot read /proc/{pid}: {exc}"
-    if b"_ROS_WHEELS_BOOTSTRAP_COMPLETE=1" not in environ:
-        return "not re-executed by the bootstrapper yet"
-    if proc.command[0].encode() not in cmdline:
-        return f"runs {cmdline[:2]}, not {proc.command[0]}"
-    kids = children_of(pid)
-    return f"has child processes {kids}" if kids else ""
-
-
-@dataclass
-class MemorySeries:
-    name: str
-    pid: int
-    t: list[float] = field(default_factory=list)
-    rss_kb: list[int] = field(default_factory=list)
-    anon_kb: list[int] = field(default_factory=list)
-    cpu_s: list[float] = field(default_factory=list)
-
-    def sample(self, now: float) -> None:
-        status = proc_status_kb(self.pid)
-        self.cpu_s.append(cpu_seconds(self.pid))
-        self.t.append(now)
-        self.rss_kb.append(status["VmRSS"])
-        self.anon_kb.append(status.get("RssAnon", 0))
-
-    def slope_mb_per_min(self, after: float, until: float = float("inf")) -> float:
-        """Least-squares slope of VmRSS over the samples taken from `after` to `until` seconds [MB/min]."""
-        t = np.array(self.t)
-        keep = (t >= after) & (t <= until)
-        if keep.sum() < 3:
-            return float("nan")
-        return float(np.polyfit(t[keep] / 60.0, np.array(self.rss_kb)[keep] / 1024.0, 1)[0])
-
-    def cpu_percent(self) -> float:
-        """Mean CPU use between the first and the last sample [% of one core]."""
-        return 100.0 * (self.cpu_s[-1] - self.cpu_s[0]) / max(1e-9, self.t[-1] - self.t[0])
-
-    def rss_at(self, after: float) -> float:
-        """VmRSS [MB] of the first sample at or after `after` seconds."""
-        i = next(i for i, t in enumerate(self.t) if t >= after)
-        return self.rss_kb[i] / 1024.0
-
-
-# ----------------------------------------------------------------------------- the monitoring node
-
-class GapTracker:
-    """Largest interval between consecutive arrivals and how many exceed the limit (online)."""
-
-    def __init__(self, limit_s: float):
-        self.limit = limit_s
-        self.reset()
-
-    def reset(self) -> None:
-        self.last = None
-        self.count = 0
-        self.largest = 0.0
-        self.over = 0
-
-    def add(self, now: float) -> None:
-        if self.last is not None:
-            gap = now - self.last
-            if gap > self.largest:
-                self.largest = gap
-            if gap > self.limit:
-                self.over += 1
-        self.last = now
-        self.count += 1
-
-
-class Monitor:
-    """A node of this process: limb_driver's / the controller's /diagnostics and, with `watch_topics`,
-    header stamps and receive gaps of limb_states / actuator_setpoints (raw, taken every 20 ms);
-    spun on its own thread.
-
-    Watching the 1 kHz topics is off by default: two more readers cost limb_driver and the controller
-    about 10 % of a core each, and this process as much again (make soak SOAK_ARGS=--watch-topics
-    shows it), which is the load whose effect the soak measures. The controller's answers (the
-    stamps it echoes into actuator_setpoints) prove a recorder drop without them."""
-
-    TOPICS = ("limb_states", "actuator_setpoints")
-
-    def __init__(self, domain_id: int, watch_topics: bool = False):
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.experimental import EventsExecutor
-        from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
-        from rclpy.signals import SignalHandlerOptions
-        from sensor_msgs.msg import JointState
-
-        self.rclpy = rclpy
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = rclpy.create_node("soak_monitor", context=self.context)
-        self.executor = EventsExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.stamps = {t: array("q") for t in self.TOPICS}
-        self.gaps = {t: GapTracker(MAX_GAP_MS * 1e-3) for t in self.TOPICS}
-        self.driver: dict[str, str] = {}
-        self.controller: dict[str, str] = {}
-        self.driver_lateness_max_us = 0
-        self.driver_rate_min = float("inf")
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
-        self.queues = {}
-        if watch_topics:  # taken every 20 ms, not a callback each: two 1 kHz callbacks cost half a core
-            self.queues = {t: PolledSubscription(self.node, JointState, t, qos, raw=True) for t in self.TOPICS}
-            self.node.create_timer(0.02, self._take)
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
-        self._thread.start()
-
-    def _take(self) -> None:
-        for topic, queue in self.queues.items():
-            stamps, gaps = self.stamps[topic].append, self.gaps[topic].add
-            for data, info in queue.take_all():
-                gaps(info["received_timestamp"] * 1e-9)  # when DDS received it, however late it is taken
-                stamps(header_stamp_ns(data))
-
-    def _on_diagnostics(self, msg) -> None:
-        for status in msg.status:
-            values = {kv.key: kv.value for kv in status.values}
-            if status.name.startswith("limb_driver"):
-                self.driver = values
-                self.driver_lateness_max_us = max(self.driver_lateness_max_us, int(values.get("lateness_max_us", 0)))
-                rate = float(values.get("rate_hz", 0.0))
-                if rate > 0.0:
-                    self.driver_rate_min = min(self.driver_rate_min, rate)
-            elif status.name.startswith("stiffness_controller"):
-                self.controller = values
-
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            try:
-                self.executor.spin_once(timeout_sec=0.1)
-            except Exception:  # shutdown races end the spin
-                if self._stop.is_set():
-                    return
-                raise
-
-    def close(self) -> None:
-        """Stop receiving (the stamp arrays are then safe to view with numpy) and leave the graph."""
-        if self._stop.is_set():
-            return
-        self._stop.set()
-        self._thread.join(timeout=2.0)
-        self.executor.shutdown()
-        for queue in self.queues.values():
-            queue.destroy()
-        self.node.destroy_node()
-        self.rclpy.try_shutdown(context=self.context)
-
-
-# ----------------------------------------------------------------------------- analysis of the bag
-
-def stamps_ns(topic_data) -> np.ndarray:
-    return (topic_data["header.stamp.sec"].astype(np.int64) * 1_000_000_000
-            + topic_data["header.stamp.nanosec"].astype(np.int64))
-
-
-class _Rows:
-    """The rows of a TopicData whose header stamp lies within a window."""
-
-    def __init__(self, data, keep: np.ndarray):
-        self.fields = {k: v[keep] for k, v in data.fields.items() if k.startswith("header.stamp.")}
-        self.log_time = data.log_time[keep]
-
-    def __getitem__(self, key: str) -> np.ndarray:
-        return self.fields[key]
-
-    def __len__(self) -> int:
-        return len(self.log_time)
-
-
-def _within(data, window: tuple[int, int]) -> _Rows:
-    s = stamps_ns(data)
-    return _Rows(data, (s >= window[0]) & (s <= window[1]))
-
-
-def interval_stats(times_ns: np.ndarray) -> dict:
-    """Largest interval [ms] between consecutive times and how many exceed MAX_GAP_MS."""
-    if len(times_ns) < 2:
-        return {"largest_ms": float("nan"), "over_2ms": 0, "intervals": 0}
-    d = np.diff(np.sort(times_ns)) * 1e-6
-    return {"largest_ms": float(d.max()), "over_2ms": int((d > MAX_GAP_MS).sum()), "intervals": int(d.size)}
-
-
-def on_grid(stamps: np.ndarray, origin: int) -> tuple[np.ndarray, np.ndarray]:
-    """(slot index of each stamp on limb_driver's 1 ms grid from `origin`, whether it lies on it).
-
-    Stamps are origin + round((t + slip) * 1e9) with t a float sum of steps, so a few ns of rounding
-    are allowed; the controller's hold messages (stale input) carry wall-clock stamps off the grid.
-    """
-    offset = stamps - origin
-    slot = np.rint(offset / PERIOD_NS).astype(np.int64)
-    return slot, np.abs(offset - slot * PERIOD_NS) < 1000
-
-
-def largest_gaps(stamps: np.ndarray, log_time: np.ndarray, origin: int, seen_slots: np.ndarray) -> list[dict]:
-    """The TOP_GAPS largest stamp gaps of the bag's limb_states: where, how long, how long the recorder
-    waited between the two messages, and how many of the missing slots another subscriber received
-    (those the recorder lost; the rest limb_driver skipped, or every subscriber lost)."""
-    order = np.argsort(stamps, kind="stable")
-    stamps, log_time = stamps[order], log_time[order]
-    d = np.diff(stamps)
-    out = []
-    for j in np.argsort(d)[::-1][:TOP_GAPS]:
-        if d[j] <= 1.5 * PERIOD_NS:
-            break
-        a, b = (int(round((stamps[k] - origin) / PERIOD_NS)) for k in (j, j + 1))
-        seen = int(np.searchsorted(seen_slots, b) - np.searchsorted(seen_slots, a + 1))
-        out.append({"t_s": (stamps[j] - origin) * 1e-9, "gap_ms": d[j] * 1e-6, "missing": b - a - 1,
-                    "received_elsewhere": seen, "recorder_waited_ms": (log_time[j + 1] - log_time[j]) * 1e-6})
-    return out
-
-
-def recorder_counts(log_text: str) -> dict[str, int]:
-    """Per-topic counts the recorder printed at exit."""
-    return {m.group(1): int(m.group(2)) for m in re.finditer(r"^\s+(\S+): (\d+) \(", log_text, re.M)}
-
-
-def skipped_steps(diagnostics: dict[str, str]) -> int:
-    """Steps limb_driver skipped so far after stalls (its /diagnostics skipped_time_s, in ms)."""
-    value = float(diagnostics.get("skipped_time_s", "nan"))
-    return round(value * 1000.0) if np.isfinite(value) else 0
-
-
-def analyse_recording(bag: Path, monitor: Monitor, window: tuple[int, int], skipped_in_window: int) -> dict:
-    """Gaps and completeness of the bag's limb_states / actuator_setpoints stamped within `window` (ns)."""
-    data = read_bag(bag, topics=["limb_states", "actuator_setpoints"])
-    bag_counts = {"limb_states": len(data["limb_states"]), "actuator_setpoints": len(data["actuator_setpoints"])}
-    limb, setp = (_within(data[t], window) for t in ("limb_states", "actuator_setpoints"))
-    limb_stamps = stamps_ns(limb)
-    first, last = int(limb_stamps.min()), int(limb_stamps.max())
-    slots, on = on_grid(limb_stamps, first)
-    unique_slots = np.unique(slots[on])
-    # every grid slot in the window (the recorder ran from before its start to 1 s after its end, so
-    # an empty head or tail is lost recording too)
-    span_slots = (window[1] - first) // PERIOD_NS + 1 + (first - window[0]) // PERIOD_NS
-    missing = span_slots - unique_slots.size
-
-    set_stamps = stamps_ns(setp)
-    set_slots, set_on = on_grid(set_stamps, first)
-    answered = np.unique(set_slots[set_on])
-    answered_missing = np.setdiff1d(answered, unique_slots).size
-
-    seen, seen_slots = {}, [answered]
-    for topic in Monitor.TOPICS:
-        s = np.frombuffer(monitor.stamps[topic], np.int64)
-        s = s[(s >= window[0]) & (s <= window[1])]
-        sl, son = on_grid(s, first)
-        sl = np.unique(sl[son])
-        seen_slots.append(sl)
-        seen[topic] = {"in_window": int(sl.size), "missing_from_bag": int(np.setdiff1d(sl, unique_slots).size)}
-    # a slot some other subscriber received (controller, monitor) but the bag lacks: the recorder lost it
-    seen_slots = np.unique(np.concatenate(seen_slots))
-    proven_drops = int(np.setdiff1d(seen_slots, unique_slots).size)
-    unexplained = max(0, missing - proven_drops - skipped_in_window)
-    return {
-        "largest_limb_states_gaps": largest_gaps(limb_stamps, limb.log_time, first, seen_slots),
-        "window_s": (window[1] - window[0]) * 1e-9,
-        "bag_counts": bag_counts,
-        "limb_states": {
-            "in_window": len(limb), "duplicates": int(on.sum() - unique_slots.size),
-            "off_grid": int((~on).sum()), "span_slots": span_slots, "missing_slots": missing,
-            "stamp_gaps": interval_stats(limb_stamps), "recorder_receive_gaps": interval_stats(limb.log_time),
-        },
-        "actuator_setpoints": {
-            "in_window": len(setp), "on_grid": int(set_on.sum()),
-            "answered_in_window": int(answered.size), "answered_missing_from_bag": int(answered_missing),
-            "stamp_gaps": interval_stats(set_stamps[set_on]), "recorder_receive_gaps": interval_stats(setp.log_time),
-        },
-        "monitor_seen": seen,
-        "driver_skipped_steps": skipped_in_window,
-        "proven_drops": proven_drops,
-        "unexplained_missing": unexplained,
-        "bag_seconds": (last - first) * 1e-9,
-        "head_ms": (first - window[0]) * 1e-6,
-        "tail_ms": (window[1] - last) * 1e-6,
-    }
-
-
-# ----------------------------------------------------------------------------- the run
-
-def config_files(spec) -> list[Path]:
-    return [ROOT / package / "config" / name for package, name in spec.config_files]
-
-
-def start_suite(group: suite_processes.ProcessGroup, bag: Path) -> list[suite_processes.SuiteProcess]:
-    procs = [group.start(spec.executable, param_files=config_files(spec)[1:])
-             for spec in simulated_arm_nodes()]
-    procs.append(group.start("recorder", "-o", str(bag), ros_args=False))
+def start_suite(group: suite_processes.ProcessGroup, bag: Path, compose: bool) -> dict:
+    """The suite in its layout plus the recorder: name -> (ProcessSpec, or None for the recorder, SuiteProcess)."""
+    specs = layout_processes(simulated_arm_nodes(), compose)
+    procs = {spec.name or spec.executable: (spec, group.start_process(spec)) for spec in specs}
+    procs["recorder"] = (None, start_recorder(group, bag))
     return procs
 
 
@@ -423,211 +88,254 @@ def verify_pids(procs) -> None:
     say("pids verified: each is the node itself after the bootstrapper's in-place re-exec, no children")
 
 
-def run_soak(args, out: Path, bag: Path) -> dict:
-    domain = int(os.environ.get("ROS_DOMAIN_ID", "42"))
-    group = suite_processes.ProcessGroup(domain, out / "logs")
-    monitor = params = None
-    result: dict = {"k_updates": {"accepted": 0, "refused": []}}
-    try:
-        say(f"starting the suite (ROS_DOMAIN_ID={domain}, loopback only; logs in {out / 'logs'})")
-        procs = start_suite(group, bag)
-        recorder = procs[-1]
-        monitor = Monitor(domain, args.watch_topics)
-        params = SuiteClient(domain, "soak_parameters", watch_topics=False, signal_handlers=False)
-        if not suite_processes.wait_until(lambda: float(monitor.driver.get("sim_time", 0.0)) > 0.1, 40.0, 0.1):
-            raise RuntimeError("limb_driver reports no simulation steps on /diagnostics within 40 s:\n"
-                               + group.report())
-        verify_pids(procs)
-        result["scheduling"] = {p.name: suite_processes.scheduling_of(p.popen.pid) for p in procs}
-        ok, reason = params.set_parameter("limb_driver", "environment.mode", "operator")
-        if not ok:
-            raise RuntimeError(f"limb_driver refused operator mode: {reason}")
-        series = [MemorySeries(p.name, p.popen.pid) for p in procs]
+def wait_for_suite(group, monitor: Monitor, params: SuiteClient, procs: dict) -> None:
+    """limb_driver stepping, every pid the node itself, operator mode on."""
+    if not suite_processes.wait_until(lambda: float(monitor.driver.get("sim_time", 0.0)) > 0.1, 40.0, 0.1):
+        raise RuntimeError("limb_driver reports no simulation steps on /diagnostics within 40 s:\n" + group.report())
+    verify_pids([p for _spec, p in procs.values()])
+    ok, reason = params.set_parameter("limb_driver", "environment.mode", "operator")
+    if not ok:
+        raise RuntimeError(f"limb_driver refused operator mode: {reason}")
+
+
+# ----------------------------------------------------------------------------- the run
+
+class SoakRun:
+    """One soak: the suite, its observers, the K schedule, the faults, the samples."""
+
+    def __init__(self, args, out: Path, bag: Path):
+        self.args, self.out, self.bag = args, out, bag
+        self.domain = int(os.environ.get("ROS_DOMAIN_ID", "42"))
+        self.group = suite_processes.ProcessGroup(self.domain, out / "logs")
+        self.result: dict = {"k_updates": {"accepted": 0, "refused": []}, "layout": "separate" if args.separate
+                             else "composed", "fault_events": []}
+        self.k_index, self.current_k = 0, [float(v) for v in TABLE1[0].desired.ravel()]
+        self.monitor = self.params = self.runner = None
+
+    def run(self) -> dict:
+        try:
+            self._start()
+            self._loop()
+            self._finish()
+        finally:
+            for closable in (self.params, self.monitor):
+                if closable is not None:
+                    closable.close()
+            self.group.stop_all()
+        return self.result
+
+    def _start(self) -> None:
+        say(f"starting the suite, {self.result['layout']} layout (ROS_DOMAIN_ID={self.domain}, loopback only; "
+            f"logs in {self.out / 'logs'})")
+        self.procs = start_suite(self.group, self.bag, not self.args.separate)
+        self.monitor = Monitor(self.domain, self.args.watch_topics)
+        self.params = SuiteClient(self.domain, "soak_parameters", watch_topics=False, signal_handlers=False)
+        wait_for_suite(self.group, self.monitor, self.params, self.procs)
+        self.result["scheduling"] = {n: suite_processes.scheduling_of(p.popen.pid) for n, (_s, p) in self.procs.items()}
+        self.series = [MemorySeries(n, p.popen.pid) for n, (_s, p) in self.procs.items()]
+        layout = layout_names(not self.args.separate)
+        self.result["processes"] = layout
+        self.faults = fault_schedule(self.args.minutes * 60.0, layout) if self.args.faults else []
+        self.runner = FaultRunner(self.group, self.procs, self.params.node, self.params,
+                                  lambda n: start_recorder(self.group, recorder_bag(self.bag, n)),
+                                  self._restore, self._controller_drops, say)
+
+    def _controller_drops(self) -> int | None:
+        value = self.monitor.controller.get("dropped_inputs")
+        return int(value) if value is not None else None
+
+    def _restore(self, nodes, timeout: float) -> dict:
+        """A restarted node's runtime state back: the driver's operator mode, the controller's K."""
+        done = {}
+        if "limb_driver" in nodes:
+            done["limb_driver"] = self.params.set_parameter("limb_driver", "environment.mode", "operator", timeout)
+        if "stiffness_controller" in nodes:
+            done["stiffness_controller"] = self.params.set_parameter(
+                "stiffness_controller", "cartesian_stiffness", self.current_k, timeout)
+        return done
+
+    def _switch_k(self) -> None:
+        experiment = TABLE1[self.k_index % len(TABLE1)]
+        self.current_k = [float(v) for v in experiment.desired.ravel()]
+        ok, reason = self.params.set_parameter("stiffness_controller", "cartesian_stiffness", self.current_k)
+        if ok:
+            self.result["k_updates"]["accepted"] += 1
+        else:
+            self.result["k_updates"]["refused"].append(f"experiment {experiment.number}: {reason}")
+        self.k_index += 1
+
+    def _check_alive(self) -> None:
+        dead = [n for n, (_s, p) in self.procs.items() if not p.alive()]
+        if dead:
+            raise RuntimeError(f"process(es) exited during the soak: {', '.join(dead)}\n" + self.group.report())
+
+    def _run_fault(self, start: float) -> None:
+        fault = self.faults.pop(0)
+        event = self.runner.run(fault, self.current_k)
+        self.result["fault_events"].append(event)
+        if fault.kind == "kill":
+            _spec, new = self.procs[fault.target]
+            for s in self.series:
+                if s.name.split(" ")[0] == fault.target:
+                    s.judged = False
+            self.series.append(MemorySeries(f"{fault.target} (restarted)", new.popen.pid, judged=False))
+
+    def _loop(self) -> None:
+        args, monitor = self.args, self.monitor
         duration = args.minutes * 60.0
         for tracker in monitor.gaps.values():
             tracker.reset()
-        monitor.driver_lateness_max_us, monitor.driver_rate_min = 0, float("inf")
-        start, start_ns = time.monotonic(), time.time_ns()
-        driver_at_start = dict(monitor.driver)
+        monitor.driver_rate_min = float("inf")
+        start, self.start_ns = time.monotonic(), time.time_ns()
+        self.driver_at_start = dict(monitor.driver)
+        self.skipped_at_start = monitor.driver_totals.total("skipped_time_s")
+        self.overruns_at_start = monitor.driver_totals.total("overruns")
+        self.sim_at_start = monitor.driver_totals.total("sim_time")
         next_sample = next_k = next_report = start
-        k_index = 0
-        loads: list[float] = []
-        own_cpu = time.process_time()
-        machine_at_start = suite_processes.machine_cpu_ticks()
+        self.loads: list[float] = []
+        own_cpu, machine_at_start = time.process_time(), suite_processes.machine_cpu_ticks()
         say(f"soak for {args.minutes:g} min: operator mode, K switched every {args.k_period:g} s, "
-            f"RSS every {args.sample_period:g} s")
+            f"RSS every {args.sample_period:g} s" + (f", {len(self.faults)} faults" if self.faults else ""))
         while (now := time.monotonic()) < start + duration:
-            dead = [p.name for p in procs if not p.alive()]
-            if dead:
-                raise RuntimeError(f"process(es) exited during the soak: {', '.join(dead)}\n" + group.report())
+            self._check_alive()
             if now >= next_sample:
-                for s in series:
-                    s.sample(now - start)
-                loads.append(load_average())
+                for s in self.series:
+                    if s.judged or "restarted" in s.name:
+                        s.sample(now - start)
+                self.loads.append(load_average())
                 next_sample += args.sample_period
             if now >= next_k:
-                experiment = TABLE1[k_index % len(TABLE1)]
-                ok, reason = params.set_parameter("stiffness_controller", "cartesian_stiffness",
-                                        [float(v) for v in experiment.desired.ravel()])
-                if ok:
-                    result["k_updates"]["accepted"] += 1
-                else:
-                    result["k_updates"]["refused"].append(f"experiment {experiment.number}: {reason}")
-                k_index += 1
+                self._switch_k()
                 next_k += args.k_period
+            if self.faults and now - start >= self.faults[0].at_s:
+                self._run_fault(start)
+                continue
             if now >= next_report:
-                rss = ", ".join(f"{s.name} {s.rss_kb[-1] / 1024:.1f}" for s in series)
-                say(f"K = Table 1 exp {TABLE1[(k_index - 1) % len(TABLE1)].number}; limb_driver at "
+                rss = ", ".join(f"{s.name} {s.rss_kb[-1] / 1024:.1f}" for s in self.series if s.rss_kb)
+                say(f"K = Table 1 exp {TABLE1[(self.k_index - 1) % len(TABLE1)].number}; limb_driver at "
                     f"{monitor.driver.get('sim_time', '?')} s simulated; RSS MB: {rss}")
                 next_report += 60.0
-            time.sleep(max(0.0, min(next_sample, next_k, next_report, start + duration) - time.monotonic()))
-        for s in series:
-            s.sample(time.monotonic() - start)
-        window = (start_ns, time.time_ns())
-        result["monitor_gaps"] = {t: vars(g).copy() for t, g in monitor.gaps.items()}
-        result["soak_process_cpu_percent"] = 100.0 * (time.process_time() - own_cpu) / duration
+            wake = min(next_sample, next_k, next_report, start + duration,
+                       start + self.faults[0].at_s if self.faults else float("inf"))
+            time.sleep(max(0.0, wake - time.monotonic()))
+        for s in self.series:
+            if s.judged or "restarted" in s.name:
+                s.sample(time.monotonic() - start)
+        self.window = (self.start_ns, time.time_ns())
+        self.result["soak_process_cpu_percent"] = 100.0 * (time.process_time() - own_cpu) / duration
         busy, steal, total = (b - a for a, b in zip(machine_at_start, suite_processes.machine_cpu_ticks(), strict=True))
-        result["machine_cpu"] = {"busy_percent": 100.0 * busy / total, "steal_percent": 100.0 * steal / total}
-        time.sleep(1.0)  # diagnostics covering the window's last second reach the monitor
+        self.result["machine_cpu"] = {"busy_percent": 100.0 * busy / total, "steal_percent": 100.0 * steal / total}
+
+    def _finish(self) -> None:
+        monitor, result = self.monitor, self.result
+        time.sleep(1.5)  # diagnostics covering the window's last second reach the monitor
         say("stopping the recorder (SIGINT) so the bag is closed properly")
-        group.stop(recorder)
+        _spec, recorder = self.procs["recorder"]
+        self.group.stop(recorder)
         result["recorder_exit"] = recorder.popen.returncode
         result["recorder_counts"] = recorder_counts(recorder.output())
-        result["series"] = series
-        result["load_average"] = loads
+        result["bags"] = [recorder_bag(self.bag, n) for n in range(1, self.runner.recorders + 1)]
+        result["series"], result["load_average"] = self.series, self.loads
+        result["monitor_gaps"] = {t: vars(g).copy() for t, g in monitor.gaps.items()}
         monitor.close()  # appending to the stamp arrays must stop before numpy views them
-        result["driver"] = dict(monitor.driver)
-        result["driver_at_start"] = driver_at_start
-        result["controller"] = dict(monitor.controller)
-        result["driver_lateness_max_us"] = monitor.driver_lateness_max_us
+        totals = monitor.driver_totals
+        result["driver"], result["controller"] = dict(monitor.driver), dict(monitor.controller)
+        result["published"] = round((totals.total("sim_time") - self.sim_at_start) * 1000.0)
+        result["overruns"] = int(totals.total("overruns") - self.overruns_at_start)
         result["driver_rate_min"] = monitor.driver_rate_min
-        say("reading the bag")
-        # diagnostics from <= 1 s before the start and >= 1 s after the end: an upper bound of the window's
-        skipped = skipped_steps(monitor.driver) - skipped_steps(driver_at_start)
-        result["recording"] = analyse_recording(bag, monitor, window, skipped)
-    finally:
-        for closable in (params, monitor):
-            if closable is not None:
-                closable.close()
-        group.stop_all()
-    return result
+        result["driver_reports"] = list(monitor.driver_reports)
+        result["skipped"] = round((totals.total("skipped_time_s") - self.skipped_at_start) * 1000.0)
+        result["window"] = self.window
+        result["monitor_stamps"] = {t: np.frombuffer(a, np.int64) for t, a in monitor.stamps.items() if len(a)}
 
 
 # ----------------------------------------------------------------------------- the summary
 
-def summarise(result: dict, args, out: Path) -> int:
-    warmup = min(60.0, 0.25 * args.minutes * 60.0)
-    failures = []
-    half = 0.5 * (warmup + args.minutes * 60.0)
-    print(f"\nMemory (VmRSS; slope = least-squares line over the samples after the {warmup:.0f} s warm-up; "
-          f"flat = |slope| <= {args.max_rss_slope:g} MB/min; a leak grows as fast in the second half, "
-          f"a filling buffer slower)")
-    print(f"  {'process':22s} {'pid':>7s} {'start MB':>9s} {'warm MB':>8s} {'end MB':>8s} {'peak MB':>8s} "
-          f"{'MB/min':>8s} {'2nd half':>8s} {'CPU %':>6s}  verdict")
+def memory_summary(series, warmup: float, half: float) -> dict:
     memory = {}
-    for s in result["series"]:
-        slope = s.slope_mb_per_min(warmup)
-        late = s.slope_mb_per_min(half)
-        flat = abs(slope) <= args.max_rss_slope
-        memory[s.name] = {"pid": s.pid, "start_mb": s.rss_kb[0] / 1024, "after_warmup_mb": s.rss_at(warmup),
-                          "end_mb": s.rss_kb[-1] / 1024, "peak_mb": max(s.rss_kb) / 1024, "slope_mb_per_min": slope,
-                          "samples": len(s.t), "cpu_percent": s.cpu_percent(),
-                          "second_half_slope_mb_per_min": late}
-        m = memory[s.name]
-        print(f"  {s.name:22s} {s.pid:7d} {m['start_mb']:9.1f} {m['after_warmup_mb']:8.1f} {m['end_mb']:8.1f} "
-              f"{m['peak_mb']:8.1f} {slope:+8.3f} {late:+8.3f} {s.cpu_percent():6.1f}  {'flat' if flat else 'GROWING' if slope > 0 else 'SHRINKING'}")
-        if not flat:
-            failures.append(f"memory of {s.name} not flat: {slope:+.3f} MB/min")
+    for s in series:
+        if len(s.t) < 2:
+            continue
+        memory[s.name] = {"pid": s.pid, "judged": s.judged, "start_mb": s.rss_kb[0] / 1024,
+                          "after_warmup_mb": s.rss_at(min(warmup, s.t[-1])), "end_mb": s.rss_kb[-1] / 1024,
+                          "peak_mb": max(s.rss_kb) / 1024, "slope_mb_per_min": s.slope_mb_per_min(warmup),
+                          "second_half_slope_mb_per_min": s.slope_mb_per_min(half), "samples": len(s.t),
+                          "cpu_percent": s.cpu_percent()}
+    return memory
 
-    print("  scheduling: " + "; ".join(f"{name} {how}" for name, how in result["scheduling"].items()))
-    machine = result["machine_cpu"]
-    print(f"  CPU: the suite {sum(m['cpu_percent'] for m in memory.values()):.0f} % of one core in all; the "
-          f"machine's {os.cpu_count()} cores {machine['busy_percent']:.1f} % busy, {machine['steal_percent']:.2f} % "
-          f"stolen by the hypervisor (/proc/stat over the window)")
-    loads = result["load_average"]
-    print(f"  this process (monitor, parameter client): {result['soak_process_cpu_percent']:.1f} % CPU; "
-          f"machine load average (1 min) during the soak: mean {np.mean(loads):.2f}, max {max(loads):.2f} "
-          f"on {os.cpu_count()} cores")
-    rec = result["recording"]
-    ls, sp, mon = rec["limb_states"], rec["actuator_setpoints"], result["monitor_gaps"]
-    print(f"\nGaps between consecutive messages (largest [ms] / intervals > {MAX_GAP_MS:g} ms / intervals)")
-    print(f"  {'':20s} {'bag header stamps':>26s} {'recorder receive (log_time)':>30s} {'monitor receive':>26s}")
-    for name, topic in (("limb_states", ls), ("actuator_setpoints", sp)):
-        st, rr, mg = topic["stamp_gaps"], topic["recorder_receive_gaps"], mon[name]
-        print(f"  {name:20s} {st['largest_ms']:9.3f} / {st['over_2ms']:6d} / {st['intervals']:7d}"
-              f" {rr['largest_ms']:12.3f} / {rr['over_2ms']:6d} / {rr['intervals']:7d}"
-              + (f" {mg['largest'] * 1e3:9.3f} / {mg['over']:6d} / {max(0, mg['count'] - 1):7d}"
-                 if mg["count"] else f" {'not watched':>26s}"))
-        if st["largest_ms"] > MAX_GAP_MS:
-            failures.append(f"{name}: {st['over_2ms']} stamp gap(s) > {MAX_GAP_MS:g} ms in the bag, "
-                            f"largest {st['largest_ms']:.3f} ms")
 
-    for g in rec["largest_limb_states_gaps"]:
-        print(f"    limb_states gap {g['t_s']:7.2f} s into the soak: {g['gap_ms']:8.3f} ms, {g['missing']} missing, "
-              f"{g['received_elsewhere']} of them received by the controller or the monitor; the recorder "
-              f"received the two messages {g['recorder_waited_ms']:.1f} ms apart")
-    driver, ctrl = result["driver"], result["controller"]
-    d0 = result["driver_at_start"]
-    published = round((float(driver["sim_time"]) - float(d0["sim_time"])) * 1000.0)
-    overruns = int(driver.get("overruns", 0)) - int(d0.get("overruns", 0))
-    print(f"\nCounts (soak window: {rec['window_s']:.1f} s, from the first K update to the recorder's stop)")
-    print(f"  limb_driver published {published} limb_states (its /diagnostics sim_time, <= 1 s before the window "
-          f"to >= 1 s after it); skipped steps {rec['driver_skipped_steps']} in {overruns} overrun(s); "
-          f"publication lateness max {result['driver_lateness_max_us'] / 1000:.3f} ms (its 2 s windows); "
-          f"lowest 2 s rate {result['driver_rate_min']:.1f} Hz")
-    print(f"  stiffness_controller cycles {ctrl.get('cycles', '?')}, dropped inputs {ctrl.get('dropped_inputs', '?')}")
-    counts = result["recorder_counts"]
-    print(f"  recorder printed: limb_states {counts.get('/limb_states', '?')}, actuator_setpoints "
-          f"{counts.get('/actuator_setpoints', '?')} (exit {result['recorder_exit']}); read back from the bag: "
-          f"{rec['bag_counts']['limb_states']}, {rec['bag_counts']['actuator_setpoints']}")
-    print(f"  bag limb_states in the window: {ls['in_window']} over {rec['bag_seconds']:.1f} s, "
-          f"first {rec['head_ms']:.1f} ms after the window's start, last {rec['tail_ms']:.1f} ms before its end; {ls['span_slots']} 1 ms slots, "
-          f"{ls['missing_slots']} without a message, {ls['duplicates']} duplicates, {ls['off_grid']} off the grid")
-    print(f"  controller answers in the window: {sp['answered_in_window']}, their limb state missing from "
-          f"the bag: {sp['answered_missing_from_bag']}")
-    for topic, seen in rec["monitor_seen"].items() if result["monitor_gaps"]["limb_states"]["count"] else ():
-        print(f"  monitor received {seen['in_window']} {topic} in the window; limb state missing from the "
-              f"bag: {seen['missing_from_bag']}")
-    print(f"  dropped by the recorder: {rec['proven_drops']} proven (another subscriber got them), "
-          f"{rec['unexplained_missing']} missing slots not explained by limb_driver's skipped steps")
-    if counts.get("/limb_states") != rec["bag_counts"]["limb_states"]:
-        failures.append(f"recorder printed {counts.get('/limb_states')} limb_states, "
-                        f"the bag holds {rec['bag_counts']['limb_states']}")
-    if result["recorder_exit"] != 0:
-        failures.append(f"recorder exited {result['recorder_exit']} on SIGINT")
-    if rec["proven_drops"] or rec["unexplained_missing"] or ls["duplicates"]:
-        failures.append(f"recording: {rec['proven_drops']} proven drops, {rec['unexplained_missing']} unexplained "
-                        f"missing slots, {ls['duplicates']} duplicates")
-    refused = result["k_updates"]["refused"]
-    print(f"  K updates accepted: {result['k_updates']['accepted']}, refused: {len(refused)}")
-    if refused:
-        failures.append("K updates refused: " + "; ".join(refused))
+def judge_faults(result: dict, streams) -> list[dict]:
+    """Each fault's verdict (soak_faults.judge_fault); the actuators' position after a driver restart
+    is the one implied by the first limb state the new controller answered."""
+    events, verdicts = result["fault_events"], []
+    limbs = load_arm_config(suite_processes.SHARED_ARM_PARAMS).limbs
+    for i, event in enumerate(events):
+        next_start = events[i + 1].start_ns if i + 1 < len(events) else result["window"][1]
+        reference = None
+        if event.fault.kind == "kill" and "limb_driver" in event.nodes:
+            answered = streams.stamps["actuator_setpoints"][streams.log["actuator_setpoints"] > event.end_ns]
+            rows = np.flatnonzero(streams.stamps["limb_states"] == answered[0]) if answered.size else []
+            if len(rows):
+                reference = implied_actuator_positions(streams.lengths[rows[0]], streams.forces[rows[0]],
+                                                       limbs.spring_stiffness, limbs.free_length)
+        verdicts.append(judge_fault(event, streams, result["processes"], next_start, reference))
+    return verdicts
 
-    summary = {"minutes": args.minutes, "memory": memory, "recording": rec, "monitor_gaps": mon,
-               "driver": driver, "driver_at_start": d0, "controller": ctrl, "recorder_counts": counts, "k_updates": result["k_updates"],
-               "driver_lateness_max_us": result["driver_lateness_max_us"], "load_average": loads,
-               "soak_process_cpu_percent": result["soak_process_cpu_percent"], "machine_cpu": result["machine_cpu"],
-               "scheduling": result["scheduling"], "failures": failures}
+
+def build_summary(result: dict, args) -> dict:
+    """Everything the verdict and the report need, from the run's result and its bags."""
+    warmup = min(60.0, 0.25 * args.minutes * 60.0)
+    say(f"reading the bag{'s' if len(result['bags']) > 1 else ''}")
+    data, streams = read_streams(result["bags"])
+    faults = judge_faults(result, streams) if result["fault_events"] else []
+    excused = excused_intervals(result["fault_events"], faults)
+    driver_starts = [e.end_ns for e in result["fault_events"] if e.fault.kind == "kill" and "limb_driver" in e.nodes]
+    recording = analyse_recording(data, result["window"], result["skipped"], result["monitor_stamps"],
+                                  driver_starts, excused)
+    last = read_streams(result["bags"][-1:])[0]
+    recording["last_bag_counts"] = {t: len(last[t]) for t in ("limb_states", "actuator_setpoints")}
+    keys = ("k_updates", "layout", "scheduling", "machine_cpu", "soak_process_cpu_percent", "load_average",
+            "recorder_exit", "recorder_counts", "driver", "controller", "published", "overruns", "driver_rate_min",
+            "monitor_gaps")
+    return {"minutes": args.minutes, **{k: result[k] for k in keys}, "recording": recording, "faults": faults,
+            "memory": memory_summary(result["series"], warmup, 0.5 * (warmup + args.minutes * 60.0)),
+            "driver_lateness_max_us": lateness_outside(result["driver_reports"], result["window"], excused),
+            "bags": len(result["bags"]), "excused_s": sum(b - a for a, b in excused) * 1e-9}
+
+
+def write_outputs(summary: dict, series, out: Path) -> None:
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=float))
     with open(out / "rss.csv", "w") as f:
         f.write("process,pid,t_s,vm_rss_kb,rss_anon_kb\n")
-        for s in result["series"]:
+        for s in series:
             for t, rss, anon in zip(s.t, s.rss_kb, s.anon_kb, strict=True):
                 f.write(f"{s.name},{s.pid},{t:.2f},{rss},{anon}\n")
-    print(f"\nwritten: {out / 'summary.json'}, {out / 'rss.csv'}, bag {out / 'soak_bag'}")
-    print("Receive-time gaps are reported, not judged: they include the scheduling of the observing "
-          "Python process; the criteria use limb_driver's stamps, in which a stall of the driver longer "
-          "than its catch-up (5 steps) shows as a gap.")
-    if failures:
-        print("\nSOAK FAILED:\n  " + "\n  ".join(failures))
+    print(f"\nwritten: {out / 'summary.json'}, {out / 'rss.csv'}")
+
+
+def summarise(result: dict, args, out: Path) -> int:
+    summary = build_summary(result, args)
+    summary["failures"] = failures(summary, args.max_rss_slope)
+    print_memory(summary, args.max_rss_slope, min(60.0, 0.25 * args.minutes * 60.0))
+    print_gaps(summary)
+    print_counts(summary)
+    print_faults(summary)
+    write_outputs(summary, result["series"], out)
+    if summary["failures"]:
+        print("\nSOAK FAILED:\n  " + "\n  ".join(summary["failures"]))
         return 1
-    print("\nsoak passed: memory flat, no stamp gap over 2 ms, no dropped recording")
+    print("\nsoak passed: memory flat, no stamp gap over 2 ms, no lateness over 2 ms, no dropped recording"
+          + (", every fault recovered bumplessly" if summary["faults"] else ""))
     return 0
 
 
-def main() -> int:
+def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--minutes", type=float, default=10.0, help="soak duration [10]")
+    parser.add_argument("--separate", action="store_true", help="one process per node (default: composed layout)")
+    parser.add_argument("--faults", action="store_true",
+                        help="kill -9 and restart the controller's, the estimators' and the recorder's processes, "
+                             "flood parameter updates, inject malformed limb states, pause the driver")
     parser.add_argument("--watch-topics", action="store_true",
                         help="also subscribe to limb_states / actuator_setpoints here (costs the suite CPU)")
     parser.add_argument("--k-period", type=float, default=30.0, help="seconds between K changes [30]")
@@ -635,14 +343,30 @@ def main() -> int:
     parser.add_argument("--max-rss-slope", type=float, default=DEFAULT_MAX_RSS_SLOPE_MB_PER_MIN,
                         help=f"flat memory: |VmRSS slope| at most this [MB/min, {DEFAULT_MAX_RSS_SLOPE_MB_PER_MIN}]")
     parser.add_argument("--out", default=str(ROOT / "benchmarks" / "results" / "soak"),
-                        help="folder for the bag, logs, rss.csv, summary.json [benchmarks/results/soak]")
-    args = parser.parse_args()
+                        help="folder for the bag(s), logs, rss.csv, summary.json [benchmarks/results/soak]")
+    return parser.parse_args(argv)
+
+
+def layout_names(compose: bool) -> list[tuple[str, tuple[str, ...]]]:
+    """(process name, its nodes) of the suite in a layout, the recorder last (as start_suite starts it)."""
+    specs = layout_processes(simulated_arm_nodes(), compose)
+    return [(s.name or s.executable, s.nodes) for s in specs] + [("recorder", ())]
+
+
+def main(argv=None) -> int:
+    args = parse_args(argv)
+    if args.faults:
+        try:
+            fault_schedule(args.minutes * 60.0, layout_names(not args.separate))
+        except ValueError as exc:
+            print(f"soak: --faults: {exc}", file=sys.stderr)
+            return 2
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     bag = out / "soak_bag"
-    if bag.exists():
-        subprocess.run(["rm", "-rf", str(bag)], check=True)
-    return suite_processes.run_script("soak", lambda: summarise(run_soak(args, out, bag), args, out))
+    for old in out.glob("soak_bag*"):
+        subprocess.run(["rm", "-rf", str(old)], check=True)
+    return suite_processes.run_script("soak", lambda: summarise(SoakRun(args, out, bag).run(), args, out))
 
 
 if __name__ == "__main__":

@@ -1,7 +1,8 @@
 """`make demo`: the paper's Table 1 experiments, end to end, on the simulated arm.
 
-Starts limb_driver, wrench_estimator, stiffness_controller, stiffness_estimator and recorder as
-separate processes; for each experiment sets K at runtime through the parameter service while the
+Starts limb_driver, wrench_estimator, stiffness_controller, stiffness_estimator, arm_markers and the
+recorder in the suite's chosen layout (the 1 kHz loop composed in one arm_container, the observers in
+processes of their own; --separate: one process per node); for each experiment sets K at runtime through the parameter service while the
 simulated operator moves the arm in x, y and theta; shows a refused update; then runs `identify` on
 the recorded bag and prints desired / identified / 2002 hardware. Exits 1 if any identified K misses
 its desired one by more than 3 % (entry-wise, relative to sqrt(K_ii K_jj)).
@@ -31,10 +32,6 @@ _T0 = time.monotonic()
 
 def say(text: str) -> None:
     print(f"[{time.monotonic() - _T0:6.1f} s] {text}", flush=True)
-
-
-def config_files(spec) -> list[Path]:
-    return [ROOT / package / "config" / name for package, name in spec.config_files]
 
 
 def format_matrix(k_si: np.ndarray) -> list[str]:
@@ -89,8 +86,7 @@ def run_demo(args) -> int:
     demo = None
     try:
         say(f"starting the suite (ROS_DOMAIN_ID={domain}, loopback only; logs in {out / 'logs'})")
-        for spec in simulated_arm_nodes():
-            group.start(spec.executable, param_files=config_files(spec)[1:])
+        group.start_layout(simulated_arm_nodes(), compose=not args.separate)
         recorder = group.start("recorder", "-o", str(bag), ros_args=False)
         demo = SuiteClient(domain, "compliant_arm_demo")
         if not demo.wait_for(lambda: demo.limb_states > 100, 30.0):
@@ -150,6 +146,8 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--out", default=str(ROOT / "demo_output"), help="output folder [demo_output]")
     parser.add_argument("--seconds", type=float, default=20.0, help="operator motion per experiment [20]")
+    parser.add_argument("--separate", action="store_true",
+                        help="one process per node instead of the composed control process")
     args = parser.parse_args()
     return suite_processes.run_script("demo", lambda: run_demo(args))
 

@@ -1,6 +1,7 @@
-"""Start and stop the suite's executables as separate processes (the stand-in for `ros2 launch`).
+"""Start and stop the suite's executables as processes (the stand-in for `ros2 launch`).
 
-Used by the demo and by the integration tests. Each process gets the workspace environment,
+Used by the demo, the soak, `make bags` and the integration tests; start_layout() starts the suite in
+the composed or the separate layout of compliant_arm_control.suite_layout. Each process gets the workspace environment,
 loopback-only discovery, the caller's ROS_DOMAIN_ID, and a parameter file per node; it is stopped
 with SIGINT first (as Ctrl-C in `ros2 launch` does), then SIGTERM, then SIGKILL.
 """
@@ -267,16 +268,17 @@ class ProcessGroup:
         groups them, each with its parameter files and the overrides `params` has for its nodes."""
         from compliant_arm_control.suite_layout import processes
 
-        started = []
-        for proc in processes(specs, compose):
-            files = [_config_file(pkg, f) for pkg, f in proc.config_files if (pkg, f) != _SHARED_ARM_KEY]
-            mine = {n: v for n, v in (params or {}).items() if n in proc.nodes}
-            if proc.executable == "arm_container":
-                started.append(self.start_container(list(proc.nodes), mine, files))
-            else:
-                started.append(self.start(proc.executable, *proc.arguments, name=proc.name, param_files=files,
-                                          params=mine.get(proc.name)))
-        return started
+        return [self.start_process(proc, params) for proc in processes(specs, compose)]
+
+    def start_process(self, proc, params: dict[str, dict] | None = None) -> SuiteProcess:
+        """Start one suite_layout ProcessSpec (a node or a container of nodes) with its parameter files
+        and the overrides `params` ({node: {parameter: value}}) has for its nodes."""
+        files = [_config_file(pkg, f) for pkg, f in proc.config_files if (pkg, f) != _SHARED_ARM_KEY]
+        mine = {n: v for n, v in (params or {}).items() if n in proc.nodes}
+        if proc.executable == "arm_container":
+            return self.start_container(list(proc.nodes), mine, files)
+        return self.start(proc.executable, *proc.arguments, name=proc.name, param_files=files,
+                          params=mine.get(proc.name))
 
     def stop(self, proc: SuiteProcess, timeout: float = 5.0) -> int:
         """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""

@@ -1,0 +1,186 @@
+"""The soak's fault schedule and per-fault judging (tools/soak_faults.py), and its whole-window verdict
+(tools/soak_verdict.py), on synthetic 1 kHz streams whose answers are known."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from soak_faults import (
+    RECORDER_LOSS_LIMIT_S,
+    Fault,
+    FaultEvent,
+    Streams,
+    excused_intervals,
+    fault_schedule,
+    implied_actuator_positions,
+    intervals_outside,
+    judge_fault,
+    largest_gap,
+    recorder_loss,
+    recovered_at,
+    setpoint_step_at_recovery,
+)
+from soak_verdict import failures, lateness_outside, wall_clock_failures
+
+S = 1_000_000_000
+COMPOSED = [("arm_container", ("limb_driver", "stiffness_controller", "wrench_estimator")),
+            ("stiffness_estimator", ("stiffness_estimator",)), ("arm_markers", ("arm_markers",)), ("recorder", ())]
+SEPARATE = [("limb_driver", ("limb_driver",)), ("wrench_estimator", ("wrench_estimator",)),
+            ("stiffness_controller", ("stiffness_controller",)), ("stiffness_estimator", ("stiffness_estimator",)),
+            ("arm_markers", ("arm_markers",)), ("recorder", ())]
+
+
+def test_schedule_hits_each_process_once_in_order_and_evenly():
+    faults = fault_schedule(120.0, COMPOSED)
+    assert [(f.kind, f.target) for f in faults] == [
+        ("pause", "arm_container"), ("malformed", "arm_container"), ("flood", "arm_container"),
+        ("kill", "stiffness_estimator"), ("kill", "arm_container"), ("kill", "recorder")]
+    gaps = np.diff([f.at_s for f in faults])
+    assert gaps == pytest.approx([100.0 / 6] * 5)
+    assert faults[0].at_s == 10.0 and faults[-1].at_s + gaps[0] == pytest.approx(110.0)
+
+
+def test_separate_layout_kills_both_estimators_and_the_controller_alone():
+    kills = [f.target for f in fault_schedule(600.0, SEPARATE) if f.kind == "kill"]
+    assert kills == ["wrench_estimator", "stiffness_estimator", "stiffness_controller", "recorder"]
+    assert fault_schedule(600.0, SEPARATE)[0].target == "limb_driver"
+
+
+def test_a_window_too_short_for_the_faults_says_how_long_it_must_be():
+    with pytest.raises(ValueError, match=r"6 faults need a soak window of at least 92 s \(1.5 min\), got 60 s"):
+        fault_schedule(60.0, COMPOSED)
+    with pytest.raises(ValueError, match="stiffness_controller"):
+        fault_schedule(600.0, [("limb_driver", ("limb_driver",))])
+
+
+def test_largest_gap_counts_the_edges_of_the_window():
+    t = np.array([2, 3, 7, 8]) * S
+    assert largest_gap(t, 0, 10 * S) == 4.0
+    assert largest_gap(t, 2 * S, 3 * S) == 1.0
+    assert largest_gap(np.array([], np.int64), 0, 5 * S) == 5.0
+
+
+def test_recovered_at_is_the_first_message_after_the_last_gap():
+    t = np.concatenate([np.arange(0, 1000), np.arange(1200, 1250), np.arange(1400, 3000)]) * 1_000_000
+    assert recovered_at(t, 500 * 1_000_000, 0.002, 3 * S) == 1400 * 1_000_000
+    assert recovered_at(t, 1500 * 1_000_000, 0.002, 3 * S) == 1501 * 1_000_000
+    assert recovered_at(t, 3 * S, 0.002, 4 * S) is None
+
+
+def test_setpoint_step_from_the_held_setpoint_and_along_the_first_100_ms():
+    log = np.concatenate([np.arange(0, 100), np.arange(300, 500)]) * 1_000_000
+    pos = np.zeros((log.size, 3))
+    pos[100:, 1] = 5e-5 + 1e-6 * np.arange(200)  # jump of 0.05 mm, then 1 um/ms
+    assert setpoint_step_at_recovery(log, pos, 100 * 1_000_000, 300 * 1_000_000, None) == pytest.approx(5e-5)
+    pos[150, 1] += 2e-4  # within the first 100 ms after recovery: a 0.2 mm kink
+    assert setpoint_step_at_recovery(log, pos, 100 * 1_000_000, 300 * 1_000_000, None) == pytest.approx(2.01e-4)
+    assert setpoint_step_at_recovery(log, pos, 0, 300 * 1_000_000, np.array([0.0, 5e-5, 0.0])) == pytest.approx(2.01e-4)
+
+
+def test_implied_actuator_positions_invert_eq_23():
+    lengths, forces = np.array([0.51, 0.72, 0.50]), np.array([17.51, -3.502, 0.0])
+    r = implied_actuator_positions(lengths, forces, [1751.0] * 3, [0.508, 0.7184204896855323, 0.508])
+    assert r == pytest.approx([0.002 + 0.01, 0.72 - 0.7184204896855323 - 0.002, -0.008])
+
+
+def test_a_killed_recorder_may_lose_its_open_chunk_and_must_start_a_new_bag():
+    parts = [(0, 9 * S), (12 * S, 30 * S)]
+    assert recorder_loss(parts, 10 * S) == {"lost_before_kill_s": 1.0, "unrecorded_s": 2.0, "new_bag": True,
+                                               "ok": True}
+    assert not recorder_loss([(0, 8 * S), (12 * S, 30 * S)], 10 * S)["ok"]  # 2 s > the open chunk
+    assert not recorder_loss([(0, 9.9 * S)], 10 * S)["ok"]  # never restarted
+    assert RECORDER_LOSS_LIMIT_S < 2.0
+
+
+def _streams(set_step=5e-5, driver_gap=False):
+    """20 s at 1 kHz; the controller killed at 10 s and answering again from 13 s, its first answer
+    `set_step` off the held setpoint; the estimate at 10 Hz, markers at 30 Hz all along."""
+    limb = np.arange(0, 20_000) * 1_000_000
+    if driver_gap:
+        limb = limb[(limb < 11 * S) | (limb > 11.005 * S)]
+    setp = limb[(limb < 10 * S) | (limb >= 13 * S)]
+    pos = np.full((setp.size, 3), 1e-3)
+    pos[setp >= 13 * S] += set_step
+    log = {"limb_states": limb, "actuator_setpoints": setp, "ee_pose": limb,
+           "stiffness_estimate": np.arange(0, 200) * 100_000_000, "arm_markers": np.arange(0, 600) * 33_333_333}
+    stamps = dict(log)
+    return Streams(log, stamps, pos, np.full((limb.size, 3), 0.5), np.zeros((limb.size, 3)), [(0, 20 * S)])
+
+
+KILL_CONTROLLER = FaultEvent(Fault("kill", "stiffness_controller", 10.0), 10 * S, 10 * S + 1000,
+                             ("stiffness_controller",))
+
+
+def test_a_bumpless_controller_restart_passes_with_its_recovery_time():
+    v = judge_fault(KILL_CONTROLLER, _streams(), SEPARATE, 19 * S)
+    assert v["failures"] == []
+    assert v["recovery_s"] == pytest.approx(3.0, abs=1e-5)
+    assert v["setpoint_step_mm"] == pytest.approx(0.05)
+    assert set(v["others"]) == {"limb_driver", "wrench_estimator", "stiffness_estimator", "arm_markers", "recorder"}
+
+
+def test_a_setpoint_jump_at_restart_and_a_stalled_driver_fail():
+    v = judge_fault(KILL_CONTROLLER, _streams(set_step=3e-4, driver_gap=True), SEPARATE, 19 * S)
+    assert any("setpoint step 0.300 mm" in f for f in v["failures"]), v["failures"]
+    assert any(f.startswith("kill stiffness_controller: limb_driver did not keep its loop: limb_states gap 7.0 ms")
+               for f in v["failures"]), v["failures"]
+    assert any("wrench_estimator did not keep its loop: ee_pose gap" in f for f in v["failures"])
+
+
+def test_a_fault_whose_output_never_returns_fails():
+    s = _streams()
+    s.log["actuator_setpoints"] = s.log["actuator_setpoints"][s.log["actuator_setpoints"] < 10 * S]
+    v = judge_fault(KILL_CONTROLLER, s, SEPARATE, 19 * S)
+    assert v["recovery_s"] is None and "kill stiffness_controller: actuator_setpoints never came back" in v["failures"]
+
+
+def test_only_faults_that_stop_the_loop_or_recording_are_excused():
+    kill = judge_fault(KILL_CONTROLLER, _streams(), SEPARATE, 19 * S)
+    flood = FaultEvent(Fault("flood", "stiffness_controller", 5.0), 5 * S, 6 * S, ("stiffness_controller",))
+    (lo, hi), = excused_intervals([KILL_CONTROLLER, flood], [kill, {"recovery_s": 0.0}])
+    assert (lo, hi) == (pytest.approx(9.9 * S), pytest.approx(14 * S, abs=10))
+    t = np.array([0, 1, 2, 9, 15, 16]) * S
+    assert list(intervals_outside(t, [(int(9.9 * S), 14 * S)])) == [S, S, 7 * S, S]
+
+
+def test_wall_clock_verdict_judges_lateness_and_answer_latency_at_2_ms():
+    ok = {"answers": 100, "max_ms": 1.9, "over_2ms": 0, "p99_ms": 1.0}
+    assert wall_clock_failures(1.99, ok) == []
+    assert wall_clock_failures(2.01, ok) == ["limb_driver published up to 2.010 ms late (limit 2 ms; its timing monitor)"]
+    late = {"answers": 100, "max_ms": 2.5, "over_2ms": 3, "p99_ms": 2.1}
+    assert wall_clock_failures(1.0, late) == [
+        "controller answer latency up to 2.500 ms, 3 answer(s) over 2 ms (p99 2.100 ms)"]
+    assert wall_clock_failures(math.nan, ok)  # no report is no evidence: it fails
+
+
+def test_lateness_reports_that_cover_an_excused_interval_are_left_out():
+    reports = [(t * S, us) for t, us in ((4, 900), (5, 1500), (12, 9000), (20, 1100))]
+    assert lateness_outside(reports, (0, 30 * S), [(10 * S, 11 * S)]) == 1500
+    assert lateness_outside(reports, (0, 30 * S), []) == 9000
+    assert math.isnan(lateness_outside(reports, (40 * S, 50 * S), []))
+
+
+def _summary(**over):
+    ok_gaps = {"largest_ms": 1.0, "over_2ms": 0, "intervals": 10}
+    rec = {"limb_states": {"stamp_gaps": ok_gaps, "duplicates": 0}, "actuator_setpoints": {"stamp_gaps": ok_gaps},
+           "answer_latency": {"answers": 10, "max_ms": 0.5, "over_2ms": 0, "p99_ms": 0.4},
+           "last_bag_counts": {"limb_states": 10}, "proven_drops": 0, "unexplained_missing": 0}
+    summary = {"memory": {"limb_driver": {"judged": True, "slope_mb_per_min": 0.1},
+                          "recorder (restarted)": {"judged": False, "slope_mb_per_min": float("nan")}},
+               "recording": rec, "driver_lateness_max_us": 800.0, "recorder_counts": {"/limb_states": 10},
+               "recorder_exit": 0, "k_updates": {"refused": []}, "faults": []}
+    summary.update(over)
+    return summary
+
+
+def test_whole_soak_verdict_passes_a_clean_run_and_names_each_failure():
+    assert failures(_summary(), 0.3) == []
+    bad = _summary(driver_lateness_max_us=5000.0, recorder_exit=1,
+                   faults=[{"failures": ["pause arm_container: setpoint step 0.300 mm at recovery"]}])
+    bad["memory"]["limb_driver"]["slope_mb_per_min"] = 0.5
+    assert failures(bad, 0.3) == [
+        "memory of limb_driver not flat: +0.500 MB/min (limit 0.3)",
+        "limb_driver published up to 5.000 ms late (limit 2 ms; its timing monitor)",
+        "recorder exited 1 on SIGINT",
+        "pause arm_container: setpoint step 0.300 mm at recovery"]

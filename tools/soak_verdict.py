@@ -1,0 +1,93 @@
+"""The soak's criteria (pure): what in a run's summary fails, one sentence each.
+
+- memory: every process's |VmRSS slope| <= the limit after the warm-up (processes killed or
+  restarted by a fault are not judged: their series are too short);
+- the loop, in simulated time: no interval over 2 ms between consecutive header stamps of
+  limb_states nor of actuator_setpoints in the bag;
+- the loop, in wall-clock time: limb_driver's publication lateness (its timing monitor) at most 2 ms
+  in every report of the window, and the controller's answer latency (setpoint receive time minus
+  limb state receive time, at the recorder) at most 2 ms;
+- the recording: nothing the controller or the monitor received is missing from the bag, no 1 ms
+  slot is empty beyond limb_driver's skipped steps, no duplicate, the recorder's printed count equals
+  the bag's, it exits 0 on SIGINT;
+- every K update accepted; with --faults, every fault's own verdict (soak_faults.judge_fault).
+Intervals of faults that stop the loop or the recording are left out of the whole-window figures.
+"""
+from __future__ import annotations
+
+import math
+
+MAX_GAP_MS = 2.0
+MAX_LATENESS_MS = 2.0
+
+
+def memory_failures(memory: dict, max_slope: float) -> list[str]:
+    out = []
+    for name, m in memory.items():
+        if m["judged"] and not abs(m["slope_mb_per_min"]) <= max_slope:
+            out.append(f"memory of {name} not flat: {m['slope_mb_per_min']:+.3f} MB/min (limit {max_slope:g})")
+    return out
+
+
+def stamp_gap_failures(recording: dict) -> list[str]:
+    out = []
+    for topic in ("limb_states", "actuator_setpoints"):
+        st = recording[topic]["stamp_gaps"]
+        if st["largest_ms"] > MAX_GAP_MS:
+            out.append(f"{topic}: {st['over_2ms']} stamp gap(s) > {MAX_GAP_MS:g} ms in the bag, "
+                       f"largest {st['largest_ms']:.3f} ms")
+    return out
+
+
+def wall_clock_failures(driver_lateness_max_ms: float, latency: dict) -> list[str]:
+    """Publication lateness and answer latency over 2 ms (a stall the stamps hide: the driver catches up)."""
+    out = []
+    if not driver_lateness_max_ms <= MAX_LATENESS_MS:
+        out.append(f"limb_driver published up to {driver_lateness_max_ms:.3f} ms late "
+                   f"(limit {MAX_LATENESS_MS:g} ms; its timing monitor)")
+    if latency["answers"] == 0:
+        out.append("no controller answer to a recorded limb state in the window")
+    elif latency["max_ms"] > MAX_LATENESS_MS:
+        out.append(f"controller answer latency up to {latency['max_ms']:.3f} ms, {latency['over_2ms']} answer(s) "
+                   f"over {MAX_LATENESS_MS:g} ms (p99 {latency['p99_ms']:.3f} ms)")
+    return out
+
+
+def recording_failures(recording: dict, printed: dict, recorder_exit: int | None) -> list[str]:
+    out = []
+    ls = recording["limb_states"]
+    if printed.get("/limb_states") != recording["last_bag_counts"]["limb_states"]:
+        out.append(f"recorder printed {printed.get('/limb_states')} limb_states, "
+                   f"its bag holds {recording['last_bag_counts']['limb_states']}")
+    if recorder_exit != 0:
+        out.append(f"recorder exited {recorder_exit} on SIGINT")
+    if recording["proven_drops"] or recording["unexplained_missing"] or ls["duplicates"]:
+        out.append(f"recording: {recording['proven_drops']} proven drops, {recording['unexplained_missing']} "
+                   f"unexplained missing slots, {ls['duplicates']} duplicates")
+    return out
+
+
+def failures(summary: dict, max_slope: float) -> list[str]:
+    """Every failed criterion of a soak's summary (module docstring)."""
+    rec = summary["recording"]
+    out = memory_failures(summary["memory"], max_slope)
+    out += stamp_gap_failures(rec)
+    lateness = summary["driver_lateness_max_us"]
+    out += wall_clock_failures(lateness / 1000.0 if math.isfinite(lateness) else math.inf, rec["answer_latency"])
+    out += recording_failures(rec, summary["recorder_counts"], summary["recorder_exit"])
+    refused = summary["k_updates"]["refused"]
+    if refused:
+        out.append("K updates refused: " + "; ".join(refused))
+    for verdict in summary.get("faults", []):
+        out += verdict["failures"]
+    return out
+
+
+def lateness_outside(reports, window: tuple[int, int], excused, covers_s: float = 3.0) -> float:
+    """Largest lateness_max_us of limb_driver's reports (received at ns, value) in `window` whose
+    2 s timing window (`covers_s` before receipt, with a second of slack) overlaps no excused interval."""
+    lo, hi = window
+    values = [v for t, v in reports
+              if lo + covers_s * 1e9 <= t <= hi + 1.5e9
+              and all(t < a or t - covers_s * 1e9 > b for a, b in excused)]
+    return max(values) if values else math.nan
