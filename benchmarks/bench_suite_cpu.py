@@ -1,18 +1,23 @@
-"""CPU of the 1 kHz loop composed in one process vs as separate processes, in the same run.
+"""CPU of the whole suite in each layout against the bare topology's floor, and of the loop alone, in one run.
 
-    python benchmarks/bench_suite_cpu.py [--seconds 20] [--layouts separate composed ...] [--repeat 1]
+    python benchmarks/bench_suite_cpu.py [--seconds 20] [--layouts LAYOUT ...] [--repeat 1]
 (inside tools/isolated.sh with the workspace environment; `make bench` runs it with its defaults).
 
-Layouts (normal scheduling, parameter files of the suite):
-- separate: limb_driver and stiffness_controller as two processes (`ros2 run` each; the baseline);
-- composed: both in one `arm_container` (one EventsExecutor, one DDS participant);
+Layouts (normal scheduling, parameter files of the suite; the default is the first four):
+- suite_separate: limb_driver, stiffness_controller, wrench_estimator, stiffness_estimator and the
+  recorder (default topics, into a temporary bag), a process each;
+- suite_composed: the same in the chosen layout (suite_layout.processes: limb_driver,
+  stiffness_controller and wrench_estimator in one arm_container; the estimator and the recorder alone);
+- floor_separate / floor_composed: the same topology of bare rclpy nodes (benchmarks/bare_topology.py:
+  timer + raw publish of pre-serialized messages + polled subscriptions, no maths) in the same processes;
+- separate / composed: limb_driver and stiffness_controller only, as two processes or in one container;
 - separate_wrench / composed_wrench: the same with wrench_estimator as a third node;
 - composed_all: stiffness_estimator in the same container too (its fits hold the interpreter lock).
 After a warm-up each layout is measured over --seconds: CPU per process from /proc/<pid>/stat (user +
-system, all threads) as % of one core, the controller's cycles/s from controller_status, and the
-limb_driver's publication lateness p99/max (its
-/diagnostics timing monitor, last 2 s of the window), and the machine's busy and steal share over the same window (the machine's speed varies from day to day:
-compare layouts within one run only).
+system, all threads) as % of one core, the controller's cycles/s from controller_status, the
+driver's publication lateness p99/max (its /diagnostics timing monitor, last 2 s of the window), and
+the machine's busy and steal share over the same window (the machine's speed varies from day to day:
+compare layouts within one run only). Prints each suite layout's ratio to its floor.
 """
 from __future__ import annotations
 
@@ -24,7 +29,12 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
 WARM_UP_S = 5.0
+SUITE = ("limb_driver", "stiffness_controller", "wrench_estimator", "stiffness_estimator")
 LAYOUTS = {
+    "suite_separate": (False, SUITE),
+    "suite_composed": (True, SUITE),
+    "floor_separate": (False, ()),
+    "floor_composed": (True, ()),
     "separate": (False, ("limb_driver", "stiffness_controller")),
     "composed": (True, ("limb_driver", "stiffness_controller")),
     "separate_wrench": (False, ("limb_driver", "stiffness_controller", "wrench_estimator")),
@@ -32,6 +42,10 @@ LAYOUTS = {
     # the observer in the loop's process too: what its fits (numpy, holding the GIL) do to the loop
     "composed_all": (True, ("limb_driver", "stiffness_controller", "wrench_estimator", "stiffness_estimator")),
 }
+DEFAULT_LAYOUTS = ["suite_separate", "suite_composed", "floor_separate", "floor_composed"]
+# the bare roles standing in for the suite's nodes, grouped as the suite's processes are
+FLOOR_PROCESSES = {False: [["driver"], ["controller"], ["wrench"], ["estimator"], ["recorder"]],
+                   True: [["driver", "controller", "wrench"], ["estimator"], ["recorder"]]}
 OWN_FILES = {
     "limb_driver": ROOT / "compliant_arm_sim" / "config" / "limb_driver.yaml",
     "stiffness_controller": ROOT / "compliant_arm_control" / "config" / "stiffness_controller.yaml",
@@ -92,16 +106,29 @@ class CycleCounter:
         rclpy.try_shutdown(context=self.context)
 
 
-def measure(layout: str, seconds: float, domain: int, sp) -> dict:
+def start_layout(layout: str, group, sp, bag_dir: Path) -> list:
+    """The processes of `layout`, at normal scheduling."""
     compose, nodes = LAYOUTS[layout]
+    plain = sp.Scheduling()
+    if layout.startswith("floor_"):
+        return [group.start_command("+".join(roles), [sys.executable, str(ROOT / "benchmarks" / "bare_topology.py"),
+                                                      *roles], plain) for roles in FLOOR_PROCESSES[compose]]
+    if layout.startswith("suite_"):
+        from compliant_arm_control.suite_layout import processes, simulated_arm_nodes
+
+        specs = [s for s in simulated_arm_nodes() if s.name in nodes]
+        procs = [group.start_process(p, scheduling=plain) for p in processes(specs, compose)]
+        return procs + [group.start("recorder", "-o", str(bag_dir / layout), ros_args=False, scheduling=plain)]
+    if compose:
+        return [group.start_container(list(nodes), param_files=[OWN_FILES[n] for n in nodes], scheduling=plain)]
+    return [group.start(n, param_files=[OWN_FILES[n]], scheduling=plain) for n in nodes]
+
+
+def measure(layout: str, seconds: float, domain: int, sp, bag_dir: Path) -> dict:
     group = sp.ProcessGroup(domain)
     counter = CycleCounter(domain)
     try:
-        plain = sp.Scheduling()
-        if compose:
-            procs = [group.start_container(list(nodes), param_files=[OWN_FILES[n] for n in nodes], scheduling=plain)]
-        else:
-            procs = [group.start(n, param_files=[OWN_FILES[n]], scheduling=plain) for n in nodes]
+        procs = start_layout(layout, group, sp, bag_dir)
         if not sp.wait_until(lambda: counter.latest is not None and counter.latest[1] > 1000, 60.0):
             raise RuntimeError(f"{layout}: the controller did not start cycling\n{group.report()}")
         time.sleep(WARM_UP_S)
@@ -140,27 +167,43 @@ def report(result: dict) -> str:
             f"steal {result['machine_steal']:.1f} %")
 
 
+def ratios(results: list[dict], layouts: list[str]) -> list[str]:
+    """Each layout's mean CPU against the first layout's, and each suite layout's against its floor."""
+    def mean(layout: str, figure) -> float:
+        values = [figure(r) for r in results if r["layout"] == layout]
+        return sum(values) / len(values)
+    lines = []
+    first = layouts[0]
+    for layout in layouts[1:]:
+        lines.append(f"{layout} / {first}: CPU {mean(layout, lambda r: r['total']) / mean(first, lambda r: r['total']):.2f}, "
+                     f"CPU per cycle {mean(layout, cpu_us_per_cycle) / mean(first, cpu_us_per_cycle):.2f}")
+    for layout in layouts:
+        floor = layout.replace("suite_", "floor_")
+        if layout.startswith("suite_") and floor in layouts:
+            lines.append(f"{layout} / {floor}: CPU {mean(layout, lambda r: r['total']) / mean(floor, lambda r: r['total']):.2f} "
+                         f"({mean(layout, lambda r: r['total']):.1f} % vs {mean(floor, lambda r: r['total']):.1f} % of one core)")
+    return lines
+
+
 def main(argv: list[str] | None = None) -> int:
+    import tempfile
+
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--seconds", type=float, default=20.0, help="measurement window per layout [20]")
-    parser.add_argument("--layouts", nargs="+", choices=sorted(LAYOUTS), default=["separate", "composed"])
+    parser.add_argument("--layouts", nargs="+", choices=list(LAYOUTS), default=DEFAULT_LAYOUTS)
     parser.add_argument("--repeat", type=int, default=1, help="measure the layouts this many times, in turn")
     args = parser.parse_args([] if argv is None else argv)
     import suite_processes as sp  # tools/, on PYTHONPATH through tools/env.sh
 
     domain = int(os.environ.get("ROS_DOMAIN_ID", "42"))
     results = []
-    for _ in range(args.repeat):
-        for layout in args.layouts:
-            results.append(measure(layout, args.seconds, domain, sp))
-            print(report(results[-1]), flush=True)
-    def mean(layout: str, figure) -> float:
-        values = [figure(r) for r in results if r["layout"] == layout]
-        return sum(values) / len(values)
-    first = args.layouts[0]
-    for layout in args.layouts[1:]:
-        print(f"{layout} / {first}: CPU {mean(layout, lambda r: r['total']) / mean(first, lambda r: r['total']):.2f}, "
-              f"CPU per cycle {mean(layout, cpu_us_per_cycle) / mean(first, cpu_us_per_cycle):.2f}")
+    with tempfile.TemporaryDirectory(prefix="bench_suite_cpu_") as bags:
+        for _ in range(args.repeat):
+            for layout in args.layouts:
+                results.append(measure(layout, args.seconds, domain, sp, Path(bags) / str(len(results))))
+                print(report(results[-1]), flush=True)
+    for line in ratios(results, args.layouts):
+        print(line)
     return 0
 
 

@@ -145,13 +145,18 @@ class SoakRun:
         return int(value) if value is not None else None
 
     def _restore(self, nodes, timeout: float) -> dict:
-        """A restarted node's runtime state back: the driver's operator mode, the controller's K."""
+        """A restarted node's runtime state back: the driver's operator mode, the controller's K.
+        Asked again every 2 s: a request can go to the killed process's service, which DDS still
+        lists until its lease expires, and is then never answered."""
+        wanted = {"limb_driver": ("environment.mode", "operator"),
+                  "stiffness_controller": ("cartesian_stiffness", self.current_k)}
         done = {}
-        if "limb_driver" in nodes:
-            done["limb_driver"] = self.params.set_parameter("limb_driver", "environment.mode", "operator", timeout)
-        if "stiffness_controller" in nodes:
-            done["stiffness_controller"] = self.params.set_parameter(
-                "stiffness_controller", "cartesian_stiffness", self.current_k, timeout)
+        deadline = time.monotonic() + timeout
+        for node in (n for n in nodes if n in wanted):
+            ok, reason = False, "not asked"
+            while not ok and time.monotonic() < deadline:
+                ok, reason = self.params.set_parameter(node, *wanted[node], timeout=2.0)
+            done[node] = (ok, reason, round(timeout - (deadline - time.monotonic()), 2))
         return done
 
     def _switch_k(self) -> None:

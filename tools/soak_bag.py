@@ -212,5 +212,11 @@ def read_streams(bags: Sequence[Path]) -> tuple[object, Streams]:
            **{t.lstrip("/"): v[0] for t, v in raw.items()}}
     stamps = {"limb_states": stamps_ns(limb), "actuator_setpoints": stamps_ns(setp),
               **{t.lstrip("/"): v[1] for t, v in raw.items()}}
-    return data, Streams(log, stamps, np.asarray(setp.position, float), np.asarray(limb.position, float),
-                         np.asarray(limb.effort, float), parts)
+    return data, Streams(log, stamps, _limb_columns(setp, "position"), _limb_columns(limb, "position"),
+                         _limb_columns(limb, "effort"), parts)
+
+
+def _limb_columns(data, field: str) -> np.ndarray:
+    """Columns limb_1..3 of a JointState field (a malformed message's names add columns)."""
+    columns = [list(data.names).index(f"limb_{i}") for i in (1, 2, 3)]
+    return np.asarray(getattr(data, field), float)[:, columns]

@@ -19,6 +19,7 @@ from soak_faults import FLOOD_S, MALFORMED_COUNT, PAUSE_S, Fault, FaultEvent
 import suite_processes
 
 RESTART_TIMEOUT_S = 60.0
+FLOOD_IN_FLIGHT = 20  # parameter requests outstanding during the flood
 
 
 def malformed_limb_state(i: int):
@@ -98,22 +99,43 @@ class FaultRunner:
                            else after - before})
 
     def _flood(self, fault: Fault, k: list[float]) -> FaultEvent:
-        """cartesian_stiffness for FLOOD_S: the K in force and 1 % above it in turn, every fourth
-        request a negative stiffness, which must be refused."""
-        counts = {"accepted": 0, "refused": 0, "unexpected": []}
+        """cartesian_stiffness for FLOOD_S, FLOOD_IN_FLIGHT requests outstanding at any time: the K in
+        force and 1 % above it in turn, every fourth request a negative stiffness, which must be refused."""
+        from rclpy.parameter import Parameter
+
+        client = self.client.clients["stiffness_controller"]
+        counts = {"sent": 0, "accepted": 0, "refused": 0, "unanswered": 0, "unexpected": []}
+        pending: list = []
         start = time.time_ns()
-        i = 0
-        while time.time_ns() - start < FLOOD_S * 1e9:
+
+        def send(i: int) -> None:
             bad = i % 4 == 3
             value = [-v for v in k] if bad else [v * (1.01 if i % 2 else 1.0) for v in k]
-            ok, reason = self.client.set_parameter("stiffness_controller", "cartesian_stiffness", value)
-            counts["accepted" if ok else "refused"] += 1
-            if ok == bad:
-                counts["unexpected"].append(f"request {i} ({'invalid' if bad else 'valid'}): {reason}")
-            i += 1
+            pending.append((client.set_parameters([Parameter("cartesian_stiffness", value=value)]), bad, i))
+
+        def collect() -> None:
+            for item in [p for p in pending if p[0].done()]:
+                pending.remove(item)
+                future, bad, i = item
+                result = future.result().results[0]
+                counts["accepted" if result.successful else "refused"] += 1
+                if result.successful == bad:
+                    counts["unexpected"].append(f"request {i} ({'invalid' if bad else 'valid'}): {result.reason}")
+
+        while time.time_ns() - start < FLOOD_S * 1e9:
+            while len(pending) < FLOOD_IN_FLIGHT:
+                send(counts["sent"])
+                counts["sent"] += 1
+            self.client.executor.spin_once(timeout_sec=0.005)
+            collect()
         end = time.time_ns()
+        drain = time.monotonic() + 5.0
+        while pending and time.monotonic() < drain:
+            self.client.executor.spin_once(timeout_sec=0.01)
+            collect()
+        counts["unanswered"] = len(pending)
+        counts["answered_per_s"] = (counts["accepted"] + counts["refused"]) / ((end - start) * 1e-9)
         self.client.set_parameter("stiffness_controller", "cartesian_stiffness", k)
-        counts["per_s"] = i / ((end - start) * 1e-9)
         return FaultEvent(fault, start, end, self.nodes_of(fault.target), counts)
 
     def _kill(self, fault: Fault, _k) -> FaultEvent:

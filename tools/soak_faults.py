@@ -14,6 +14,8 @@ Judged per fault from the bag's receive times (log_time) and header stamps, in w
   setpoint the driver held, or, when the driver restarted too, the actuator position implied by the
   first limb state answered: Sugar & Kumar 2002, eq 23 solved for r) to the first new setpoint, and
   between consecutive setpoints over the next RECOVERY_STEPS_S; < 0.1 mm;
+- the target's counts: every flooded update answered as its validity demands (valid accepted,
+  invalid refused), the malformed limb states counted as the controller's dropped inputs;
 - the bags: a killed recorder loses at most its open chunk (what it received in the last flush
   interval before the kill) and the restarted one writes a new bag;
 - the others: every process not hit kept its loop: its output has no gap over its limit in the
@@ -191,7 +193,8 @@ def _target_back(event: FaultEvent, streams: Streams, until_ns: int) -> tuple[in
     times = _times(streams, topic)
     if event.fault.kind in ("kill", "pause"):
         return first_after(streams.log[topic], event.end_ns), topic
-    back = recovered_at(times, event.start_ns, GAP_LIMIT_S[topic], until_ns)
+    # a gap that begins later than a second after the fault is not the fault's
+    back = recovered_at(times, event.start_ns, GAP_LIMIT_S[topic], min(until_ns, event.end_ns + int(1e9)))
     return (back if back is not None and back > event.end_ns else event.end_ns), topic
 
 
@@ -220,6 +223,20 @@ def _others_kept_loop(event: FaultEvent, streams: Streams, processes, window: tu
     return verdicts
 
 
+def _count_failures(event: FaultEvent) -> list[str]:
+    """What the target's own counts say: every flooded update answered as its validity demands,
+    every malformed limb state counted as dropped by the controller."""
+    d, label = event.details, event.fault.label
+    out = [f"{label}: {u}" for u in d.get("unexpected", [])[:3]]
+    # its subscription keeps the 10 newest (fresh states, not a backlog): on a loaded machine some
+    # malformed ones are overwritten unread, so fewer than sent may be counted, never more
+    dropped, sent = d.get("controller_dropped"), d.get("sent")
+    if event.fault.kind == "malformed" and not (dropped is not None and 0 < dropped <= sent):
+        out.append(f"{label}: the controller counted {dropped} dropped inputs for {sent} malformed limb states "
+                   "(expected 1 to all of them, no valid state dropped)")
+    return out
+
+
 def _is_recorder(event: FaultEvent) -> bool:
     return not any(n in OUTPUT_OF for n in event.nodes)
 
@@ -244,6 +261,7 @@ def judge_fault(event: FaultEvent, streams: Streams, processes: Sequence[tuple[s
         if not step < BUMPLESS_M:
             failures.append(f"{event.fault.label}: setpoint step {step * 1e3:.3f} mm at recovery "
                             f"(bumpless: < {BUMPLESS_M * 1e3:g} mm)")
+    failures += _count_failures(event)
     window = (event.start_ns, min(next_start_ns, (back or event.end_ns) + int(1e9)))
     if _is_recorder(event):
         loss = recorder_loss(streams.parts, event.end_ns)
@@ -269,7 +287,8 @@ def excused_intervals(events: Sequence[FaultEvent], judged: Sequence[dict]) -> l
             "limb_driver" in event.nodes or "stiffness_controller" in event.nodes or _is_recorder(event))
         if stops:
             back = event.end_ns + int(1e9 * (verdict["recovery_s"] if verdict["recovery_s"] is not None else 60.0))
-            out.append((event.start_ns - int(0.1e9), back + int(1e9)))
+            lead = RECORDER_LOSS_LIMIT_S if _is_recorder(event) else 0.1  # a killed recorder's lost tail
+            out.append((event.start_ns - int(lead * 1e9), back + int(1e9)))
     return out
 
 

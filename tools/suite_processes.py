@@ -229,7 +229,12 @@ class ProcessGroup:
             command += ["--ros-args", "-r", f"__node:={node_name}"]
             for f in files:
                 command += ["--params-file", str(f)]
-        log_path = self.log_dir / f"{node_name}-{len(self.processes)}.log"
+        return self.start_command(node_name, command, scheduling)
+
+    def start_command(self, name: str, command: list[str], scheduling: Scheduling | None = None) -> SuiteProcess:
+        """Start any `command` as a process of the group (environment, log, scheduling as start())."""
+        scheduling = scheduling or Scheduling()
+        log_path = self.log_dir / f"{name}-{len(self.processes)}.log"
         with open(log_path, "wb") as log:
             popen = subprocess.Popen(
                 command,
@@ -240,7 +245,7 @@ class ProcessGroup:
                 start_new_session=True,
                 preexec_fn=lambda: _prepare_child(scheduling),
             )
-        proc = SuiteProcess(node_name, popen, log_path, command)
+        proc = SuiteProcess(name, popen, log_path, command)
         self.processes.append(proc)
         return proc
 
@@ -270,15 +275,16 @@ class ProcessGroup:
 
         return [self.start_process(proc, params) for proc in processes(specs, compose)]
 
-    def start_process(self, proc, params: dict[str, dict] | None = None) -> SuiteProcess:
+    def start_process(self, proc, params: dict[str, dict] | None = None,
+                      scheduling: Scheduling | None = None) -> SuiteProcess:
         """Start one suite_layout ProcessSpec (a node or a container of nodes) with its parameter files
         and the overrides `params` ({node: {parameter: value}}) has for its nodes."""
         files = [_config_file(pkg, f) for pkg, f in proc.config_files if (pkg, f) != _SHARED_ARM_KEY]
         mine = {n: v for n, v in (params or {}).items() if n in proc.nodes}
         if proc.executable == "arm_container":
-            return self.start_container(list(proc.nodes), mine, files)
+            return self.start_container(list(proc.nodes), mine, files, scheduling=scheduling)
         return self.start(proc.executable, *proc.arguments, name=proc.name, param_files=files,
-                          params=mine.get(proc.name))
+                          params=mine.get(proc.name), scheduling=scheduling)
 
     def stop(self, proc: SuiteProcess, timeout: float = 5.0) -> int:
         """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""

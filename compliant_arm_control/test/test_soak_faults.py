@@ -184,3 +184,17 @@ def test_whole_soak_verdict_passes_a_clean_run_and_names_each_failure():
         "limb_driver published up to 5.000 ms late (limit 2 ms; its timing monitor)",
         "recorder exited 1 on SIGINT",
         "pause arm_container: setpoint step 0.300 mm at recovery"]
+
+
+def test_flooded_updates_answered_wrongly_and_uncounted_malformed_input_fail():
+    flood = FaultEvent(Fault("flood", "stiffness_controller", 10.0), 10 * S, 10 * S + 1000, ("stiffness_controller",),
+                       {"unexpected": ["request 3 (invalid): accepted"]})
+    assert "flood stiffness_controller: request 3 (invalid): accepted" in judge_fault(
+        flood, _streams(), SEPARATE, 19 * S)["failures"]
+    malformed = FaultEvent(Fault("malformed", "stiffness_controller", 10.0), 10 * S, 10 * S + 1000,
+                           ("stiffness_controller",), {"sent": 1000, "controller_dropped": 990})
+    assert not [f for f in judge_fault(malformed, _streams(), SEPARATE, 19 * S)["failures"] if "counted" in f]
+    for counted in (0, 1001, None):
+        malformed.details["controller_dropped"] = counted
+        assert (f"malformed stiffness_controller: the controller counted {counted} dropped inputs for 1000 "
+                "malformed limb states" in " ".join(judge_fault(malformed, _streams(), SEPARATE, 19 * S)["failures"]))
