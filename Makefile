@@ -21,7 +21,7 @@ lint: setup
 
 test: setup lint
 	@$(IN_WORKSPACE) '. tools/env.sh && export ROS_DOMAIN_ID=$$((RANDOM % 200 + 1)) && \
-	  python -m pytest $(PYTEST_ARGS); rc=$$?; \
+	  python -m pytest -m "not soak" $(PYTEST_ARGS); rc=$$?; \
 	  if [ $$rc -eq 5 ]; then echo "make test: pytest collected no tests; that is a failure" >&2; exit 1; fi; exit $$rc'
 
 unit: setup
