@@ -305,7 +305,14 @@ def build_summary(result: dict, args) -> dict:
     return {"minutes": args.minutes, **{k: result[k] for k in keys}, "recording": recording, "faults": faults,
             "memory": memory_summary(result["series"], warmup, 0.5 * (warmup + args.minutes * 60.0)),
             "driver_lateness_max_us": lateness_outside(result["driver_reports"], result["window"], excused),
-            "bags": len(result["bags"]), "excused_s": sum(b - a for a, b in excused) * 1e-9}
+            "bags": len(result["bags"]), "excused_s": sum(b - a for a, b in excused) * 1e-9,
+            "suite_cpu_percent": suite_cpu_percent(result["series"], (result["window"][1] - result["window"][0]) * 1e-9)}
+
+
+def suite_cpu_percent(series, window_s: float) -> float:
+    """CPU of every process of the suite over the window [% of one core], a killed one and its
+    restart counted for the time each ran."""
+    return 100.0 * sum(s.cpu_s[-1] - s.cpu_s[0] for s in series if len(s.cpu_s) > 1) / window_s
 
 
 def write_outputs(summary: dict, series, out: Path) -> None:

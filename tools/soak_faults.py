@@ -262,6 +262,12 @@ def judge_fault(event: FaultEvent, streams: Streams, processes: Sequence[tuple[s
             failures.append(f"{event.fault.label}: setpoint step {step * 1e3:.3f} mm at recovery "
                             f"(bumpless: < {BUMPLESS_M * 1e3:g} mm)")
     failures += _count_failures(event)
+    if event.fault.kind in ("flood", "malformed"):  # the loop itself must keep time through these
+        during = {t: largest_gap(streams.stamps[t], event.start_ns, event.end_ns + int(1e9))
+                  for t in ("limb_states", "actuator_setpoints")}
+        result["loop_gap_ms"] = max(during.values()) * 1e3
+        failures += [f"{event.fault.label}: {t} stamp gap {g * 1e3:.1f} ms during the fault (limit "
+                     f"{LOOP_GAP_S * 1e3:g} ms)" for t, g in during.items() if g > LOOP_GAP_S]
     window = (event.start_ns, min(next_start_ns, (back or event.end_ns) + int(1e9)))
     if _is_recorder(event):
         loss = recorder_loss(streams.parts, event.end_ns)

@@ -23,7 +23,7 @@ def print_memory(summary: dict, max_slope: float, warmup: float) -> None:
     print(f"  layout: {summary['layout']}; scheduling: "
           + "; ".join(f"{name} {how}" for name, how in summary["scheduling"].items()))
     machine, loads = summary["machine_cpu"], summary["load_average"]
-    print(f"  CPU: the suite {sum(m['cpu_percent'] for m in summary['memory'].values()):.0f} % of one core in all; "
+    print(f"  CPU: the suite {summary['suite_cpu_percent']:.0f} % of one core in all; "
           f"the machine's {os.cpu_count()} cores {machine['busy_percent']:.1f} % busy, "
           f"{machine['steal_percent']:.2f} % stolen by the hypervisor (/proc/stat over the window)")
     print(f"  this process (monitor, parameter client): {summary['soak_process_cpu_percent']:.1f} % CPU; "
@@ -84,6 +84,8 @@ def print_counts(summary: dict) -> None:
 def _fault_line(v: dict) -> str:
     rec = "never" if v["recovery_s"] is None else f"{v['recovery_s'] * 1e3:.0f} ms"
     parts = [f"{v['fault']:28s} at {v['at_s']:6.1f} s: back after {rec} ({v['output']})"]
+    if "loop_gap_ms" in v:
+        parts.append(f"loop's largest stamp gap {v['loop_gap_ms']:.1f} ms during it")
     if "setpoint_step_mm" in v:
         parts.append(f"largest setpoint step {v['setpoint_step_mm']:.4f} mm")
     if "bag_loss" in v:

@@ -198,3 +198,12 @@ def test_flooded_updates_answered_wrongly_and_uncounted_malformed_input_fail():
         malformed.details["controller_dropped"] = counted
         assert (f"malformed stiffness_controller: the controller counted {counted} dropped inputs for 1000 "
                 "malformed limb states" in " ".join(judge_fault(malformed, _streams(), SEPARATE, 19 * S)["failures"]))
+
+
+def test_a_stall_of_the_loop_during_a_flood_fails_the_flood():
+    s = _streams(driver_gap=True)
+    s.stamps["actuator_setpoints"] = s.stamps["limb_states"]  # every state answered
+    flood = FaultEvent(Fault("flood", "limb_driver", 10.0), int(10.5 * S), int(11.5 * S), ("limb_driver",), {})
+    v = judge_fault(flood, s, SEPARATE, 19 * S)
+    assert v["loop_gap_ms"] == pytest.approx(7.0)
+    assert "flood limb_driver: limb_states stamp gap 7.0 ms during the fault (limit 2 ms)" in v["failures"]
