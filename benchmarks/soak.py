@@ -297,7 +297,7 @@ def build_summary(result: dict, args) -> dict:
     driver_starts = [e.end_ns for e in result["fault_events"] if e.fault.kind == "kill" and "limb_driver" in e.nodes]
     recording = analyse_recording(data, result["window"], result["skipped"], result["monitor_stamps"],
                                   driver_starts, excused)
-    last = read_streams(result["bags"][-1:])[0]
+    last = data if len(result["bags"]) == 1 else read_streams(result["bags"][-1:])[0]
     recording["last_bag_counts"] = {t: len(last[t]) for t in ("limb_states", "actuator_setpoints")}
     keys = ("k_updates", "layout", "scheduling", "machine_cpu", "soak_process_cpu_percent", "load_average",
             "recorder_exit", "recorder_counts", "driver", "controller", "published", "overruns", "driver_rate_min",
