@@ -38,6 +38,10 @@ _SPECS = spec_table(STIFFNESS_CONTROLLER_PARAMETERS)
 # A stamp gap advances the sample clock by at most this many sample periods (see _sample_step).
 GAP_PERIODS = 2.0
 PERIOD_GROWTH = 1.01
+# After a stall, the actuators count as still at the held setpoint when every measured r is this close
+# to it: above the servos' tracking error while moving (0.1-0.3 mm measured in the soak's 200 ms pause),
+# below where a restarted driver's actuators come back (its own start-up position).
+RESUME_FROM_HOLD_TOLERANCE = 1e-3  # m
 __all__ = ["StiffnessControllerCore", "StiffnessRamp", "PoseWrenchEstimator", "default_parameters", "joint_preload"]
 
 
@@ -402,9 +406,7 @@ class StiffnessControllerCore(StreamedTargets):
         self._lengths = (lengths[0], lengths[1], lengths[2])
         self._forces = (forces[0], forces[1], forces[2])
         if self._restart:
-            present = list(safety.measured_actuator_positions(lengths, forces, self._k_act, self._d))
-            self._start_blend(present, t)
-            self._prev = present
+            self._start_blend(self._restart_point(lengths, forces), t)
             self._restart = self._holding = False
         if self._blend_from is not None:
             s = (t - self._blend_t0) / self._ramp_time if self._ramp_time > 0.0 else 1.0
@@ -417,6 +419,20 @@ class StiffnessControllerCore(StreamedTargets):
         self._prev = r
         self.cycles += 1
         return ControlOutput(r, self._stroke_hit, self._speed_hit)
+
+    def _restart_point(self, lengths: Sequence[float], forces: Sequence[float]) -> list[float]:
+        """Where a (re)start begins: the held setpoint when the actuators are still there, else the measured r.
+
+        After a stall the servos have been tracking the held setpoint: starting from it keeps their command
+        continuous (starting from the measured r would step it by their tracking error). A start-up, or a
+        source that comes back with the actuators elsewhere (a restarted driver), starts from where they are.
+        """
+        present = list(safety.measured_actuator_positions(lengths, forces, self._k_act, self._d))
+        held = self._prev if self._holding else None
+        if held is not None and all(abs(present[i] - held[i]) <= RESUME_FROM_HOLD_TOLERANCE for i in range(3)):
+            present = list(held)
+        self._prev = present
+        return present
 
     def _law(self, lengths: Sequence[float], t: float) -> tuple[list[float], tuple[float, float, float]]:
         """Unclamped r_des of the current mode at sample time `t` and the pose (forward kinematics)."""

@@ -271,6 +271,22 @@ def test_stale_input_holds_the_last_setpoint_and_restarts_bumplessly():
     assert not core.holding and core.snapshot(1.3).mode == "cartesian_stiffness"
 
 
+def test_a_stall_resumes_from_the_held_setpoint_when_the_actuators_are_still_there():
+    core = settled_core(TABLE1[0], input_timeout=0.1, stiffness_ramp_time=0.2)
+    l = lengths_at(HOME + [0.003, 0.0, 0.0])
+    held = np.array(core.step(l, [0.0] * 3, 1, 1.0).setpoints)
+    assert core.check_input(1.2) and core.hold_setpoints() == held.tolist()
+    # the servos lag the held setpoint by 0.23 mm (their tracking error when the stall began)
+    r_now = held + [2.3e-4, -1.0e-4, 0.5e-4]
+    out = core.step(l, limb_forces(l, r_now, K_ACT, D).tolist(), 2, 1.3)
+    np.testing.assert_allclose(out.setpoints, held, atol=1e-12)  # the servos' command does not step
+    # ... and one a millimetre and more away (a restarted driver) starts from the measured position
+    assert core.check_input(1.5)
+    r_far = held + [1.5e-3, 0.0, 0.0]
+    out = core.step(l, limb_forces(l, r_far, K_ACT, D).tolist(), 3, 1.6)
+    np.testing.assert_allclose(out.setpoints, r_far, atol=1e-12)
+
+
 def test_mode_change_blends_from_the_last_setpoint():
     core = settled_core(TABLE1[0], stiffness_ramp_time=0.5)
     l = lengths_at(HOME + [0.004, 0.002, 0.01])
