@@ -137,6 +137,7 @@ class ControllerSnapshot:
     fault: str
     level: int  # 0 OK, 1 WARN, 2 ERROR (diagnostic_msgs levels)
     drops: dict[str, int] = field(default_factory=dict)
+    target_damping: list[float] = field(default_factory=lambda: [0.0] * 9)  # issue 18: D in force
 
 
 class StiffnessControllerCore(StreamedTargets):
@@ -324,7 +325,8 @@ class StiffnessControllerCore(StreamedTargets):
         candidate.update(changes)
         result, terms = self._check_update(candidate, changes)
         if result.successful:
-            damping_ok, damping_note = self._damping.check(candidate, changes)  # issue 18
+            # issue 18: D checked at the equilibrium in force (a streamed target_pose moves it)
+            damping_ok, damping_note = self._damping.check(self._at_streamed_targets(candidate, changes), changes)
             if not damping_ok:
                 return UpdateResult(False, damping_note)
             if damping_note:
@@ -487,4 +489,5 @@ class StiffnessControllerCore(StreamedTargets):
             fault=fault,
             level=level,
             drops=dict(self._drops),
+            target_damping=self._damping.D.ravel().tolist(),
         )

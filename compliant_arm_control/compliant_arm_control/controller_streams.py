@@ -38,6 +38,9 @@ class StreamedTargets:
     _stroke: tuple[float, float]
     _home_lengths: tuple[float, ...]
     _joint_preload: tuple[float, ...]
+    _damping: Any  # damping_channel.DampingChannel (issue 18)
+    _t: float
+    _ramp_time: float
     # and _validate(candidate, changes) -> UpdateResult, the parameters' validation
 
     def _init_streams(self) -> None:
@@ -90,6 +93,7 @@ class StreamedTargets:
             counters.refuse(str(exc))
             return StreamResult(False, str(exc))
         counters.accept(stamp_ns)
+        self._damping.accept(self._t, self._ramp_time)  # issue 18: c = B^-1 D B^-T there, ramped (if checked)
         self._equilibrium.retarget(pose)
         self._streams_moving = self._equilibrium.moving or self._wrench.moving
         return StreamResult(True)
@@ -109,6 +113,7 @@ class StreamedTargets:
             counters.refuse(str(exc))
             return StreamResult(False, str(exc))
         counters.accept(stamp_ns)
+        self._damping.accept(self._t, self._ramp_time)  # issue 18: c = B^-1 D B^-T there, ramped (if checked)
         self._wrench.retarget(wrench)
         self._streams_moving = self._equilibrium.moving or self._wrench.moving
         return StreamResult(True)
@@ -140,6 +145,20 @@ class StreamedTargets:
             raise target_streams.StreamRefused("invalid", f"could not be validated: {exc}") from exc
         if not result.successful:
             raise target_streams.StreamRefused("invalid", result.reason)
+        # issue 18: the damping in force must stay achievable at the new equilibrium (K's pose, preload)
+        damping_ok, damping_reason = self._damping.check(candidate, changes)
+        if not damping_ok:
+            raise target_streams.StreamRefused("invalid", damping_reason)
+
+    def _at_streamed_targets(self, candidate: Mapping[str, Any], changes: Mapping[str, Any]) -> dict[str, Any]:
+        """`candidate` with the streamed equilibrium and wrench targets in force where `changes` does not set
+        home_pose / preload_wrench (the damping is evaluated about the equilibrium the arm holds)."""
+        out = dict(candidate)
+        if "home_pose" not in changes:
+            out["home_pose"] = list(self._equilibrium.target)
+        if "preload_wrench" not in changes:
+            out["preload_wrench"] = list(self._wrench.target)
+        return out
 
     def stream_status(self) -> dict[str, Any]:
         """Equilibrium and wrench in effect and their targets, and each stream's counters."""

@@ -51,6 +51,26 @@ def requested_damping(candidate: Mapping[str, Any], config: ArmConfig) -> tuple[
     return damping_from_ratio(ratio, K, effective_mass(config, candidate["home_pose"])), ""
 
 
+def command_damping_changes(values: Sequence[float], params: Mapping[str, Any]) -> tuple[dict[str, list[float]], str]:
+    """The parameter changes a stiffness_command's `damping` field asks for, or why it cannot be used.
+
+    Empty: none (the D in force stays, as before the field existed). 9 values: cartesian_damping, plus
+    damping_ratio unset when a ratio is in force (the message gives D itself); none when that D is
+    already in force. Validation and the ramp are the parameters' own."""
+    if len(values) == 0:
+        return {}, ""
+    if len(values) != 9:
+        return {}, (f"damping has {len(values)} values; give 9 (D row-major in (x, y, theta), SI) or none to keep "
+                    "the damping in force")
+    D = [float(v) for v in values]
+    changes: dict[str, list[float]] = {}
+    if any(float(v) >= 0.0 for v in params["damping_ratio"]):
+        changes["damping_ratio"] = [-1.0, -1.0, -1.0]
+    if changes or D != [float(v) for v in params["cartesian_damping"]]:
+        changes["cartesian_damping"] = D
+    return changes, ""
+
+
 class DampingChannel:
     """D (target), its joint damping K_act^-1 c ramped by `ramp_class`, and the per-sample term."""
 
@@ -118,6 +138,8 @@ class DampingChannel:
         D, c = self._pending
         self._pending = None
         scaled = c / self._kact[:, None]  # the setpoint offset is -K_act^-1 c l'
+        if np.array_equal(scaled, self._ramp.target) and np.array_equal(D, self.D):
+            return  # nothing changes (a streamed target that leaves c as it is): no ramp to run
         if not self.active:
             self._term.reset()
             self._last_stamp = None

@@ -167,7 +167,7 @@ class StiffnessControllerNode(Node):
         for name in (
             "mode", "target_stiffness", "applied_stiffness", "joint_stiffness", "actuator_setpoints",
             "limb_lengths", "limb_forces", "condition_number", "stroke_saturated", "speed_saturated",
-            "input_stale", "cycles", "dropped_inputs", "fault",
+            "input_stale", "cycles", "dropped_inputs", "fault", "target_damping",
         ):
             setattr(msg, name, getattr(snap, name))
         self._streams.fill_status(msg)

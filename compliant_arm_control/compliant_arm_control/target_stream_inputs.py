@@ -7,7 +7,8 @@ ROS glue of the controller node (the checks and ramps are in controller_streams 
   parameters in one atomic update, so it is validated once, by the same callback as `ros2 param set`,
   and `param get cartesian_stiffness` shows what the topic set. Its home_pose, when all zero (not a
   pose of the arm: the ground pivot of limb 3), and its preload_wrench, when equal to the parameter,
-  are left as they are, so a K-only command does not disturb a streamed pose or wrench.
+  are left as they are, so a K-only command does not disturb a streamed pose or wrench; its damping, when
+  empty, leaves the D in force (9 values set cartesian_damping in the same update).
 Each refusal is counted per topic and its reason kept for controller_status and /diagnostics.
 A topic is validated at most every MIN_INTERVAL: a faster stream is coalesced to its latest message
 (the replaced ones counted as superseded), so no stream rate can take the control thread over.
@@ -23,6 +24,7 @@ from rclpy.parameter import Parameter
 
 from compliant_arm_msgs.msg import CartesianStiffness
 
+from .damping_channel import command_damping_changes
 from .target_streams import STREAMS, Coalescer, StreamRefused, check_frame
 
 QUEUE_DEPTH = 10
@@ -79,11 +81,11 @@ class TargetStreamInputs:
         try:
             check_frame(msg.header.frame_id)
             counters.check_stamp(stamp)
+            parameters = self._command_parameters(msg)
         except StreamRefused as exc:
             counters.refuse(str(exc))
             self._log_refusal("stiffness_command", exc)
             return
-        parameters = self._command_parameters(msg)
         if len(parameters) == 1 and parameters[0].value == list(self._core.params["cartesian_stiffness"]):
             counters.accept(stamp)  # a steady stream repeats the K in force: nothing to validate or set
             return
@@ -109,6 +111,10 @@ class TargetStreamInputs:
         home = [float(v) for v in msg.home_pose]
         if any(home) and home != list(params["home_pose"]):
             out.append(Parameter("home_pose", value=home))
+        damping, reason = command_damping_changes(msg.damping, params)  # issue 18: empty keeps D in force
+        if reason:
+            raise StreamRefused("invalid", reason)
+        out += [Parameter(name, value=value) for name, value in damping.items()]
         return out
 
     def _log_refusal(self, topic: str, result) -> None:

@@ -12,6 +12,10 @@ float64[9] target_stiffness
 float64[9] applied_stiffness
 # Joint stiffness k = B^-1 K B^-T, row-major, limbs 1..3 [N/m] (eq 34).
 float64[9] joint_stiffness
+# Last accepted Cartesian damping D beside K (from cartesian_damping or damping_ratio; zeros when no
+# damping is added), row-major (x, y, theta) [N*s/m, N*s/rad; N*s, N*m*s/rad]. Ramped in over
+# stiffness_ramp_time like K; delivered exactly at the equilibrium pose (docs/damping.md).
+float64[9] target_damping
 
 # Actuator setpoints r_des sent to the servos [m] (eq 47).
 float64[3] actuator_setpoints
