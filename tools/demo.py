@@ -4,7 +4,9 @@ Starts limb_driver, wrench_estimator, stiffness_controller, stiffness_estimator 
 separate processes; for each experiment sets K at runtime through the parameter service while the
 simulated operator moves the arm in x, y and theta; shows a refused update; then runs `identify` on
 the recorded bag and prints desired / identified / 2002 hardware. Exits 1 if any identified K misses
-its desired one by more than 3 % (entry-wise, relative to sqrt(K_ii K_jj)).
+its desired one by more than 3 % (entry-wise, relative to sqrt(K_ii K_jj)). Experiment 4
+(demo_damping): experiment 1's K with the Cartesian damping D off and on, identified K and D, and a
+wrench-step response of each (damping_step_response.png in the report folder).
 """
 from __future__ import annotations
 
@@ -16,6 +18,7 @@ import sys
 import time
 from pathlib import Path
 
+import demo_damping
 import numpy as np
 
 import suite_processes
@@ -56,9 +59,11 @@ def print_results(segments: list[dict]) -> float:
     worst = 0.0
     print("\nIdentified stiffness per Table 1 experiment (SI: N/m, N/rad, N·m/rad  |  paper: N/cm, N, N·cm/rad)")
     for experiment in TABLE1:
-        # The longest stretch with this desired K (a stale-input hold splits an experiment in two).
+        # The longest stretch with this desired K and no added damping (experiment 4 adds D at exp 1's K;
+        # a stale-input hold splits an experiment in two).
         matching = [s for s in segments if s.get("desired") is not None
-                    and scaled_error(np.array(s["desired"]), experiment.desired) < 1e-6]
+                    and scaled_error(np.array(s["desired"]), experiment.desired) < 1e-6
+                    and not np.any(s.get("desired_damping") or 0.0)]
         seg = max(matching, key=lambda s: s["samples"], default=None)
         print(f"\nExperiment {experiment.number}")
         if seg is None:
@@ -121,6 +126,7 @@ def run_demo(args) -> int:
                                         [float(v) for v in too_stiff.ravel()])
         say(f"asking for Kyy = 35000 N/m (8x the springs' nominal): "
             f"{'accepted (unexpected)' if ok else 'refused'}: {reason}")
+        demo_damping.run_experiment(demo, args.seconds, say)
         demo.set_parameter("limb_driver", "environment.mode", "free")
         say("stopping the recorder (SIGINT) so the bag is closed properly")
         group.stop(recorder)
@@ -135,10 +141,15 @@ def run_demo(args) -> int:
     if result.returncode != 0:
         print(result.stdout + result.stderr, file=sys.stderr)
         return 1
-    worst = print_results(json.loads(result.stdout)["segments"])
+    segments = json.loads(result.stdout)["segments"]
+    worst = print_results(segments)
+    demo_damping.print_identified(segments)
+    figure = demo_damping.report_steps(bag, report)
     print(f"\nworst relative error over the three experiments: {100 * worst:.2f} % "
           f"(limit {100 * TOLERANCE:.0f} %)")
     print(f"report with tables and plots: {report / 'report.md'}")
+    if figure is not None:
+        print(f"step responses with D off and on: {figure}")
     print(f"bag: {bag} (opens in ros2 bag info, Foxglove, PlotJuggler)")
     if not ok:
         print("refused update shown above: the controller kept the last good K")

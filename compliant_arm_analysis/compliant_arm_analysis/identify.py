@@ -58,7 +58,9 @@ segments:
   ramp is seen in applied_stiffness) or else from /parameter_events setting cartesian_stiffness on
   stiffness_controller. After each change the ramp plus --settle-time seconds are dropped. A bag with
   no record of commanded K is one segment ("desired": null). In passive/hold mode the desired K is the
-  passive stiffness B diag(K_act) B^T at the segment's mean pose.
+  passive stiffness B diag(K_act) B^T at the segment's mean pose. A change of the commanded damping
+  (controller_status.target_damping) also starts a segment; "desired_damping" is that D (N s/m, N s/rad;
+  N s, N m s/rad; null when not recorded or not applied, as in passive mode).
 
 fit (per segment):
   W = W0 + K (X - X_mean) + D dX/dt, least squares: "stiffness" is the six-parameter symmetric K (as the
@@ -68,7 +70,8 @@ fit (per segment):
 
 --json prints (SI: N/m, N/rad, N, N m/rad):
   {"segments": [{"t_start": s, "t_end": s, "samples": n, "stiffness": 3x3, "stderr": 3x3,
-                 "desired": 3x3|null, "stiffness_full", "relative_error", "table1_experiment", ...}],
+                 "desired": 3x3|null, "stiffness_full", "relative_error", "table1_experiment",
+                 "damping": 3x3, "damping_stderr": 3x3, "desired_damping": 3x3|null, ...}],
    "skipped": [{"t_start", "t_end", "samples", "desired", "reason"}], "time_origin": s, ...}
   Times are seconds after the first message of the bag (receive time); time_origin is that instant
   (s since the epoch).

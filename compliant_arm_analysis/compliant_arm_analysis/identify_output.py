@@ -69,6 +69,14 @@ def text_summary(results: Sequence[SegmentResult]) -> str:
             lines.append(f"  largest relative error: {100 * rel[i, j]:.2f} % (K{AXES[i]}{AXES[j]})")
         else:
             lines.append("  desired K: not recorded")
+        if fit.damping is not None:  # the velocity term, beside the commanded D when recorded
+            lines.append("  identified D ± stderr [N·s/m, N·s/rad; N·s, N·m·s/rad]:")
+            lines += ["    " + row for row in _rows(fit.damping, fit.damping_stderr)]
+            if r.desired_damping is not None:
+                lines.append("  desired D [N·s/m, N·s/rad; N·s, N·m·s/rad]:")
+                lines += ["    " + row for row in _rows(np.asarray(r.desired_damping, float).reshape(3, 3))]
+            else:
+                lines.append("  desired D: not recorded")
     return "\n".join(lines)
 
 

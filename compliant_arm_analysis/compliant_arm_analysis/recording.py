@@ -47,6 +47,7 @@ LIMB_NAMES = ("limb_1", "limb_2", "limb_3")
 MIN_SEGMENT_SAMPLES = 50
 FIT_THREADS = 2  # segments fitted at once
 PASSIVE_MODES = ("passive", "hold")  # motors still: K = B diag(K_act) B^T
+DAMPED_MODES = ("cartesian_stiffness", "force")  # where the controller adds its D (passive keeps it unused)
 
 
 class IdentifyError(ValueError):
@@ -159,7 +160,8 @@ def find_segments(rec: Recording, settle_time: float) -> tuple[list[Segment], st
         fields = rec.status.fields
         applied = fields.get("applied_stiffness")
         modes = list(fields["mode"]) if "mode" in fields else None
-        cmds = commands_from_status(rec.status_t, fields["target_stiffness"], applied, modes)
+        cmds = commands_from_status(rec.status_t, fields["target_stiffness"], applied, modes,
+                                    target_damping=fields.get("target_damping"))
         period = float(np.median(np.diff(rec.status_t))) if len(rec.status_t) > 1 else 0.0
         segs = segments_from_commands(cmds, t0, t1, settle_time, end_guard=period, commands_start_recording=True)
         return segs, "controller_status"
@@ -199,7 +201,8 @@ def identify_recording(rec: Recording, config: Any, *, settle_time: float = DEFA
             v = cart.velocities[m] if cart.velocities is not None else estimate_velocity(t[m], x)
         table1 = match_table1_experiment(desired) if desired is not None else None
         result = SegmentResult(n, seg, None, desired, dsource, table1, None, x, w, v, times=t[m],
-                               lengths=lengths[m], forces=forces[m])
+                               lengths=lengths[m], forces=forces[m],
+                               desired_damping=seg.desired_damping if seg.mode in DAMPED_MODES else None)
         dropped = int(np.sum(seg.mask(t))) - len(x)
         if len(x) < MIN_SEGMENT_SAMPLES:
             result.error = (f"only {len(x)} usable samples (need {MIN_SEGMENT_SAMPLES})"

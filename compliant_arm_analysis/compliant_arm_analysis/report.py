@@ -43,6 +43,7 @@ class SegmentResult:
     times: np.ndarray | None = None
     lengths: np.ndarray | None = None
     forces: np.ndarray | None = None
+    desired_damping: np.ndarray | None = None  # D commanded beside K [SI] (controller_status.target_damping)
 
     @property
     def samples(self) -> int:
@@ -70,6 +71,7 @@ def segment_json(r: SegmentResult) -> dict[str, Any]:
         "stderr": _m(sym.stderr) if sym else None,
         "desired": _m(r.desired),
         "desired_source": r.desired_source,
+        "desired_damping": _m(r.desired_damping),
         "mode": r.segment.mode,
         "table1_experiment": r.table1.number if r.table1 else None,
         "table1_hardware": _m(r.table1.hardware) if r.table1 else None,
@@ -82,6 +84,7 @@ def segment_json(r: SegmentResult) -> dict[str, Any]:
             "offset_wrench": _v(sym.offset_wrench),
             "reference_pose": _v(sym.reference_pose),
             "damping": _m(sym.damping),
+            "damping_stderr": _m(sym.damping_stderr),
             "residual_rms": _v(sym.residual_rms),
             "effective_samples": float(sym.effective_samples),
             "correlation_lag": int(sym.correlation_lag),
@@ -176,6 +179,22 @@ def _si_matrix(name: str, k: np.ndarray, se: np.ndarray | None = None) -> str:
         cells = [(_pm(k[r, c], se[r, c]) if se is not None else format_number(k[r, c])) for c in range(3)]
         rows.append(f"| {AXES[r]} | " + " | ".join(cells) + " |")
     return f"| {name} | x | y | θ |\n|---|---|---|---|\n" + "\n".join(rows) + "\n"
+
+
+DAMPING_UNITS = (("N·s/m", "N·s/m", "N·s/rad"), ("N·s/m", "N·s/m", "N·s/rad"), ("N·s", "N·s", "N·m·s/rad"))
+
+
+def damping_table(fit: StiffnessFit, desired_damping: np.ndarray | None) -> str:
+    """Markdown table of the nine entries of D: desired, identified ± stderr, their difference, SI unit."""
+    d, se = fit.damping, fit.damping_stderr
+    want = None if desired_damping is None else np.asarray(desired_damping, float).reshape(3, 3)
+    rows = ["| entry | desired | identified ± stderr | identified − desired | SI unit |", "|---|---|---|---|---|"]
+    for i in range(3):
+        for j in range(3):
+            rows.append(f"| D{AXES[i]}{AXES[j]} | {format_number(want[i, j]) if want is not None else '—'} | "
+                        f"{_pm(d[i, j], se[i, j]) if se is not None else format_number(d[i, j])} | "
+                        f"{format_number(d[i, j] - want[i, j]) if want is not None else '—'} | {DAMPING_UNITS[i][j]} |")
+    return "\n".join(rows) + "\n"
 
 
 # ------------------------------------------------------------------------------------------ plots
@@ -273,9 +292,11 @@ def segment_markdown(r: SegmentResult, plot_name: str | None, figures: Sequence[
         f"- standard errors: Newey-West over {fit.correlation_lag} lags (residuals are autocorrelated); "
         f"effective samples {fit.effective_samples:.0f} of {fit.samples}",
     ]
-    if fit.damping is not None:
-        lines.append(f"- damping diagonal: {', '.join(format_number(v) for v in np.diag(fit.damping))} [N·s/m, N·s/m, N·m·s/rad]")
     lines.append("")
+    if fit.damping is not None:
+        lines += ["Damping D (the velocity term of the fit; SI: N·s/m, N·s/rad; N·s, N·m·s/rad), ± standard error. "
+                  "Identified = the arm's own damping (servo lag, bearings) plus the D commanded beside K:", "",
+                  damping_table(fit, desired_damping=r.desired_damping)]
     if plot_name:
         lines += [f"![force versus displacement, segment {r.index}]({plot_name})", ""]
     for caption, name in figures:

@@ -1,8 +1,8 @@
 """Split a recording into segments of constant commanded Cartesian stiffness K.
 
 The commanded K comes from the controller's status stream (ControllerStatus.target_stiffness, with
-applied_stiffness showing the ramp) or from /parameter_events setting `cartesian_stiffness` on the
-stiffness controller. After each change the ramp and the mechanism's transient are dropped: a segment
+applied_stiffness showing the ramp; a change of target_damping, the desired D beside K, also starts a
+segment) or from /parameter_events setting `cartesian_stiffness` on the stiffness controller. After each change the ramp and the mechanism's transient are dropped: a segment
 starts `settle_time` after the ramp is complete (or after the change when the ramp is not recorded).
 """
 
@@ -26,6 +26,7 @@ class Command:
     stiffness: np.ndarray  # (3, 3) SI
     mode: str = "cartesian_stiffness"
     ramp_done: float | None = None
+    damping: np.ndarray | None = None  # (3, 3) desired D [SI] when recorded (issue 18)
 
 
 @dataclass(frozen=True)
@@ -37,6 +38,7 @@ class Segment:
     desired: np.ndarray | None
     mode: str | None = None
     command_time: float | None = None
+    desired_damping: np.ndarray | None = None  # (3, 3) D commanded beside K [SI], None when not recorded
 
     def mask(self, times: np.ndarray) -> np.ndarray:
         """Boolean mask of `times` inside this segment."""
@@ -56,18 +58,21 @@ def _same(a: np.ndarray, b: np.ndarray) -> bool:
 
 
 def commands_from_status(times: np.ndarray, target_stiffness: np.ndarray, applied_stiffness: np.ndarray | None = None,
-                         modes: Sequence[str] | None = None, tolerance: float = 1e-6) -> list[Command]:
-    """Commands from a ControllerStatus stream: one per change of target_stiffness (or mode).
+                         modes: Sequence[str] | None = None, tolerance: float = 1e-6,
+                         target_damping: np.ndarray | None = None) -> list[Command]:
+    """Commands from a ControllerStatus stream: one per change of target_stiffness (or mode, or target_damping).
 
-    times (M,), target_stiffness (M, 9), applied_stiffness (M, 9) or None, modes (M,) or None. The ramp is
-    done at the first status, from the change on, whose applied K equals the target within `tolerance`
-    relative to the largest |K| entry.
+    times (M,), target_stiffness (M, 9), applied_stiffness (M, 9) or None, modes (M,) or None,
+    target_damping (M, 9) or None (bags from before the field). The ramp is done at the first status,
+    from the change on, whose applied K equals the target within `tolerance` relative to the largest |K|
+    entry (D's ramp, as long as K's, is not in the status: a change of D alone is settled by settle_time).
     """
     t = np.asarray(times, float)
     target = np.asarray(target_stiffness, float).reshape(len(t), -1)
     if target.shape[1] != 9:
         raise ValueError(f"target_stiffness must have 9 entries per status, got {target.shape[1]}")
     applied = None if applied_stiffness is None else np.asarray(applied_stiffness, float).reshape(len(t), 9)
+    damping = None if target_damping is None else np.asarray(target_damping, float).reshape(len(t), 9)
     order = np.argsort(t, kind="stable")
     starts: list[int] = []
     for j, i in enumerate(order):
@@ -75,7 +80,8 @@ def commands_from_status(times: np.ndarray, target_stiffness: np.ndarray, applie
             starts.append(i)
             continue
         prev = order[j - 1]
-        changed = not _same(target[i], target[prev]) or (modes is not None and modes[i] != modes[prev])
+        changed = not _same(target[i], target[prev]) or (modes is not None and modes[i] != modes[prev]) \
+            or (damping is not None and not _same(damping[i], damping[prev]))
         if changed:
             starts.append(i)
     commands = []
@@ -91,7 +97,7 @@ def commands_from_status(times: np.ndarray, target_stiffness: np.ndarray, applie
                     break
         commands.append(Command(time=float(t[i]), stiffness=target[i].reshape(3, 3),
                                 mode="cartesian_stiffness" if modes is None else str(modes[i]),
-                                ramp_done=ramp_done))
+                                ramp_done=ramp_done, damping=None if damping is None else damping[i].reshape(3, 3)))
     return commands
 
 
@@ -148,5 +154,6 @@ def segments_from_commands(commands: Sequence[Command], t_begin: float, t_end: f
             start = (c.ramp_done if c.ramp_done is not None else c.time) + settle_time
         start, stop = max(start, t_begin), min(stop, t_end)
         if stop > start:
-            segments.append(Segment(start, stop, c.stiffness, mode=c.mode, command_time=c.time))
+            segments.append(Segment(start, stop, c.stiffness, mode=c.mode, command_time=c.time,
+                                    desired_damping=c.damping))
     return segments
