@@ -3,7 +3,9 @@
     python benchmarks/bench_damping.py
 StiffnessControllerCore.step at Table 1 experiment 1's K with D = 0 (K only) and with D in force
 (the velocity filter and one 3x3 matrix-vector product more), the damping term alone, and
-request_update of K with and without D (the check sweeps the limbs' impedance over 300 frequencies).
+request_update of K with and without D (the check sweeps the limbs' impedance over 300 frequencies),
+a streamed target_pose with and without D (with D it re-checks D at the target and moves c there), and
+the cycle while such a target's c is ramped in (rows interpolated each cycle, as during K's ramp).
 Baseline measured in the same run: one 3x3 np.linalg.solve.
 """
 
@@ -65,6 +67,18 @@ def main() -> None:
     updates = [np.diag([175.0 + i % 7, 350.0, 22.6]).ravel().tolist() for i in range(200)]
     update_k = _best_per_call(lambda i: k_only.request_update({"cartesian_stiffness": updates[i]}, 0.0), 200)
     update_kd = _best_per_call(lambda i: damped.request_update({"cartesian_stiffness": updates[i]}, 0.0), 200)
+    home = config.geometry.home_pose
+    stamps = iter(range(1, 10**9))
+
+    def pose_stream(core):
+        return lambda i: core.request_target_pose("arm_base", (home[0] + 1e-3 * (i % 2), home[1], 0.0),
+                                                  (0.0, 0.0, 0.0, 1.0), next(stamps))
+
+    stream_k, stream_kd = _best_per_call(pose_stream(k_only), 200), _best_per_call(pose_stream(damped), 200)
+    ramping = StiffnessControllerCore(config, {"cartesian_stiffness": K, "cartesian_damping": D,
+                                               "stiffness_ramp_time": 1e6})  # c's ramp never ends here
+    ramping.request_target_pose("arm_base", (home[0] + 1e-3, home[1], 0.0), (0.0, 0.0, 0.0, 1.0), 1)
+    ramping_us = _best_per_call(_cycle(ramping, samples), CYCLES)
     A = np.array([[0.0, -0.7071, 0.0], [1.0, 0.7071, 1.0], [0.254, -0.1796, -0.254]])
     rhs = [np.array(s) for s in samples]
     baseline = _best_per_call(lambda i: np.linalg.solve(A, rhs[i]), CYCLES)
@@ -74,6 +88,9 @@ def main() -> None:
     print(f"baseline: one np.linalg.solve of 3x3:  {baseline:8.2f} us/call")
     print(f"request_update of K, D = 0:            {update_k:8.0f} us")
     print(f"request_update of K, D in force:       {update_kd:8.0f} us  (the damping check: +{update_kd - update_k:.0f})")
+    print(f"target_pose message, D = 0:            {stream_k:8.0f} us")
+    print(f"target_pose message, D in force:       {stream_kd:8.0f} us  (the damping check: +{stream_kd - stream_k:.0f})")
+    print(f"core.step, D's c ramping to a target:  {ramping_us:8.2f} us/cycle  (+{ramping_us - damped_us:.2f} over D steady)")
 
 
 if __name__ == "__main__":

@@ -168,11 +168,31 @@ def report_steps(bag: Path, out: Path) -> Path | None:
     if not curves:
         print("  no wrench step in the bag")
         return None
-    print(f"  {STEP_FORCE:g} N step in x (free space), sim/ee_pose:")
+    lines = []
     for label, (t, d) in curves.items():
         m = step_metrics(t, d[:, 0])
-        print(f"    {label}: final {1e3 * m.final:.2f} mm, peak {1e3 * m.peak:.2f} mm at {1e3 * m.peak_time:.0f} ms, "
-              f"overshoot {100 * m.overshoot:.0f} %")
+        lines.append(f"{label}: final {1e3 * m.final:.2f} mm, peak {1e3 * m.peak:.2f} mm at {1e3 * m.peak_time:.0f} ms, "
+                     f"overshoot {100 * m.overshoot:.0f} %")
+    print(f"  {STEP_FORCE:g} N step in x (free space), sim/ee_pose:\n" + "\n".join(f"    {line}" for line in lines))
     k = TABLE1[0].desired
-    return plot_step_responses(out / "damping_step_response.png", curves, 0,
-                               f"{STEP_FORCE:g} N step in x at Table 1 exp 1's K (Kxx {k[0, 0]:.0f} N/m)")
+    figure = plot_step_responses(out / "damping_step_response.png", curves, 0,
+                                 f"{STEP_FORCE:g} N step in x at Table 1 exp 1's K (Kxx {k[0, 0]:.0f} N/m)")
+    add_to_report(out, "\n".join([
+        "## Experiment 4: damping off and on, step response", "",
+        f"A {STEP_FORCE:g} N step of sim/external_wrench in x, free space, at Table 1 experiment 1's K; "
+        "displacement of the end effector (sim/ee_pose, ground truth) after the step:", "",
+        *(f"- {line}" for line in lines), "", f"![step responses with D off and on]({figure.name})", ""]))
+    return figure
+
+
+def add_to_report(out: Path, section: str) -> None:
+    """Append a Markdown section to identify's report.md and its rendering to report.html (when present)."""
+    from compliant_arm_analysis.report import markdown_to_html
+
+    md, page = out / "report.md", out / "report.html"
+    if md.exists():
+        md.write_text(md.read_text(encoding="utf-8") + "\n" + section, encoding="utf-8")
+    if page.exists():
+        body = markdown_to_html(section, "").split("<body>\n", 1)[1].rsplit("\n</body>", 1)[0]
+        text = page.read_text(encoding="utf-8")
+        page.write_text(text.replace("</body>", body + "\n</body>"), encoding="utf-8")

@@ -11,6 +11,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.damping import check_damping_request
@@ -90,8 +92,8 @@ class Link:
         return list(future.result().values[0].double_array_value)
 
 
-def test_damping_by_topic_is_validated_like_the_parameter_and_target_poses_recheck_it(launch, ros_node):
-    assert not check_damping_request(D_EDGE, CONFIG, K_SOFTER, UP).ok  # the premise of the last step
+@pytest.fixture
+def link(launch, ros_node):
     limb = launch("limb_driver", param_files=_files("limb_driver"))
     controller = launch("stiffness_controller", param_files=_files("stiffness_controller"),
                         params={"cartesian_stiffness": [float(v) for v in K_EXP1.ravel()]})
@@ -99,6 +101,13 @@ def test_damping_by_topic_is_validated_like_the_parameter_and_target_poses_reche
     link.wait(lambda: link.status is not None and link.status.cycles > 200
               and link.command_pub.get_subscription_count() >= 1 and link.pose_pub.get_subscription_count() >= 1,
               "the controller running and both topics matched", 40.0)
+    link.processes = (limb, controller)
+    yield link
+    assert limb.alive() and controller.alive(), "a node died"
+
+
+def test_damping_by_topic_is_validated_like_the_parameter_and_target_poses_recheck_it(link):
+    assert not check_damping_request(D_EDGE, CONFIG, K_SOFTER, UP).ok  # the premise of the last step
     assert list(link.status.target_damping) == [0.0] * 9
 
     link.command(K_EXP1, D_OK)  # accepted: the parameter and the status show it
@@ -131,4 +140,29 @@ def test_damping_by_topic_is_validated_like_the_parameter_and_target_poses_reche
     assert list(link.status.target_pose) == pytest.approx(list(HOME), abs=1e-12)
     link.target_pose(HOME + [0.0, -0.02, 0.0])  # 2 cm down the same D is within the limit
     link.wait(lambda: link.status.target_pose_accepted == 1, "the target pose below home accepted")
-    assert limb.alive() and controller.alive()
+
+
+_hostile = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(-100.0, 100.0),
+                     st.sampled_from([0.0, 1e308, -1e308, math.nan, math.inf, 5.0]))
+
+
+# diagonal D from none to beyond the limit (about 36 N s/m per limb at K_EXP1)
+_diagonal = st.lists(st.floats(0.0, 12.0, allow_subnormal=False), min_size=3, max_size=3).map(
+    lambda d: np.diag(d).ravel().tolist())
+
+
+def _counted(status) -> int:
+    return status.stiffness_command_accepted + status.stiffness_command_refused + status.stiffness_command_superseded
+
+
+@settings(max_examples=20, deadline=None,
+          suppress_health_check=[HealthCheck.function_scoped_fixture, HealthCheck.too_slow])
+@given(damping=st.one_of(st.lists(_hostile, min_size=0, max_size=12), _diagonal))
+def test_hostile_damping_fields_are_each_counted_and_the_status_shows_the_parameter(link, damping):
+    before = _counted(link.status)
+    link.command(K_EXP1, damping)
+    link.wait(lambda: _counted(link.status) >= before + 1, f"the command with damping {damping} to be counted")
+    assert _counted(link.status) == before + 1
+    shown = link.get("cartesian_damping")
+    link.wait(lambda: list(link.status.target_damping) == shown, "controller_status to show the D in force")
+    assert all(p.alive() for p in link.processes), "a node died"
