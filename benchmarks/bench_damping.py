@@ -76,7 +76,8 @@ def main() -> None:
 
     stream_k, stream_kd = _best_per_call(pose_stream(k_only), 200), _best_per_call(pose_stream(damped), 200)
     ramping = StiffnessControllerCore(config, {"cartesian_stiffness": K, "cartesian_damping": D,
-                                               "stiffness_ramp_time": 1e6})  # c's ramp never ends here
+                                               "stiffness_ramp_time": 0.0})
+    ramping.request_update({"stiffness_ramp_time": 30.0}, 0.0)  # the longest: 25 s of cycles below; K steady
     ramping.request_target_pose("arm_base", (home[0] + 1e-3, home[1], 0.0), (0.0, 0.0, 0.0, 1.0), 1)
     ramping_us = _best_per_call(_cycle(ramping, samples), CYCLES)
     A = np.array([[0.0, -0.7071, 0.0], [1.0, 0.7071, 1.0], [0.254, -0.1796, -0.254]])

@@ -168,7 +168,7 @@ class StiffnessControllerCore(StreamedTargets):
         self._ramp = StiffnessRamp(np.reshape(params["cartesian_stiffness"], (3, 3)))
         self._commit(params, params, terms)
         # ---- issue 18: Cartesian damping beside K (damping_channel.py) ----
-        self._damping = DampingChannel(config, StiffnessRamp)
+        self._damping = DampingChannel(config)
         damping_ok, damping_reason = self._damping.check(self.params, self.params)
         if not damping_ok:
             raise ValueError(damping_reason)

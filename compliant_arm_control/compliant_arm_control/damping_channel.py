@@ -4,7 +4,8 @@ The controller core calls three things: `check(candidate, changes)` after K pass
 `accept(now, ramp_time)` once the update is applied, and, only while `active`, `apply(r, lengths,
 stamp_ns, now)` in its cycle: the velocity filter and one 3x3 matrix-vector product
 (impedance.DampingTerm). With zero damping `active` is False and the cycle is exactly the K-only one.
-The joint damping, scaled by K_act^-1, is ramped with the controller's own ramp class, like K.
+The joint damping, scaled by K_act^-1, is ramped linearly like K (RowsRamp: plain floats, since a
+stream of target poses keeps it ramping in every cycle).
 """
 
 from __future__ import annotations
@@ -71,14 +72,58 @@ def command_damping_changes(values: Sequence[float], params: Mapping[str, Any]) 
     return changes, ""
 
 
-class DampingChannel:
-    """D (target), its joint damping K_act^-1 c ramped by `ramp_class`, and the per-sample term."""
+class RowsRamp:
+    """A 3x3 matrix interpolated linearly from its value when a target arrives to that target, in plain
+    floats: `at(t)` is 9 multiply-adds (StiffnessRamp.rows costs about 15 us a cycle, and a stream of
+    target poses with D in force retargets this one every 10 ms, so it runs in nearly every cycle)."""
 
-    def __init__(self, config: ArmConfig, ramp_class: Any) -> None:
+    def __init__(self) -> None:
+        self.target = np.zeros((3, 3))
+        self._target_rows = _rows(self._flat(self.target))
+        self._from = self._delta = (0.0,) * 9
+        self._t0, self._rate, self._t_end = 0.0, 0.0, -math.inf
+
+    @staticmethod
+    def _flat(matrix: np.ndarray) -> tuple[float, ...]:
+        return tuple(float(v) for v in np.ravel(matrix))
+
+    def retarget(self, matrix: np.ndarray, now: float, duration: float) -> None:
+        """Start from the value at `now` toward `matrix` over `duration` seconds (at once when <= 0)."""
+        start = tuple(v for row in self.at(now) for v in row)
+        self.target = np.array(matrix, dtype=float).reshape(3, 3)
+        end = self._flat(self.target)
+        self._target_rows = _rows(end)
+        self._from, self._delta = start, tuple(b - a for a, b in zip(start, end, strict=True))
+        self._t0 = now
+        self._rate = 1.0 / duration if duration > 0.0 else 0.0
+        self._t_end = now + duration if duration > 0.0 else -math.inf
+
+    def done(self, now: float) -> bool:
+        return now >= self._t_end
+
+    def at(self, now: float) -> tuple[tuple[float, float, float], ...]:
+        """The rows at `now` (the target's own tuple once the ramp is over)."""
+        if now >= self._t_end:
+            return self._target_rows
+        s = (now - self._t0) * self._rate
+        s = s if s > 0.0 else 0.0
+        f, d = self._from, self._delta
+        return ((f[0] + s * d[0], f[1] + s * d[1], f[2] + s * d[2]), (f[3] + s * d[3], f[4] + s * d[4], f[5] + s * d[5]),
+                (f[6] + s * d[6], f[7] + s * d[7], f[8] + s * d[8]))
+
+
+def _rows(flat: Sequence[float]) -> tuple[tuple[float, float, float], ...]:
+    return (tuple(flat[0:3]), tuple(flat[3:6]), tuple(flat[6:9]))  # type: ignore[return-value]
+
+
+class DampingChannel:
+    """D (target), its joint damping K_act^-1 c ramped like K (RowsRamp), and the per-sample term."""
+
+    def __init__(self, config: ArmConfig) -> None:
         self.config = config
         self._kact = np.asarray(config.limbs.spring_stiffness, dtype=float)
         self._term = DampingTerm(config.limbs.spring_stiffness)
-        self._ramp = ramp_class(np.zeros((3, 3)))
+        self._ramp = RowsRamp()
         self._pending: tuple[np.ndarray, np.ndarray] | None = None
         self._target_zero = True
         self._ramping = False
@@ -146,8 +191,8 @@ class DampingChannel:
         self.D = D
         self._target_zero = not np.any(scaled)
         self._ramp.retarget(scaled, now, ramp_time)
-        self._term.rows = self._ramp.rows(now)
-        self._ramping = self._ramp.fraction(now) < 1.0
+        self._term.rows = self._ramp.at(now)
+        self._ramping = not self._ramp.done(now)
         self.active = self._ramping or not self._target_zero
 
     def apply(self, setpoints: Sequence[float], lengths: Sequence[float], stamp_ns: int, now: float,
@@ -165,8 +210,8 @@ class DampingChannel:
             dt = math.nan  # a restart, not a velocity
         self._last_stamp, self._last_time = stamp_ns, now
         if self._ramping:  # rows only change during a ramp
-            self._term.rows = self._ramp.rows(t)
-            if self._ramp.fraction(t) >= 1.0:
+            self._term.rows = self._ramp.at(t)
+            if self._ramp.done(t):
                 self._ramping = False
                 self.active = not self._target_zero
         off = self._term.update(lengths, dt)

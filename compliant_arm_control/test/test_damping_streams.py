@@ -7,8 +7,9 @@ import pytest
 from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.controller_core import StiffnessControllerCore
 from compliant_arm_control.damping import check_damping_request, joint_damping
-from compliant_arm_control.damping_channel import command_damping_changes
+from compliant_arm_control.damping_channel import RowsRamp, command_damping_changes
 from compliant_arm_control.kinematics import inverse_kinematics
+from compliant_arm_control.stiffness_ramp import StiffnessRamp
 from compliant_arm_control.transmission import force_transmission_matrix
 
 CONFIG = ArmConfig.default()
@@ -59,7 +60,7 @@ def test_an_accepted_target_pose_moves_the_joint_damping_to_the_new_equilibrium_
     core = _core()
     assert core.request_target_pose("arm_base", DOWN[:2] + (0.0,), IDENTITY, 1).successful
     np.testing.assert_allclose(core._damping._ramp.target, _scaled_joint_damping(D_EDGE, DOWN), rtol=1e-12)
-    assert core._damping._ramp.fraction(core._t) < 1.0  # ramped over stiffness_ramp_time, like K
+    assert not core._damping._ramp.done(core._t)  # ramped over stiffness_ramp_time, like K
     np.testing.assert_array_equal(core.snapshot(0.0).target_damping, D_EDGE.ravel())  # D itself is unchanged
 
 
@@ -104,3 +105,16 @@ def test_command_damping_of_the_wrong_size_is_refused_with_the_count(count):
     changes, reason = command_damping_changes([1.0] * count, {"damping_ratio": [-1.0] * 3,
                                                               "cartesian_damping": [0.0] * 9})
     assert changes == {} and f"{count} values" in reason and "give 9" in reason
+
+
+def test_the_damping_ramp_gives_the_stiffness_ramps_values_in_plain_floats():
+    rng = np.random.default_rng(3)
+    ours, theirs = RowsRamp(), StiffnessRamp(np.zeros((3, 3)))
+    for now, duration in ((0.0, 0.5), (0.2, 0.5), (0.25, 0.0), (0.3, 1.0), (2.0, 0.1)):
+        target = rng.normal(size=(3, 3))
+        ours.retarget(target, now, duration)
+        theirs.retarget(target, now, duration)
+        for t in np.linspace(now - 0.1, now + 1.2 * duration + 0.01, 23):
+            np.testing.assert_allclose(ours.at(t), theirs.rows(t), rtol=1e-12, atol=1e-15)
+            assert ours.done(t) == (theirs.fraction(t) >= 1.0)
+    assert ours.at(99.0) is ours.at(100.0)  # once over, no allocation per cycle
