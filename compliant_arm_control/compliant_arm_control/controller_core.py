@@ -141,6 +141,7 @@ class ControllerSnapshot:
     fault: str
     level: int  # 0 OK, 1 WARN, 2 ERROR (diagnostic_msgs levels)
     drops: dict[str, int] = field(default_factory=dict)
+    target_damping: list[float] = field(default_factory=lambda: [0.0] * 9)  # issue 18: D in force
 
 
 class StiffnessControllerCore(StreamedTargets):
@@ -171,7 +172,7 @@ class StiffnessControllerCore(StreamedTargets):
         self._ramp = StiffnessRamp(np.reshape(params["cartesian_stiffness"], (3, 3)))
         self._commit(params, params, terms)
         # ---- issue 18: Cartesian damping beside K (damping_channel.py) ----
-        self._damping = DampingChannel(config, StiffnessRamp)
+        self._damping = DampingChannel(config)
         damping_ok, damping_reason = self._damping.check(self.params, self.params)
         if not damping_ok:
             raise ValueError(damping_reason)
@@ -336,7 +337,8 @@ class StiffnessControllerCore(StreamedTargets):
         candidate.update(changes)
         result, terms = self._check_update(candidate, changes)
         if result.successful:
-            damping_ok, damping_note = self._damping.check(candidate, changes)  # issue 18
+            # issue 18: D checked at the equilibrium in force (a streamed target_pose moves it)
+            damping_ok, damping_note = self._damping.check(self._at_streamed_targets(candidate, changes), changes)
             if not damping_ok:
                 return UpdateResult(False, damping_note)
             if damping_note:
@@ -511,4 +513,5 @@ class StiffnessControllerCore(StreamedTargets):
             fault=fault,
             level=level,
             drops=dict(self._drops),
+            target_damping=self._damping.D.ravel().tolist(),
         )
