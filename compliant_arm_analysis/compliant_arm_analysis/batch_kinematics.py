@@ -33,8 +33,8 @@ def inverse_kinematics_many(geometry: ArmGeometry, poses: np.ndarray) -> np.ndar
     return np.hypot(dx, dy)
 
 
-def transmission_matrices(geometry: ArmGeometry, poses: np.ndarray) -> np.ndarray:
-    """B(X) for many poses (N, 3, 3), column i = [u_i; (p_i - c) x u_i]; batched force_transmission_matrix."""
+def limb_directions(geometry: ArmGeometry, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The columns of B(X) as three (N, 3) arrays, limb i in column i: u_x, u_y and (p_i - c) x u_i."""
     # Sugar & Kumar 2002, eq 6 (eq 35–40 for the built arm)
     x = np.asarray(poses, float)
     c, s = np.cos(x[:, 2:3]), np.sin(x[:, 2:3])
@@ -45,7 +45,13 @@ def transmission_matrices(geometry: ArmGeometry, poses: np.ndarray) -> np.ndarra
     dy = x[:, 1:2] + arm_y - geometry.ground_pivots[:, 1]
     length = np.hypot(dx, dy)
     ux, uy = dx / length, dy / length
-    return np.stack([ux, uy, arm_x * uy - arm_y * ux], axis=1)
+    return ux, uy, arm_x * uy - arm_y * ux
+
+
+def transmission_matrices(geometry: ArmGeometry, poses: np.ndarray) -> np.ndarray:
+    """B(X) for many poses (N, 3, 3), column i = [u_i; (p_i - c) x u_i]; batched force_transmission_matrix."""
+    # Sugar & Kumar 2002, eq 6 (eq 35–40 for the built arm)
+    return np.stack(limb_directions(geometry, poses), axis=1)
 
 
 def _intersect(ax, ay, ra, bx, by, rb, side):

@@ -33,7 +33,7 @@ import numpy as np
 
 from compliant_arm_control.arm_config import ArmGeometry
 
-from .batch_kinematics import BatchForwardKinematics, transmission_matrices
+from .batch_kinematics import BatchForwardKinematics, limb_directions, transmission_matrices  # noqa: F401 - recording imports it from here
 from .stiffness_least_squares import (
     Covariances,
     Moments,
@@ -132,12 +132,16 @@ def excitation(displacements: np.ndarray) -> Excitation:
     moment matrix, which is one pass over the data instead of an N x 3 SVD.
     """
     d = np.asarray(displacements, float)
-    n = len(d)
+    d = d - d.mean(axis=0) if len(d) else d
+    return _excitation_of_moments(d.T @ d, len(d))
+
+
+def _excitation_of_moments(moments: np.ndarray, n: int) -> Excitation:
+    """Excitation from the 3 x 3 moment matrix sum_n dX_n dX_n^T of n centred displacements."""
     if n == 0:
         return Excitation(rms=np.zeros(3), singular_values=np.zeros(3), independence=0.0,
                           weakest_direction=np.eye(3)[0])
-    d = d - d.mean(axis=0)
-    gram = d.T @ d / n
+    gram = moments / n
     rms = np.sqrt(np.maximum(np.diag(gram), 0.0))
     sv = np.sqrt(np.maximum(np.linalg.eigvalsh(gram)[::-1], 0.0))
     if n >= 3 and np.all(rms > 0):
@@ -155,7 +159,10 @@ def _direction_text(v: np.ndarray) -> str:
 
 def check_excitation(displacements: np.ndarray, thresholds: MotionThresholds = MotionThresholds()) -> Excitation:
     """Excitation of `displacements` (N, 3); IdentificationError naming the direction if insufficient."""
-    ex = excitation(displacements)
+    return _checked_excitation(excitation(displacements), thresholds)
+
+
+def _checked_excitation(ex: Excitation, thresholds: MotionThresholds) -> Excitation:
     low = [i for i in range(3) if ex.rms[i] < thresholds.min_rms[i]]
     if low:
         parts = [f"{AXES[i]}: {ex.rms[i]:.3g} {AXIS_UNITS[i]} rms, need {thresholds.min_rms[i]:.3g}" for i in low]
@@ -213,6 +220,15 @@ def _solved(moments: Moments, layout: ParameterLayout, weights: np.ndarray) -> S
         raise IdentificationError(str(exc)) from None
 
 
+def _moments(x: np.ndarray, w: np.ndarray, v: np.ndarray | None, thresholds: MotionThresholds
+             ) -> tuple[np.ndarray, Moments, Excitation]:
+    """(mean pose, moments of the samples about it, their checked excitation): the excitation is the
+    moments' displacement block, so the check costs no pass of its own."""
+    ref = x.mean(axis=0) if len(x) else np.zeros(3)
+    moments = Moments.of(x - ref, w, v)
+    return ref, moments, _checked_excitation(_excitation_of_moments(moments.gram[:3, :3], len(x)), thresholds)
+
+
 def _stiffness_fit(fit: Solution, cov: Covariances, ex: Excitation, ref: np.ndarray, n: int) -> StiffnessFit:
     layout = fit.layout
     se = np.sqrt(np.maximum(np.diag(cov.hac), 0))
@@ -249,9 +265,7 @@ def fit_stiffness(poses: np.ndarray, wrenches: np.ndarray, velocities: np.ndarra
     x, w, v = _checked(poses, wrenches, velocities)
     layout = ParameterLayout(symmetric, v is not None)
     _check_size(len(x), layout)
-    ex = check_excitation(x, thresholds)
-    ref = x.mean(axis=0)
-    moments = Moments.of(x - ref, w, v)
+    ref, moments, ex = _moments(x, w, v, thresholds)
     fit = _solved(moments, layout, _weights(moments, w, v) if weights is None else weights)
     return _stiffness_fit(fit, covariances(moments, [fit])[0], ex, ref, len(x))
 
@@ -261,11 +275,9 @@ def identify_stiffness(poses: np.ndarray, wrenches: np.ndarray, velocities: np.n
     """Symmetric and full fits of the same samples with the same row weights (see fit_stiffness), from one
     moments pass and one pass for both fits' standard errors."""
     x, w, v = _checked(poses, wrenches, velocities)
-    ex = check_excitation(x, thresholds)
+    ref, moments, ex = _moments(x, w, v, thresholds)
     if len(x) < 10:
         raise IdentificationError(f"{len(x)} samples are too few; record longer")
-    ref = x.mean(axis=0)
-    moments = Moments.of(x - ref, w, v)
     weights = _weights(moments, w, v)
     layouts = [ParameterLayout(symmetric, v is not None) for symmetric in (True, False)]
     for layout in layouts:
@@ -276,14 +288,23 @@ def identify_stiffness(poses: np.ndarray, wrenches: np.ndarray, velocities: np.n
     return Identification(symmetric=symmetric, full=full)
 
 
-def _solve_transposed(b: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """x with B^T x = rhs for many 3 x 3 B (N, 3, 3) by cofactors: the rows of B^-T's inverse are cross
-    products of B's columns (a tenth of a batched LAPACK solve's time; non-finite where B is singular)."""
-    a0, a1, a2 = b[:, :, 0], b[:, :, 1], b[:, :, 2]  # the rows of B^T
-    c0, c1, c2 = np.cross(a1, a2), np.cross(a2, a0), np.cross(a0, a1)
-    det = np.einsum("ni,ni->n", a0, c0)
+def _solve_transposed(ux: np.ndarray, uy: np.ndarray, moment: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """x with B^T x = rhs for many B given by their columns (limb_directions: row i of B^T is
+    (ux_i, uy_i, moment_i)), by cofactors: B^-T's columns are cross products of B^T's rows over its
+    determinant (a tenth of a batched LAPACK solve's time; non-finite where B is singular)."""
+    nxt, after = [1, 2, 0], [2, 0, 1]  # row i's cofactor vector is row i+1 x row i+2
+    cx = uy[:, nxt] * moment[:, after] - moment[:, nxt] * uy[:, after]
+    cy = moment[:, nxt] * ux[:, after] - ux[:, nxt] * moment[:, after]
+    cz = ux[:, nxt] * uy[:, after] - uy[:, nxt] * ux[:, after]
+    det = ux[:, 0] * cx[:, 0] + uy[:, 0] * cy[:, 0] + moment[:, 0] * cz[:, 0]
     with np.errstate(divide="ignore", invalid="ignore"):
-        return (c0 * rhs[:, 0:1] + c1 * rhs[:, 1:2] + c2 * rhs[:, 2:3]) / det[:, None]
+        return np.column_stack([np.einsum("ni,ni->n", c, rhs) for c in (cx, cy, cz)]) / det[:, None]
+
+
+def _external_wrench(ux: np.ndarray, uy: np.ndarray, moment: np.ndarray, forces: np.ndarray) -> np.ndarray:
+    """W = -B F for many B given by their columns (limb_directions)."""
+    # Sugar & Kumar 2002, eq 41
+    return -np.column_stack([np.einsum("ni,ni->n", row, forces) for row in (ux, uy, moment)])
 
 
 def _chunks(n: int, size: int) -> Iterator[slice]:
@@ -338,12 +359,13 @@ def cartesian_samples(geometry: ArmGeometry, lengths: np.ndarray, forces: np.nda
         error = error if (valid[sl] & ~chunk_valid).any() else None
         ok = valid[sl] & chunk_valid
         valid[sl] = ok
-        rows = np.flatnonzero(ok) + sl.start
-        poses[rows] = chunk_poses[ok]
-        b = transmission_matrices(geometry, poses[rows])
-        wrenches[rows] = -np.einsum("nij,nj->ni", b, f[rows])
-        if velocities is not None and len(rows):
-            velocities[rows] = _solve_transposed(b, rates[rows])
+        every = bool(ok.all())
+        rows = sl if every else np.flatnonzero(ok) + sl.start  # a slice when all are valid: no gathers
+        poses[rows] = chunk_poses if every else chunk_poses[ok]
+        directions = limb_directions(geometry, poses[rows])
+        wrenches[rows] = _external_wrench(*directions, f[rows])
+        if velocities is not None and ok.any():
+            velocities[rows] = _solve_transposed(*directions, rates[rows])
         return (chunk_poses[-1] if len(chunk_poses) and chunk_valid[-1] else None), error
 
     blocks = list(_chunks(n, _FK_CHUNK))  # blocks that stay in cache

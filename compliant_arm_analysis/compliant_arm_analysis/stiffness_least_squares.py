@@ -7,17 +7,41 @@ and full fits need no pass of their own; the row weights take one light pass for
 Pass 2 (scores): the Newey-West long-run covariance needs each fit's scores g_n = sum_r w_r^2 e_nr z_n M_r:
 their lag-0 and lag-1 sums (the AR(1) plug-in bandwidth) and their sums over batches of consecutive
 samples (the Bartlett estimator as overlapping batch means). All fits share one walk over the samples.
+Each pass over a long segment runs as two halves on two threads (numpy's loops and BLAS release the GIL);
+their sums are added, so the results differ from one walk only by rounding.
 """
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
 
 CHUNK = 16384  # samples per block of pass 2: its temporaries stay in cache (65536: a fifth slower)
 MAX_BATCHES = 200_000  # stored score batches for the long-run covariance
+PASS_THREADS = 2  # halves of a pass run at once
+MIN_PARALLEL = 4 * CHUNK  # shorter passes run on the calling thread (a thread costs more than it saves)
+
+
+def _parts(n: int, step: int) -> list[tuple[int, int]]:
+    """[start, stop) ranges of a pass over n samples, one per thread, split at multiples of `step`."""
+    if n < MIN_PARALLEL or PASS_THREADS < 2:
+        return [(0, n)]
+    cuts = [0] + [min(n, -(-n * k // PASS_THREADS) // step * step) for k in range(1, PASS_THREADS)] + [n]
+    return [(a, b) for a, b in zip(cuts[:-1], cuts[1:], strict=True) if b > a]
+
+
+def _in_parts(n: int, step: int, work: Callable[[int, int, int], object]) -> list:
+    """work(part, start, stop) over the parts of a pass, the first on this thread; results in part order."""
+    parts = _parts(n, step)
+    if len(parts) == 1:
+        return [work(0, *parts[0])]
+    with ThreadPoolExecutor(max_workers=len(parts) - 1) as pool:
+        rest = [pool.submit(work, k, a, b) for k, (a, b) in enumerate(parts[1:], 1)]
+        first = work(0, *parts[0])
+        return [first] + [f.result() for f in rest]
 
 
 class RankDeficient(ValueError):
@@ -66,8 +90,16 @@ class Moments:
     @classmethod
     def of(cls, dx: np.ndarray, w: np.ndarray, v: np.ndarray | None) -> Moments:
         cols = [dx, np.ones((len(dx), 1))] + ([] if v is None else [v]) + [w]
-        u = np.hstack(cols)
-        return cls(u, u.shape[1] - 3, u.T @ u)
+        u = np.empty((len(dx), sum(c.shape[1] for c in cols)))
+
+        def part(_: int, start: int, stop: int) -> np.ndarray:
+            at = 0
+            for c in cols:
+                u[start:stop, at:at + c.shape[1]] = c[start:stop]
+                at += c.shape[1]
+            return u[start:stop].T @ u[start:stop]
+
+        return cls(u, u.shape[1] - 3, sum(_in_parts(len(u), 1, part)))
 
     @property
     def n(self) -> int:
@@ -76,12 +108,15 @@ class Moments:
     def residual_squares(self, row_params: np.ndarray) -> np.ndarray:
         """(3,) Sum_n e_nr^2 of the residuals e = W - z @ row_params (nz, 3), summed from the residuals
         themselves (the moments would lose digits to cancellation when the fit is good)."""
-        out = np.zeros(3)
-        for start in range(0, self.n, CHUNK):
-            block = self.u[start:start + CHUNK]
-            e = block[:, self.nz:] - block[:, :self.nz] @ row_params
-            out += np.einsum("nr,nr->r", e, e)
-        return out
+        def part(_: int, lo: int, hi: int) -> np.ndarray:
+            out = np.zeros(3)
+            for start in range(lo, hi, CHUNK):
+                block = self.u[start:min(start + CHUNK, hi)]
+                e = block[:, self.nz:] - block[:, :self.nz] @ row_params
+                out += np.einsum("nr,nr->r", e, e)
+            return out
+
+        return sum(_in_parts(self.n, 1, part))
 
 
 @dataclass
@@ -133,38 +168,53 @@ def bartlett_bandwidth(rho: np.ndarray, n: int) -> int:
     return int(min(max(np.ceil(lag), 0), n // 4))
 
 
-class _ScoreSums:
-    """Pass-2 accumulators of one fit: lag-0 and lag-1 sums of the scores, and their batch sums."""
+class _LagSums:
+    """One part's lag-0 and lag-1 sums of the scores, its residual squares, and its end rows (the lag-1
+    products across the parts' boundaries are added when the parts are joined)."""
 
-    def __init__(self, fit: Solution, batch: int, batches: int):
+    def __init__(self, p: int):
+        self.gg0 = np.zeros(p)
+        self.gg1 = np.zeros(p)
+        self.squares = np.zeros(3)
+        self.first: np.ndarray | None = None
+        self.last: np.ndarray | None = None
+
+
+class _ScoreSums:
+    """Pass-2 accumulators of one fit: lag-0 and lag-1 sums of the scores, and their batch sums.
+
+    The scores of the full model are the products q = z (x) a column for column, in another order: they
+    are summed as q and reordered once at the end (no copy of q per block)."""
+
+    def __init__(self, fit: Solution, batch: int, batches: int, parts: int):
         self.fit = fit
         p = fit.layout.size
         self.a_scale = fit.weights**2
         self.stacked = fit.selections.reshape(-1, p)  # (3 nz, P): g = q @ stacked
-        # the full model's g is q with its columns picked (each parameter one column): no product
         one_each = np.isin(self.stacked, (0.0, 1.0)).all() and (self.stacked.sum(axis=0) == 1).all()
-        self.pick = np.argmax(self.stacked, axis=0) if one_each else None
-        self.gg0 = np.zeros(p)
-        self.gg1 = np.zeros(p)
-        self.last: np.ndarray | None = None
-        self.sums = np.zeros((batches, p))
+        self.pick = np.argmax(self.stacked, axis=0) if one_each else None  # g = q[:, pick]
+        width = self.stacked.shape[0] if self.pick is not None else p  # the columns summed: q's or g's
+        self.parts = [_LagSums(width) for _ in range(parts)]
+        self.sums = np.zeros((batches, width))  # disjoint rows per part
         self.batch = batch
-        self.squares = np.zeros(3)
 
-    def add(self, z: np.ndarray, w: np.ndarray, first_batch: int) -> None:
+    def add(self, z: np.ndarray, w: np.ndarray, first_batch: int, part: int) -> None:
+        acc = self.parts[part]
         e = w - z @ self.fit.row_params
-        self.squares += np.einsum("nr,nr->r", e, e)
+        acc.squares += np.einsum("nr,nr->r", e, e)
         a = e * self.a_scale
         nz = z.shape[1]
         q = np.empty((len(z), 3 * nz))
         for r in range(3):
             np.multiply(z, a[:, r:r + 1], out=q[:, r * nz:(r + 1) * nz])
-        g = q[:, self.pick] if self.pick is not None else q @ self.stacked  # the scores (n, P)
-        self.gg0 += np.einsum("np,np->p", g, g)
-        if self.last is not None:
-            self.gg1 += self.last * g[0]
-        self.gg1 += np.einsum("np,np->p", g[1:], g[:-1])
-        self.last = g[-1].copy()
+        g = q if self.pick is not None else q @ self.stacked  # the scores (n, P), or q to reorder later
+        acc.gg0 += np.einsum("np,np->p", g, g)
+        if acc.last is not None:
+            acc.gg1 += acc.last * g[0]
+        else:
+            acc.first = g[0].copy()
+        acc.gg1 += np.einsum("np,np->p", g[1:], g[:-1])
+        acc.last = g[-1].copy()
         m = len(g) // self.batch * self.batch
         k = m // self.batch
         grouped = g[:m].reshape(k, self.batch, g.shape[1])
@@ -175,36 +225,54 @@ class _ScoreSums:
         if m < len(g):
             self.sums[first_batch + k] = g[m:].sum(axis=0)
 
+    def _joined(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """gg0, gg1, residual squares and batch sums over all parts, in the parameters' order."""
+        gg0 = sum(a.gg0 for a in self.parts)
+        gg1 = sum(a.gg1 for a in self.parts)
+        for before, after in zip(self.parts[:-1], self.parts[1:], strict=True):
+            if before.last is not None and after.first is not None:
+                gg1 = gg1 + before.last * after.first
+        squares = sum(a.squares for a in self.parts)
+        if self.pick is None:
+            return gg0, gg1, squares, self.sums
+        return gg0[self.pick], gg1[self.pick], squares, self.sums[:, self.pick]
+
     def covariances(self, moments: Moments) -> Covariances:
         fit, n = self.fit, moments.n
         p = fit.layout.size
+        gg0, gg1, squares, sums = self._joined()
         dof = max(3 * n - p, 1)
-        cov_iid = fit.h_inv * float(self.squares @ self.a_scale) / dof
-        rho = np.divide(self.gg1, self.gg0, out=np.zeros(p), where=self.gg0 > 0)
+        cov_iid = fit.h_inv * float(squares @ self.a_scale) / dof
+        rho = np.divide(gg1, gg0, out=np.zeros(p), where=gg0 > 0)
         lag = bartlett_bandwidth(rho, n)
         # Bartlett long-run covariance = overlapping batch means of window lag+1 (in whole stored batches).
         batch = self.batch
         window = max(1, int(round((lag + 1) / batch)))
-        c = np.vstack([np.zeros((1, p)), np.cumsum(self.sums, axis=0)])
+        c = np.vstack([np.zeros((1, p)), np.cumsum(sums, axis=0)])
         moving = c[window:] - c[:-window]
         span = window * batch
         s = moving.T @ moving / span * batch * n / max(n - span + batch, 1)
         cov_hac = fit.h_inv @ s @ fit.h_inv * n / max(n - p, 1)
-        return Covariances(cov_hac, cov_iid, np.sqrt(self.squares / n), lag)
+        return Covariances(cov_hac, cov_iid, np.sqrt(squares / n), lag)
 
 
 def covariances(moments: Moments, fits: Sequence[Solution]) -> list[Covariances]:
-    """Pass 2 for all `fits` at once: one walk over the samples in blocks."""
+    """Pass 2 for all `fits` at once: one walk over the samples in blocks (two halves on two threads)."""
     n, nz = moments.n, moments.nz
     batch = max(1, int(np.ceil(n / MAX_BATCHES)))
     chunk = (CHUNK // batch + 1) * batch  # whole batches per block
     batches = -(-n // batch)
-    sums = [_ScoreSums(fit, batch, batches) for fit in fits]
-    for start in range(0, n, chunk):
-        block = moments.u[start:start + chunk]
-        z, w = block[:, :nz], block[:, nz:]
-        for s in sums:
-            s.add(z, w, start // batch)
+    parts = _parts(n, chunk)
+    sums = [_ScoreSums(fit, batch, batches, len(parts)) for fit in fits]
+
+    def walk(part: int, lo: int, hi: int) -> None:
+        for start in range(lo, hi, chunk):
+            block = moments.u[start:min(start + chunk, hi)]
+            z, w = block[:, :nz], block[:, nz:]
+            for s in sums:
+                s.add(z, w, start // batch, part)
+
+    _in_parts(n, chunk, walk)
     return [s.covariances(moments) for s in sums]
 
 
