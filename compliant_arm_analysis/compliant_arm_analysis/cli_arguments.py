@@ -5,8 +5,9 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import sys
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import NoReturn
 
@@ -24,6 +25,26 @@ def one_line(message: object) -> str:
     """A message on one line: a YAML parser's multi-line report (with its ^ marker) joined up."""
     parts = [line.strip() for line in str(message).splitlines()]
     return " ".join(p for p in parts if p and set(p) != {"^"})
+
+
+def run_tool(prog: str, parser: argparse.ArgumentParser, argv: Sequence[str] | None,
+             run: Callable[[argparse.Namespace], int], expected: tuple[type[Exception], ...],
+             report_with: str) -> int:
+    """Parse `argv` and return run(args): --help exits 0, a usage error or an `expected` error is one line
+    on stderr and exit 2, any other exception (a bug) one line and exit 1, never a traceback."""
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # --help (0) or a usage error (2, already said on one line)
+        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+    try:
+        return run(args)
+    except expected as exc:
+        print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
+        return EXIT_USAGE
+    except Exception as exc:  # noqa: BLE001 - a bug must still be one line, not a traceback
+        print(f"{prog}: internal error: {type(exc).__name__}: {one_line(exc)} (please report it with "
+              f"{report_with})", file=sys.stderr)
+        return EXIT_INTERNAL
 
 
 def number(*, above: float | None = None, at_least: float | None = None) -> Callable[[str], float]:

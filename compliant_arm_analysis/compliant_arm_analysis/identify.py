@@ -22,14 +22,12 @@ import numpy as np
 
 from .bag_reader import BagError
 from .cli_arguments import (
-    EXIT_INTERNAL,
     EXIT_OK,
-    EXIT_USAGE,
     OneLineParser,
     integer,
     number,
-    one_line,
     output_directory,
+    run_tool,
 )
 from .design_plots import workspace_section
 from .identification import MotionThresholds
@@ -294,19 +292,7 @@ def _run(args: argparse.Namespace) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Console entry point; returns the exit status (0 done, 1 internal error, 2 bad input)."""
-    try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as exc:  # --help (0) or a usage error (2, already said on one line)
-        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
-    try:
-        return _run(args)
-    except IdentifyError as exc:
-        print(f"identify: error: {one_line(exc)}", file=sys.stderr)
-        return EXIT_USAGE
-    except Exception as exc:  # noqa: BLE001 - a bug must still be one line, not a traceback
-        print(f"identify: internal error: {type(exc).__name__}: {one_line(exc)} (please report it with the command and "
-              f"the bag)", file=sys.stderr)
-        return EXIT_INTERNAL
+    return run_tool("identify", build_parser(), argv, _run, (IdentifyError,), "the command and the bag")
 
 
 if __name__ == "__main__":

@@ -4,8 +4,9 @@ that resynchronise a walk after damage, and zero-copy views of message records i
 from __future__ import annotations
 
 import struct
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 
@@ -15,6 +16,8 @@ MAGIC = b"\x89MCAP0\r\n"
 OP_HEADER, OP_FOOTER, OP_SCHEMA, OP_CHANNEL, OP_MESSAGE, OP_CHUNK = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06
 OP_MESSAGE_INDEX, OP_CHUNK_INDEX, OP_DATA_END = 0x07, 0x08, 0x0F
 MESSAGE_HEADER_SIZE = 31  # opcode 1 + length 8 + channel 2 + sequence 4 + log_time 8 + publish_time 8
+K = TypeVar("K")
+V = TypeVar("V")
 
 
 class FieldReader:
@@ -53,6 +56,15 @@ class FieldReader:
         self.p += n
         return v
 
+    def map(self, key: Callable[[], K], value: Callable[[], V]) -> dict[K, V]:
+        """An MCAP map: its byte length (u32), then key, value pairs read by `key` and `value`."""
+        end = self.u32() + self.p
+        out: dict[K, V] = {}
+        while self.p < end:
+            k = key()
+            out[k] = value()
+        return out
+
 
 @dataclass
 class SchemaRecord:
@@ -79,13 +91,7 @@ def parse_schema_record(b: Any, p: int) -> SchemaRecord:
 def parse_channel_record(b: Any, p: int) -> ChannelRecord:
     r = FieldReader(b, p)
     cid, sid, topic, enc = r.u16(), r.u16(), r.string(), r.string()
-    n = r.u32()
-    end = r.p + n
-    meta = {}
-    while r.p < end:
-        k = r.string()
-        meta[k] = r.string()
-    return ChannelRecord(cid, sid, topic, enc, meta)
+    return ChannelRecord(cid, sid, topic, enc, r.map(r.string, r.string))
 
 
 @dataclass
@@ -119,12 +125,7 @@ def parse_chunk_index(b: Any, p: int) -> ChunkRef:
     """A summary's chunk index record: where the chunk is and how to read it (its CRC is in the chunk)."""
     r = FieldReader(b, p)
     start, end, offset, length = r.u64(), r.u64(), r.u64(), r.u64()
-    n = r.u32()
-    stop = r.p + n
-    offsets = {}
-    while r.p < stop:
-        cid = r.u16()
-        offsets[cid] = r.u64()
+    offsets = r.map(r.u16, r.u64)  # channel -> message index record
     index_len = r.u64()
     compression = r.string()
     compressed, uncompressed = r.u64(), r.u64()

@@ -17,6 +17,8 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from compliant_arm_control.safety import LIMB_NAMES  # the joint names of limb_states
+
 from .bag_reader import BagWarning, read_bag
 from .identification import (
     IdentificationError,
@@ -43,7 +45,6 @@ LIMB_STATES = "limb_states"
 CONTROLLER_STATUS = "controller_status"
 PARAMETER_EVENTS = "/parameter_events"
 ACTUATOR_SETPOINTS = "actuator_setpoints"
-LIMB_NAMES = ("limb_1", "limb_2", "limb_3")
 MIN_SEGMENT_SAMPLES = 50
 FIT_THREADS = 2  # segments fitted at once
 PASSIVE_MODES = ("passive", "hold")  # motors still: K = B diag(K_act) B^T

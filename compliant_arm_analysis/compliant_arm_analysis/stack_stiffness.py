@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import yaml
 
-from compliant_arm_analysis.cli_arguments import EXIT_INTERNAL, OneLineParser, number, one_line
+from compliant_arm_analysis.cli_arguments import OneLineParser, number, run_tool
 from compliant_arm_analysis.serial_stack import (
     BodyResidual,
     SerialStack,
@@ -226,19 +226,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the CLI; return the exit code (0 ok, 1 internal error, 2 invalid input), errors on one line."""
-    try:
-        args = build_parser().parse_args(argv)
-    except SystemExit as exc:  # --help (0) or a usage error (2, already said on one line)
-        return exc.code if isinstance(exc.code, int) else EXIT_INVALID
-    try:
-        return run(args)
-    except (InputError, StackError) as exc:
-        print(f"stack_stiffness: error: {one_line(exc)}", file=sys.stderr)
-        return EXIT_INVALID
-    except Exception as exc:  # noqa: BLE001 - a bug must still be one line, not a traceback
-        print(f"stack_stiffness: internal error: {type(exc).__name__}: {one_line(exc)} (please report it with the file)",
-              file=sys.stderr)
-        return EXIT_INTERNAL
+    return run_tool("stack_stiffness", build_parser(), argv, run, (InputError, StackError), "the file")
 
 
 def run(args: argparse.Namespace) -> int:

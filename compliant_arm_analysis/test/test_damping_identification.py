@@ -6,7 +6,6 @@ of identify --json). D_hat(0) is the damping the limbs already have: the servo-l
 damping.inherent_damping, within 25 %.
 """
 
-import math
 
 import numpy as np
 import pytest
@@ -32,13 +31,7 @@ DURATION, SETTLE = 7.0, 1.0  # s
 
 def identified(D):
     """The symmetric fit of an operator-mode run with damping D added by the controller."""
-    law = ImpedanceLaw(CONFIG, D)
-    last = [math.nan]
-
-    def controller(lengths, velocities, forces, t):
-        dt, last[0] = t - last[0], t
-        return law.setpoints(lengths, K_EXP1, (0.0, 0.0, 0.0), L_HOME, dt)[0]
-
+    controller = batch.impedance_controller(ImpedanceLaw(CONFIG, D), K_EXP1, L_HOME)
     sim = Simulator(CONFIG, environment=EnvironmentSettings(mode="operator"),
                     sensors=SensorSettings(noise_length=2e-6, noise_deflection=2e-6, seed=4))
     res = batch.run(sim, DURATION, controller)

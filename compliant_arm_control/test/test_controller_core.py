@@ -14,8 +14,8 @@ from compliant_arm_control.controller_core import (
     default_parameters,
 )
 from compliant_arm_control.kinematics import inverse_kinematics
+from compliant_arm_control.ros.update_log import UpdateLog
 from compliant_arm_control.stiffness import limb_forces
-from compliant_arm_control.stiffness_controller_node import UpdateLog
 from compliant_arm_control.transmission import force_transmission_matrix
 
 CONFIG = ArmConfig.default()

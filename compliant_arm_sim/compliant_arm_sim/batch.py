@@ -9,8 +9,10 @@ limb_states message within the period.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -70,3 +72,16 @@ def run(simulator: Simulator, duration: float, controller: Controller | None = N
     return BatchResult(np.array(t), np.array(lengths), np.array(velocities), np.array(forces),
                        np.array(setpoints), np.array(positions), np.array(poses), np.array(twists),
                        sim.step_size)
+
+
+def impedance_controller(law: Any, stiffness: Any, home_lengths: Sequence[float],
+                         preload: Sequence[float] = (0.0, 0.0, 0.0)) -> Controller:
+    """A controller callback running an impedance law (compliant_arm_control.impedance.ImpedanceLaw)
+    at a fixed K: its setpoints from each sample, with the time since the previous sample (NaN first)."""
+    last = [math.nan]
+
+    def controller(lengths: tuple, velocities: tuple, forces: tuple, t: float) -> Sequence[float]:
+        dt, last[0] = t - last[0], t
+        return law.setpoints(lengths, stiffness, preload, home_lengths, dt)[0]
+
+    return controller

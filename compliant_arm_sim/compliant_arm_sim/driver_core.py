@@ -10,7 +10,8 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-LIMB_NAMES = ("limb_1", "limb_2", "limb_3")
+from compliant_arm_control.safety import LIMB_NAMES  # the joint names of limb_states
+
 WRENCH_FRAMES = ("", "arm_base")
 
 

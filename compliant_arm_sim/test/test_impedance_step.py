@@ -79,12 +79,7 @@ def model_step(D, samples):
 
 
 def simulated_step(D):
-    law = ImpedanceLaw(CONFIG, D)
-    last = [math.nan]
-
-    def controller(lengths, velocities, forces, t):
-        dt, last[0] = t - last[0], t
-        return law.setpoints(lengths, K_EXP1, (0.0, 0.0, 0.0), L_HOME, dt)[0]
+    controller = batch.impedance_controller(ImpedanceLaw(CONFIG, D), K_EXP1, L_HOME)
 
     def disturbance(sim, k):
         if k == STEP_AT:
