@@ -76,10 +76,19 @@ def read_bag(path: str | Path | Sequence[str | Path],
     wanted = None if topics is None else list(topics)
     if wanted is not None and not wanted:
         raise BagError("no topics asked for (topics=[]); pass None to read every topic")
-    accumulators: dict[str, TopicAccumulator] = {}
     messages: list[str] = list(notes)
     for note in notes:
         warnings.warn(BagWarning(note), stacklevel=2)
+    found, seen_topics = _read_files(files, wanted, expected, messages)
+    if wanted is None:
+        return BagData(found, warnings_=messages, files=files, topics_seen=seen_topics)
+    return _as_asked(found, wanted, missing_ok, BagData(warnings_=messages, files=files, topics_seen=seen_topics))
+
+
+def _read_files(files: Sequence[Path], wanted: list[str] | None, expected: Mapping[str, str], messages: list[str]
+                ) -> tuple[dict[str, TopicData], set[str]]:
+    """Every file's messages into one accumulator per topic; (topic -> TopicData, every topic seen)."""
+    accumulators: dict[str, TopicAccumulator] = {}
     seen_topics: set[str] = set()
     for f in files:
         reader = McapFileReader(f, wanted, expected, accumulators, messages)
@@ -90,9 +99,12 @@ def read_bag(path: str | Path | Sequence[str | Path],
         if acc.n == 0:
             acc.add_empty_layout()
             found[t] = acc.finish()
-    if wanted is None:
-        return BagData(found, warnings_=messages, files=files, topics_seen=seen_topics)
-    out = BagData(warnings_=messages, files=files, topics_seen=seen_topics)
+    return found, seen_topics
+
+
+def _as_asked(found: dict[str, TopicData], wanted: list[str], missing_ok: bool, out: BagData) -> BagData:
+    """`out` keyed by the names asked for (resolved against the bag's topics); a missing one raises
+    MissingTopicError listing the bag's topics, or is left out with `missing_ok`."""
     names = list(found)
     for w in wanted:
         try:
@@ -100,9 +112,9 @@ def read_bag(path: str | Path | Sequence[str | Path],
         except MissingTopicError:
             if missing_ok:
                 continue
-            damage = f" (the bag is damaged: {'; '.join(messages)})" if messages else ""
-            raise MissingTopicError(f"{', '.join(str(f) for f in files)}: no topic {w!r} in the bag; its topics: "
-                                    f"{', '.join(sorted(seen_topics)) or 'none'}{damage}") from None
+            damage = f" (the bag is damaged: {'; '.join(out.warnings)})" if out.warnings else ""
+            raise MissingTopicError(f"{', '.join(str(f) for f in out.files)}: no topic {w!r} in the bag; its "
+                                    f"topics: {', '.join(sorted(out.topics_seen)) or 'none'}{damage}") from None
     return out
 
 
