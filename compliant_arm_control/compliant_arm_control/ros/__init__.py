@@ -5,6 +5,5 @@ EventsExecutor until stopped), `parameters` (declare parameters from the spec ta
 overrides), `node_cli` (`--help`, unknown flags), `polled_subscription`, `qos`, `stamps`,
 `diagnostics`, `drops` (count refused inputs), `update_log` (parameter updates, rate-limited), `client`
 (ArmClient, the users' API), `target_stream_inputs` (the controller's streamed topics). The modules outside
-this package are the pure core:
-they import no rclpy.
+this package are the pure core: they import no rclpy.
 """
