@@ -154,10 +154,14 @@ def main(argv: list[str]) -> int:
     if not argv or unknown:
         print(f"bare_topology: roles are {', '.join(ROLES)}; got {' '.join(argv) or 'none'}", file=sys.stderr)
         return 2
+    from compliant_arm_control.ros.shutdown import stop_on_signals
+
+    stop = stop_on_signals()  # as the suite's nodes: SIGINT/SIGTERM set a flag the loop reads
     import rclpy
     from rclpy.experimental import EventsExecutor
+    from rclpy.signals import SignalHandlerOptions
 
-    rclpy.init()
+    rclpy.init(signal_handler_options=SignalHandlerOptions.NO)
     executor = EventsExecutor()
     adders = {"driver": add_driver, "controller": add_controller, "wrench": add_wrench,
               "estimator": add_estimator, "recorder": add_recorder}
@@ -166,9 +170,9 @@ def main(argv: list[str]) -> int:
         adders[role](node)
         executor.add_node(node)
     try:
-        while rclpy.ok():  # spin_once in a loop, as the suite's nodes spin (ros/spin.py says why)
+        while rclpy.ok() and not stop.requested:  # spin_once in a loop, as the suite's nodes (ros/spin.py)
             executor.spin_once(timeout_sec=0.1)
-    except (KeyboardInterrupt, rclpy.executors.ExternalShutdownException):
+    except rclpy.executors.ExternalShutdownException:
         pass
     finally:
         rclpy.try_shutdown()
