@@ -68,6 +68,9 @@ def test_markers_follow_the_limb_states_at_30_hz_and_vanish_when_they_stop(launc
     node.create_subscription(JointState, "limb_states", on_state, qos, raw=True)
     node.create_subscription(MarkerArray, "arm_markers", on_markers, 100)
     assert ros_node.wait_for(lambda: len(arrays) > 5 or not markers_proc.alive(), 40.0), markers_proc.output()
+    # the test's own limb_states reader can match seconds after the markers' (endpoint discovery): the
+    # window starts once it receives, so every marker in it can be checked against a received stamp
+    assert ros_node.wait_for(lambda: len(states) > 100, 40.0), "the test node receives no limb_states"
     time.sleep(1.0)  # past start-up
     with lock:
         arrays.clear()
@@ -85,13 +88,16 @@ def test_markers_follow_the_limb_states_at_30_hz_and_vanish_when_they_stop(launc
     rate = len(window) / 3.0
     # publish_rate 30 Hz; a loaded machine delays the timer, never speeds it up
     assert 15.0 <= rate <= 36.0, f"{rate:.1f} MarkerArrays/s, expected about 30"
-    checked = 0
+    checked, grid = 0, min(received)
     for msg in window:
         assert all(m.header.frame_id == "arm_base" and m.action == Marker.ADD
                    for m in msg.markers if m.ns in ("limbs", "springs", "moving_link"))
         stamp = stamp_of(msg)
         if stamp not in received:
-            continue  # the test node joined that sample's delivery late
+            # the test's own 1 kHz subscriber missed that sample (it does, even on a quiet machine): the
+            # stamp must still be one of limb_driver's, on its 1 ms grid within the states received
+            assert (stamp - grid) % 1_000_000 == 0 and grid <= stamp <= max(received), stamp
+            continue
         ground, moving = square_arm_pivots(received[stamp])
         limbs = {m.id: m for m in msg.markers if m.ns == "limbs"}
         springs = {m.id: m for m in msg.markers if m.ns == "springs"}
@@ -100,7 +106,7 @@ def test_markers_follow_the_limb_states_at_30_hz_and_vanish_when_they_stop(launc
             assert math.hypot(start.x - ground[i][0], start.y - ground[i][1]) < 1e-6
             assert math.hypot(end.x - moving[i][0], end.y - moving[i][1]) < 1e-6
         checked += 1
-    assert checked >= 0.8 * len(window), f"only {checked} of {len(window)} marker stamps were limb_states stamps"
+    assert checked >= 10, f"only {checked} of {len(window)} markers had their limb state received by the test"
 
     # the arm disappears: limb_states stop, one DELETEALL follows within input_timeout (0.5 s) + a tick
     with lock:

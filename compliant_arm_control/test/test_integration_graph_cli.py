@@ -37,26 +37,38 @@ def suite(launch, ros_domain):
     return run
 
 
+def until(run, accepted, *command, timeout=60.0):
+    """Run a graph CLI until its output is `accepted`: each run is a new process that discovers the
+    graph afresh, as ros2cli without its daemon, and one run can miss an endpoint another saw."""
+    result = run(*command)
+    deadline = time.monotonic() + timeout
+    while not accepted(result) and time.monotonic() < deadline:
+        result = run(*command)
+    return result
+
+
 def test_topic_list_info_and_node_list_info(suite):
-    listed = suite("topic", "list", "-t", *SPIN)
+    expected = {"/limb_states [sensor_msgs/msg/JointState]", "/ee_wrench [geometry_msgs/msg/WrenchStamped]"}
+    listed = until(suite, lambda r: expected <= set(r.stdout.splitlines()), "topic", "list", "-t", *SPIN)
     assert listed.returncode == 0, listed.stderr
     lines = listed.stdout.splitlines()
-    assert "/limb_states [sensor_msgs/msg/JointState]" in lines
-    assert "/ee_wrench [geometry_msgs/msg/WrenchStamped]" in lines
+    assert expected <= set(lines), lines
     assert not any("_ros2cli" in line for line in lines)
 
-    info = suite("topic", "info", "/limb_states", *SPIN)
+    info = until(suite, lambda r: "Subscription count: 0" not in r.stdout, "topic", "info", "/limb_states", *SPIN)
     assert info.returncode == 0, info.stderr
     assert info.stdout.splitlines()[:2] == ["Type: sensor_msgs/msg/JointState", "Publisher count: 1"]
     assert int(info.stdout.splitlines()[2].split(": ")[1]) >= 1  # wrench_estimator subscribes
-    verbose = suite("topic", "info", "limb_states", "-v", *SPIN).stdout
+    verbose = until(suite, lambda r: "Node name: wrench_estimator" in r.stdout,
+                    "topic", "info", "limb_states", "-v", *SPIN).stdout
     assert "Node name: limb_driver" in verbose and "Node name: wrench_estimator" in verbose
     assert "Reliability: RELIABLE" in verbose
 
-    nodes = suite("node", "list", *SPIN)
+    nodes = until(suite, lambda r: {"/limb_driver", "/wrench_estimator"} <= set(r.stdout.split()), "node", "list", *SPIN)
     assert nodes.returncode == 0 and {"/limb_driver", "/wrench_estimator"} <= set(nodes.stdout.split())
     assert not any(n.startswith("/_") for n in nodes.stdout.split())
-    node_info = suite("node", "info", "/wrench_estimator", *SPIN)
+    node_info = until(suite, lambda r: "/ee_pose: geometry_msgs/msg/PoseStamped" in r.stdout,
+                      "node", "info", "/wrench_estimator", *SPIN)
     assert node_info.returncode == 0, node_info.stderr
     text = node_info.stdout
     assert text.startswith("/wrench_estimator\n  Subscribers:\n")
