@@ -282,7 +282,7 @@ class StiffnessControllerCore(StreamedTargets):
     ) -> UpdateResult:
         """K must pass the arm's achievability check at the current pose (its stroke envelope about the
         equilibrium) and not stiffen a near-singular arm."""
-        # Singularity is this controller's own rule (refuse only stiffening), so H1's limit is lifted.
+        # Near-singular poses follow this controller's own rule (refuse only stiffening, below): no condition limit here.
         check = stiffness.check_stiffness_request(
             K,
             self.config,
