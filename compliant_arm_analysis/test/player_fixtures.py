@@ -55,20 +55,28 @@ def exit_code(proc, timeout):
     return proc.popen.wait(timeout)
 
 
+# Services that only report: a request whose answer is lost can simply be asked again.
+QUERIES = {"is_paused", "get_rate", "get_parameters"}
+
+
 def call(ros_node, name, timeout=10.0):
     from std_srvs.srv import Trigger
 
-    client = ros_node.node.create_client(Trigger, f"/rosbag2_player/{name}")
-    assert client.wait_for_service(timeout_sec=timeout), f"no service {name}"
-    future = client.call_async(Trigger.Request())
-    assert ros_node.wait_for(future.done, timeout)
-    return future.result()
+    return call_service(ros_node, Trigger, name, Trigger.Request(), timeout)
 
 
 def call_service(ros_node, srv_type, name, request, timeout=10.0):
     """Call /rosbag2_player/NAME with `request` and return the response."""
     client = ros_node.node.create_client(srv_type, f"/rosbag2_player/{name}")
     assert client.wait_for_service(timeout_sec=timeout), f"no service {name}"
-    future = client.call_async(request)
-    assert ros_node.wait_for(future.done, timeout)
+    # A service can be discovered before its answers reach this client (the response endpoints match a
+    # little later); right after start-up, ask a query again instead of waiting for a lost answer.
+    deadline = time.monotonic() + timeout
+    while True:
+        future = client.call_async(request)
+        answered = ros_node.wait_for(future.done, 2.0 if name in QUERIES else timeout)
+        if answered or name not in QUERIES or time.monotonic() > deadline:
+            break
+        client.remove_pending_request(future)
+    assert answered, f"no answer from {name}"
     return future.result()
