@@ -21,8 +21,8 @@ from compliant_arm_analysis.paper_table1 import TABLE1
 from compliant_arm_analysis.report import SegmentResult, share_label
 from compliant_arm_analysis.segments import Segment
 from compliant_arm_control.arm_config import ArmConfig
-from compliant_arm_control.controller_core import PoseWrenchEstimator
 from compliant_arm_control.kinematics import inverse_kinematics
+from compliant_arm_control.pose_wrench import PoseWrenchEstimator
 
 CONFIG = ArmConfig.default()
 

@@ -20,8 +20,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .arm_config import ArmConfig
-from .controller_core import PoseWrenchEstimator
 from .kinematics import ForwardKinematics, moving_pivot_positions
+from .pose_wrench import PoseWrenchEstimator
 from .transmission import DEFAULT_MAX_CONDITION, condition_number
 
 # Colours (r, g, b) of the force map: zero force grey, compression red, extension blue (eq 23 signs).

@@ -42,7 +42,7 @@ PERIOD_GROWTH = 1.01
 # to it: above the servos' tracking error while moving (0.1-0.3 mm measured in the soak's 200 ms pause),
 # below where a restarted driver's actuators come back (its own start-up position).
 RESUME_FROM_HOLD_TOLERANCE = 1e-3  # m
-__all__ = ["StiffnessControllerCore", "StiffnessRamp", "PoseWrenchEstimator", "default_parameters", "joint_preload"]
+__all__ = ["StiffnessControllerCore", "StiffnessRamp", "default_parameters", "joint_preload"]
 
 
 def default_parameters(config: ArmConfig) -> dict[str, Any]:
@@ -62,43 +62,6 @@ def joint_preload(config: ArmConfig, home_pose: Sequence[float], wrench: Sequenc
     # Sugar & Kumar 2002, eq 41 inverted; eq 47
     B = force_transmission_matrix(config.geometry, home_pose)
     return tuple(float(v) for v in stiffness.limb_forces_for_wrench(B, wrench))
-
-
-class PoseWrenchEstimator:
-    """Pose X (forward kinematics) and external wrench W = -B F from one limb state, plain floats."""
-
-    def __init__(self, config: ArmConfig) -> None:
-        self._fk = stiffness.StiffnessLaw(config).fk
-        limbs = config.limbs
-        self._k_act = tuple(float(v) for v in limbs.spring_stiffness)
-        self._d = tuple(float(v) for v in limbs.free_length)
-        self._r_range = safety.plausible_actuator_range(limbs.stroke_min, limbs.stroke_max)
-
-    def from_limb_state(
-        self, names: Sequence[str], positions: Sequence[float], efforts: Sequence[float]
-    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-        """(pose, wrench) of one limb_states sample, checked as the controller checks its input.
-
-        Raises safety.InvalidLimbState, its `kind` one of safety.DROP_REASONS ("no_assembly" when no
-        assembly has these lengths).
-        """
-        lengths, forces = safety.ordered_limb_state(names, positions, efforts)
-        safety.check_implied_actuators(lengths, forces, self._k_act, self._d, self._r_range)
-        try:
-            return self.estimate(lengths, forces)
-        except KinematicsError as exc:
-            raise safety.InvalidLimbState("no_assembly", str(exc)) from exc
-
-    def estimate(
-        self, lengths: Sequence[float], forces: Sequence[float]
-    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
-        """(pose, wrench); raises KinematicsError when no assembly has these lengths."""
-        # Sugar & Kumar 2002, eq 1–5 (pose) and eq 41 (W_ext = -B F at rest)
-        pose = self._fk.solve(lengths[0], lengths[1], lengths[2])
-        B = self._fk.transmission_rows(*pose)
-        f0, f1, f2 = forces
-        wrench = tuple(-(row[0] * f0 + row[1] * f1 + row[2] * f2) for row in B)
-        return pose, wrench  # type: ignore[return-value]
 
 
 @dataclass

@@ -20,7 +20,8 @@ import numpy as np
 
 from .arm_config import ArmConfig, LimbParameters
 from .kinematics import inverse_kinematics
-from .stiffness import AXES, DEFAULT_ENVELOPE, DEFAULT_SYMMETRY_TOLERANCE, joint_stiffness, scale_advice
+from .refusal_advice import scale_advice
+from .stiffness import AXES, DEFAULT_ENVELOPE, DEFAULT_SYMMETRY_TOLERANCE, joint_stiffness
 from .transmission import force_transmission_matrix
 from .velocity_filter import DEFAULT_CUTOFF_HZ, LowPassDifferentiator
 

@@ -22,11 +22,11 @@ from sensor_msgs.msg import JointState
 
 from compliant_arm_msgs.msg import StiffnessEstimate
 
-from .controller_core import PoseWrenchEstimator
 from .controller_parameters import STIFFNESS_ESTIMATOR_PARAMETERS, check_value, spec_table
 from .estimate_spread import EstimateHistory, published_stderr
 from .joint_state_cdr import JointStateDecoder
 from .online_estimator import SampleWindow, fit_stiffness
+from .pose_wrench import PoseWrenchEstimator
 from .ros.diagnostics import OK, WARN, create_diagnostics_publisher, diagnostic_array
 from .ros.drops import InputDrops
 from .ros.parameters import declare_arm_config, declare_parameters

@@ -20,9 +20,9 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
-from .controller_core import PoseWrenchEstimator
 from .controller_parameters import WRENCH_ESTIMATOR_PARAMETERS
 from .joint_state_cdr import JointStateDecoder
+from .pose_wrench import PoseWrenchEstimator
 from .ros.diagnostics import OK, WARN, create_diagnostics_publisher, diagnostic_array
 from .ros.drops import InputDrops
 from .ros.parameters import declare_arm_config, declare_parameters

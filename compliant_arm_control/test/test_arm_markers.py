@@ -236,7 +236,7 @@ near_home = st.lists(st.floats(-0.004, 0.004), min_size=3, max_size=3).map(
        st.one_of(st.lists(st.floats(-50.0, 50.0), min_size=3, max_size=3), st.lists(hostile, min_size=3, max_size=3)),
        st.permutations(["limb_1", "limb_2", "limb_3"]))
 def test_hostile_limb_states_are_refused_as_the_wrench_estimator_refuses_them_or_drawn_finite(l, f, names):
-    from compliant_arm_control.controller_core import PoseWrenchEstimator
+    from compliant_arm_control.pose_wrench import PoseWrenchEstimator
     from compliant_arm_control.safety import InvalidLimbState
 
     try:

@@ -394,7 +394,7 @@ def test_accepted_update_that_gives_up_passivity_somewhere_says_so():
 
 
 def test_pose_wrench_from_a_limb_state_checks_it_as_the_controller_does():
-    from compliant_arm_control.controller_core import PoseWrenchEstimator
+    from compliant_arm_control.pose_wrench import PoseWrenchEstimator
     from compliant_arm_control.safety import InvalidLimbState
 
     config = ArmConfig.default()

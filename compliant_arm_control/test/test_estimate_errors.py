@@ -13,13 +13,14 @@ import pytest
 
 from compliant_arm_analysis.paper_table1 import TABLE1
 from compliant_arm_control.arm_config import ArmConfig
-from compliant_arm_control.controller_core import PoseWrenchEstimator, StiffnessControllerCore
+from compliant_arm_control.controller_core import StiffnessControllerCore
 from compliant_arm_control.estimate_spread import (
     SPREAD_WINDOWS,
     EstimateHistory,
     published_stderr,
 )
 from compliant_arm_control.online_estimator import fit_stiffness
+from compliant_arm_control.pose_wrench import PoseWrenchEstimator
 from compliant_arm_sim import batch
 from compliant_arm_sim.environment import EnvironmentSettings
 from compliant_arm_sim.simulator import Simulator

@@ -8,8 +8,8 @@ from pathlib import Path
 import pytest
 
 from compliant_arm_control.arm_config import ArmConfig
-from compliant_arm_control.controller_core import PoseWrenchEstimator
 from compliant_arm_control.kinematics import inverse_kinematics
+from compliant_arm_control.pose_wrench import PoseWrenchEstimator
 
 ROOT = Path(__file__).resolve().parents[2]
 SAMPLES = 400

@@ -35,7 +35,7 @@ from rclpy.parameter_client import AsyncParameterClient
 from compliant_arm_msgs.msg import ControllerStatus, StiffnessEstimate
 
 from ..arm_config import ArmConfig
-from ..controller_core import PoseWrenchEstimator
+from ..pose_wrench import PoseWrenchEstimator
 from ..target_streams import FRAME
 
 CONTROLLER = "stiffness_controller"
