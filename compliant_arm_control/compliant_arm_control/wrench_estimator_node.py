@@ -5,14 +5,14 @@ Subscribes  limb_states (sensor_msgs/JointState: l [m], F [N]; raw, decoded by j
             (PolledSubscription) or, with batch_period 0, one callback per sample.
 Publishes   ee_pose (geometry_msgs/PoseStamped, frame arm_base, yaw = theta),
             ee_wrench (geometry_msgs/WrenchStamped: external wrench on the end effector at rest),
-            both stamped with the input's stamp; /diagnostics every diagnostics_period.
+            both stamped with the input's stamp and published raw (stamped_cdr: a third of the cost
+            of filling and publishing the Python messages); /diagnostics every diagnostics_period.
 Limb lengths that no assembly satisfies, lengths and forces that no actuator position within the
 stroke explains, and malformed samples give no output and are counted.
 """
 
 from __future__ import annotations
 
-import math
 import sys
 
 from geometry_msgs.msg import PoseStamped, WrenchStamped
@@ -29,7 +29,7 @@ from .ros.parameters import declare_arm_config, declare_parameters
 from .ros.polled_subscription import PolledSubscription
 from .ros.qos import PUBLISHER_HISTORY, limb_qos
 from .ros.spin import spin_node
-from .ros.stamps import set_stamp
+from .stamped_cdr import PoseStampedEncoder, WrenchStampedEncoder
 
 BATCH_QUEUE = 1000  # limb_states held between batches [messages]
 
@@ -43,10 +43,8 @@ class WrenchEstimatorNode(Node):
         values = declare_parameters(self, WRENCH_ESTIMATOR_PARAMETERS)
         self._estimator = PoseWrenchEstimator(config)
         self._decode = JointStateDecoder()
-        self._pose = PoseStamped()
-        self._pose.header.frame_id = values["frame_id"]
-        self._wrench = WrenchStamped()
-        self._wrench.header.frame_id = values["frame_id"]
+        self._encode_pose = PoseStampedEncoder(values["frame_id"])
+        self._encode_wrench = WrenchStampedEncoder(values["frame_id"])
         self._pose_pub = self.create_publisher(PoseStamped, "ee_pose", limb_qos(PUBLISHER_HISTORY))
         self._wrench_pub = self.create_publisher(WrenchStamped, "ee_wrench", limb_qos(PUBLISHER_HISTORY))
         self._diag_pub = create_diagnostics_publisher(self)
@@ -77,16 +75,8 @@ class WrenchEstimatorNode(Node):
         if accepted is None:
             return
         msg, ((x, y, theta), (fx, fy, mz)) = accepted
-        pose = self._pose
-        set_stamp(pose.header, msg.stamp_ns)
-        p, q = pose.pose.position, pose.pose.orientation
-        p.x, p.y = x, y
-        q.z, q.w = math.sin(0.5 * theta), math.cos(0.5 * theta)
-        wrench = self._wrench
-        set_stamp(wrench.header, msg.stamp_ns)
-        wrench.wrench.force.x, wrench.wrench.force.y, wrench.wrench.torque.z = fx, fy, mz
-        self._pose_pub.publish(pose)
-        self._wrench_pub.publish(wrench)
+        self._pose_pub.publish(self._encode_pose(msg.stamp_ns, x, y, theta))
+        self._wrench_pub.publish(self._encode_wrench(msg.stamp_ns, fx, fy, mz))
         self._published += 1
 
     def _pose_and_wrench(self, msg):

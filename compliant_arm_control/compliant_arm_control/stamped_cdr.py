@@ -1,0 +1,97 @@
+"""geometry_msgs/PoseStamped and WrenchStamped of a planar pose and wrench as raw CDR, without rclpy.
+
+wrench_estimator publishes one of each per 1 kHz sample. Publishing the Python messages costs rclpy's
+conversion (about 9 µs a message on a 2-core machine) plus a Python property setter with type checks
+for every field written (about 0.5 µs each); these encoders write the stamp and the numbers into a
+template encoded once (cdr.encode_message, the suite's one set of CDR rules) with one struct call, and
+the node publishes the bytes (benchmarks/bench_publication_cpu.py measures the difference).
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+
+from .cdr import ENCAPSULATION_SIZE, encode_message, message_layout, parse_schema
+
+_HEADER = """================================================================================
+MSG: std_msgs/Header
+builtin_interfaces/Time stamp
+string frame_id
+"""
+POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
+POSE_STAMPED_SCHEMA = """std_msgs/Header header
+geometry_msgs/Pose pose
+""" + _HEADER + """================================================================================
+MSG: geometry_msgs/Pose
+Point position
+Quaternion orientation
+================================================================================
+MSG: geometry_msgs/Point
+float64 x
+float64 y
+float64 z
+================================================================================
+MSG: geometry_msgs/Quaternion
+float64 x
+float64 y
+float64 z
+float64 w
+"""
+WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
+WRENCH_STAMPED_SCHEMA = """std_msgs/Header header
+geometry_msgs/Wrench wrench
+""" + _HEADER + """================================================================================
+MSG: geometry_msgs/Wrench
+Vector3 force
+Vector3 torque
+================================================================================
+MSG: geometry_msgs/Vector3
+float64 x
+float64 y
+float64 z
+"""
+
+
+class _StampedEncoder:
+    """A stamped message with a fixed frame_id: the stamp and the float64 leaves after the header,
+    in field order, packed by one struct into a template (the frame and padding bytes never change)."""
+
+    def __init__(self, type_name: str, schema: str, frame_id: str) -> None:
+        defs = parse_schema(type_name, schema)
+        template = encode_message(defs, type_name, {"header": {"frame_id": frame_id}})
+        layout = message_layout(defs, type_name, template)
+        numbers = [leaf for leaf in layout.numeric if not leaf.path.startswith("header.")]
+        first = numbers[0].offset
+        if any(leaf.offset != first + 8 * i for i, leaf in enumerate(numbers)):
+            raise ValueError(f"{type_name}: the numbers after the header are not contiguous")
+        self._buffer = bytearray(template)
+        self._stamp = struct.Struct("<iI")
+        self._numbers = struct.Struct(f"<{len(numbers)}d")
+        self._offset = first
+
+    def _encode(self, stamp_ns: int, *values: float) -> bytes:
+        buffer = self._buffer
+        self._stamp.pack_into(buffer, ENCAPSULATION_SIZE, *divmod(stamp_ns, 1_000_000_000))
+        self._numbers.pack_into(buffer, self._offset, *values)
+        return bytes(buffer)
+
+
+class PoseStampedEncoder(_StampedEncoder):
+    """PoseStamped bytes of a planar pose (x, y, theta): position (x, y, 0), orientation the yaw theta."""
+
+    def __init__(self, frame_id: str) -> None:
+        super().__init__(POSE_STAMPED, POSE_STAMPED_SCHEMA, frame_id)
+
+    def __call__(self, stamp_ns: int, x: float, y: float, theta: float) -> bytes:
+        return self._encode(stamp_ns, x, y, 0.0, 0.0, 0.0, math.sin(0.5 * theta), math.cos(0.5 * theta))
+
+
+class WrenchStampedEncoder(_StampedEncoder):
+    """WrenchStamped bytes of a planar wrench: force (fx, fy, 0), torque (0, 0, mz)."""
+
+    def __init__(self, frame_id: str) -> None:
+        super().__init__(WRENCH_STAMPED, WRENCH_STAMPED_SCHEMA, frame_id)
+
+    def __call__(self, stamp_ns: int, fx: float, fy: float, mz: float) -> bytes:
+        return self._encode(stamp_ns, fx, fy, 0.0, 0.0, 0.0, mz)
