@@ -10,6 +10,7 @@ cdr.encode_message: one set of CDR rules for the nodes, the recorder and the bag
 
 from __future__ import annotations
 
+import operator
 import struct
 from typing import NamedTuple
 
@@ -84,6 +85,9 @@ class _FastLayout:
             else:
                 runs.append((i, i + 1))
         self.fixed = [(a, b, bytes(data[a:b])) for a, b in [(0, _ENCAPSULATION), *runs]]
+        # one C call slices every fixed run (at least two: the header and the first structure run)
+        self._pick = operator.itemgetter(*(slice(a, b) for a, b, _ in self.fixed))
+        self._words = tuple(word for _, _, word in self.fixed)
         leaves = {leaf.path: leaf for leaf in layout.numeric}
         order = "<" if data[1] & 1 else ">"
         fmt, pos = order + "iI", _ENCAPSULATION + 8  # header.stamp.sec, .nanosec
@@ -102,7 +106,7 @@ class _FastLayout:
         self.name = tuple(layout.constants["name"])
 
     def matches(self, data: bytes | memoryview) -> bool:
-        return len(data) == self.size and all(data[a:b] == word for a, b, word in self.fixed)
+        return len(data) == self.size and self._pick(data) == self._words
 
     def read(self, data: bytes | memoryview) -> JointStateSample:
         values = self.numbers.unpack_from(data, _ENCAPSULATION)
@@ -142,15 +146,28 @@ class JointStateEncoder:
         template = encode_joint_state(0, frame_id, names, *([0.0] * n for n in lengths))
         layout = _decode(template)[1]
         self._buffer = bytearray(template)
-        self._stamp = struct.Struct("<iI")
-        self._arrays = [(start, struct.Struct(f"<{n}d")) for start, n in zip(layout.starts, lengths, strict=True)]
+        self._lengths = tuple(lengths)
+        # one struct from the stamp to the end: the bytes between the arrays (frame, names, counts,
+        # padding) are constants of the layout, passed as the template's own bytes
+        fmt, pos, gaps = "<iI", _ENCAPSULATION + 8, []
+        for start, n in zip(layout.starts, lengths, strict=True):
+            start = start if n else pos + (-(pos - _ENCAPSULATION) % 4) + 4  # an empty array: its count only
+            gaps.append(template[pos:start])
+            fmt += f"{start - pos}s{n}d"
+            pos = start + 8 * n
+        gaps.append(template[pos:])
+        fmt += f"{len(template) - pos}s"
+        self._struct = struct.Struct(fmt)
+        self._gaps = gaps
 
     def __call__(self, stamp_ns: int, position=(), velocity=(), effort=()) -> bytes:
         """The bytes of one message; ValueError if an array's length is not the layout's."""
-        buffer = self._buffer
-        self._stamp.pack_into(buffer, _ENCAPSULATION, *divmod(stamp_ns, 1_000_000_000))
-        for (start, numbers), values in zip(self._arrays, (position, velocity, effort), strict=True):
-            if len(values) != numbers.size // 8:
-                raise ValueError(f"{len(values)} values for an array of {numbers.size // 8} in this layout")
-            numbers.pack_into(buffer, start, *values)
-        return bytes(buffer)
+        n_pos, n_vel, n_eff = self._lengths
+        if len(position) != n_pos or len(velocity) != n_vel or len(effort) != n_eff:
+            raise ValueError(f"arrays of {len(position)}, {len(velocity)}, {len(effort)} values for a layout of "
+                             f"{n_pos}, {n_vel}, {n_eff}")
+        g0, g1, g2, g3 = self._gaps
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        self._struct.pack_into(self._buffer, _ENCAPSULATION, sec, nanosec, g0, *position, g1, *velocity, g2,
+                               *effort, g3)
+        return bytes(self._buffer)

@@ -3,6 +3,8 @@ refused; encoded bytes read back by rclpy as the message they encode."""
 import struct
 
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import JointState
 
@@ -113,5 +115,20 @@ def test_stream_encoder_writes_each_sample_into_its_layout():
     positions_only = JointStateEncoder(names, lengths=(3, 0, 0))
     msg = deserialize_message(positions_only(42, (0.5, 0.25, 0.125)), JointState)
     assert list(msg.position) == [0.5, 0.25, 0.125] and list(msg.velocity) == [] == list(msg.effort)
-    with pytest.raises(ValueError, match="2 values for an array of 3"):
+    with pytest.raises(ValueError, match="arrays of 2, 0, 0 values for a layout of 3, 0, 0"):
         positions_only(42, (0.5, 0.25))
+
+
+_names = st.lists(st.text(st.characters(min_codepoint=33, max_codepoint=126), max_size=12), max_size=4)
+_arrays = st.lists(st.floats(allow_nan=False, width=64), max_size=4)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.integers(-(2**31) * 10**9, (2**31 - 1) * 10**9), st.text(max_size=9), _names, _arrays, _arrays, _arrays)
+def test_stream_encoder_writes_what_the_generic_encoder_writes(stamp, frame, names, position, velocity, effort):
+    """The one-struct stream encoder against encode_joint_state, byte for byte, on any layout."""
+    encode = JointStateEncoder(names, frame, lengths=(len(position), len(velocity), len(effort)))
+    encode(0, [1.0] * len(position), [2.0] * len(velocity), [3.0] * len(effort))  # a sample before
+    data = encode(stamp, position, velocity, effort)
+    assert data == encode_joint_state(stamp, frame, names, position, velocity, effort)
+    assert JointStateDecoder()(data) == decode_joint_state(data)
