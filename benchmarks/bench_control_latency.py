@@ -1,16 +1,22 @@
-"""State-in -> setpoint-out latency of the real stiffness_controller process against a bare relay node.
+"""State-in -> setpoint-out latency of stiffness_controller against a bare relay node, separate and composed.
 
-    python benchmarks/bench_control_latency.py [--samples N] [--block B] [--params-file FILE]
+    python benchmarks/bench_control_latency.py [--layout separate|composed|both] [--samples N] [--block B]
+                                               [--params-file FILE]
     python benchmarks/bench_control_latency.py --stream {stiffness_command,target_pose,target_wrench}
-(inside tools/isolated.sh with the workspace environment; `make bench` does both).
+(inside tools/isolated.sh with the workspace environment; `make bench` does the default, both layouts).
 
-Three processes besides this one: a probe publishes limb_states at 1 kHz from an EventsExecutor timer,
-stamped with its monotonic clock, and times each answer on the same clock (round trip). Blocks of B
-samples (50 ms) go alternately to stiffness_controller (the installed executable with its parameter
-file) and to a relay node under /relay that republishes each JointState unchanged (same QoS,
-EventsExecutor, spin_once loop like the suite's nodes), so both paths see the same machine load. The
-relay's round trip is the floor (DDS, two executors, two Python callbacks); the controller's excess
-over it is the latency the controller adds. Also reports the fraction of limb states answered.
+A probe publishes limb_states at 1 kHz from an EventsExecutor timer, stamped with its monotonic clock,
+and times each answer on the same clock (round trip). Blocks of B samples (50 ms) go alternately to
+stiffness_controller (with its parameter file) and to a bare relay node under /relay that republishes
+each limb_states message (raw) unchanged on actuator_setpoints, so both paths see the same machine load.
+The probe is raw too (pre-encoded JointState out, the stamp read from the answer's bytes). The relay's
+round trip is the floor; the controller's excess over it is the latency the controller adds. Also
+reports the fraction of limb states answered.
+- `--layout separate`: the installed stiffness_controller, the relay and the probe, a process each
+  (floor: DDS between processes, two executors); target p99 < floor + 500 us.
+- `--layout composed`: the probe, a StiffnessControllerNode and the relay as nodes of one process on one
+  EventsExecutor, the way arm_container composes the loop (floor: in-process delivery, one executor);
+  target p99 <= 1.2 x the floor.
 
 `--stream TOPIC`: the controller alone, blocks alternating between quiet and TOPIC (stiffness_command,
 target_pose or target_wrench) streamed at 100 Hz with two valid messages in turn (`--steady`: one
@@ -32,6 +38,7 @@ ROOT = Path(__file__).resolve().parent.parent
 RATE_HZ = 1000.0
 PATHS = ("controller", "relay")
 NAMESPACES = {"controller": "/", "relay": "/relay"}
+CONTROLLER_FILE = ROOT / "compliant_arm_control" / "config" / "stiffness_controller.yaml"
 
 
 def _qos():
@@ -41,18 +48,106 @@ def _qos():
     return QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
+# ---- the probe's pieces, shared by every mode ------------------------------------------------------
+class AnswerTimes:
+    """Round trips [us] per path: each limb state sent is stamped with the monotonic clock, and an answer
+    carrying that stamp (the controller and the relay both stamp their output with their input's) is timed
+    on the same clock. Raw in and out, so the probe itself costs what a bare node costs."""
+
+    def __init__(self, paths, config) -> None:
+        from compliant_arm_control.joint_state_cdr import JointStateEncoder
+        from compliant_arm_control.kinematics import inverse_kinematics
+
+        self.home = [float(v) for v in inverse_kinematics(config.geometry, config.geometry.home_pose)]
+        self.encode = JointStateEncoder(("limb_1", "limb_2", "limb_3"), lengths=(3, 3, 3))
+        self.sent: dict[int, str] = {}
+        self.rtt: dict[str, list[float]] = {path: [] for path in paths}
+
+    def limb_state(self, path: str, count: int) -> tuple[int, bytes]:
+        """Limb state `count` for `path`: a slow wobble about home (0.5 mm, 1 Hz) with the spring forces of
+        a small load, stamped now; (stamp [ns], bytes)."""
+        home, w = self.home, 5e-4 * math.sin(2.0 * math.pi * count / RATE_HZ)
+        stamp = time.monotonic_ns()
+        self.sent[stamp] = path
+        return stamp, self.encode(stamp, (home[0] + w, home[1] - w, home[2] + 0.5 * w), (0.0, 0.0, 0.0),
+                                  (1751.0 * w, -1751.0 * w, 0.0))
+
+    def on_answer(self, data: bytes) -> None:
+        from compliant_arm_control.cdr import header_stamp_ns
+
+        now = time.monotonic_ns()
+        stamp = header_stamp_ns(data)
+        path = self.sent.pop(stamp, None)
+        if path is not None:  # (the controller's hold setpoints, between its blocks, are not answers)
+            self.rtt[path].append((now - stamp) * 1e-3)
+
+
+def drive_blocks(node, executor, paths, samples: int, block: int, send, discovered) -> float:
+    """Once `discovered()`, call send(path, count) from a 1 kHz timer, `samples` times per path in
+    alternating blocks of `block`; spin until done and half a second more (late answers). Returns the rate."""
+    deadline = time.monotonic() + 30.0
+    while not discovered():
+        executor.spin_once(timeout_sec=0.05)
+        if time.monotonic() > deadline:
+            raise SystemExit("probe: its peers were not discovered in 30 s")
+    settle = time.monotonic() + 0.5  # let every end finish matching
+    while time.monotonic() < settle:
+        executor.spin_once(timeout_sec=0.01)
+    count = 0
+
+    def tick():
+        nonlocal count
+        if count < 2 * samples:
+            send(paths[(count // block) % 2], count)
+            count += 1
+
+    node.create_timer(1.0 / RATE_HZ, tick)
+    start = time.monotonic()
+    while count < 2 * samples:
+        executor.spin_once(timeout_sec=0.01)
+    elapsed = time.monotonic() - start
+    drain = time.monotonic() + 0.5
+    while time.monotonic() < drain:
+        executor.spin_once(timeout_sec=0.01)
+    return count / elapsed
+
+
+def add_relay(node) -> None:
+    """The bare relay: each limb_states message (raw) republished unchanged on actuator_setpoints."""
+    from sensor_msgs.msg import JointState
+
+    pub = node.create_publisher(JointState, "actuator_setpoints", _qos())
+    node.create_subscription(JointState, "limb_states", pub.publish, _qos(), raw=True)
+
+
+def add_probe(node, answers: AnswerTimes, paths) -> dict:
+    """limb_states publishers and actuator_setpoints readers (raw) of each path; {path: publisher}."""
+    from sensor_msgs.msg import JointState
+
+    pubs = {}
+    for path in paths:
+        ns = NAMESPACES[path].rstrip("/")
+        pubs[path] = node.create_publisher(JointState, f"{ns}/limb_states", _qos())
+        node.create_subscription(JointState, f"{ns}/actuator_setpoints", answers.on_answer, _qos(), raw=True)
+    return pubs
+
+
+def _send_to(answers: AnswerTimes, pubs: dict):
+    def send(path: str, count: int) -> None:
+        pubs[path].publish(answers.limb_state(path, count)[1])
+    return send
+
+
 # ---- roles, each in its own process ----------------------------------------------------------------
 def run_relay() -> None:
-    """JointState in -> the same JointState out, nothing else."""
+    """JointState in -> the same JointState out, nothing else (spin_once loop like the suite's nodes)."""
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
-    from sensor_msgs.msg import JointState
 
     rclpy.init()
     node = rclpy.create_node("relay", namespace=NAMESPACES["relay"])
-    pub = node.create_publisher(JointState, "actuator_setpoints", _qos())
-    node.create_subscription(JointState, "limb_states", pub.publish, _qos())
+    add_relay(node)
     executor = EventsExecutor()
     executor.add_node(node)
     try:
@@ -64,75 +159,60 @@ def run_relay() -> None:
         rclpy.try_shutdown()
 
 
-def _wobble(msg, home, count: int) -> int:
-    """Fill `msg` with limb state `count`: a slow wobble about home (0.5 mm, 1 Hz) with the spring forces
-    of a small load, stamped now; returns the stamp [ns]."""
-    w = 5e-4 * math.sin(2.0 * math.pi * count / RATE_HZ)
-    msg.position = [home[0] + w, home[1] - w, home[2] + 0.5 * w]
-    msg.velocity = [0.0, 0.0, 0.0]
-    msg.effort = [1751.0 * w, -1751.0 * w, 0.0]
-    stamp = time.monotonic_ns()
-    msg.header.stamp.sec, msg.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
-    return stamp
-
-
 def run_probe(samples: int, block: int) -> None:
     """Send `samples` limb states per path at 1 kHz in alternating blocks; print JSON round trips [us]."""
     import rclpy
     from rclpy.experimental import EventsExecutor
-    from sensor_msgs.msg import JointState
 
     from compliant_arm_control.arm_config import ArmConfig
-    from compliant_arm_control.kinematics import inverse_kinematics
 
-    config = ArmConfig.default()
-    home = [float(v) for v in inverse_kinematics(config.geometry, config.geometry.home_pose)]
     rclpy.init()
     node = rclpy.create_node("latency_probe")
-    sent: dict[int, str] = {}
-    rtt: dict[str, list[float]] = {path: [] for path in PATHS}
-
-    def on_answer(msg):
-        now = time.monotonic_ns()
-        path = sent.pop(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, None)
-        if path is not None:  # (the controller's hold setpoints, between its blocks, are not answers)
-            rtt[path].append((now - msg.header.stamp.sec * 1_000_000_000 - msg.header.stamp.nanosec) * 1e-3)
-
-    pubs = {}
-    for path in PATHS:
-        ns = NAMESPACES[path].rstrip("/")
-        pubs[path] = node.create_publisher(JointState, f"{ns}/limb_states", _qos())
-        node.create_subscription(JointState, f"{ns}/actuator_setpoints", on_answer, _qos())
-    msg = JointState(name=["limb_1", "limb_2", "limb_3"])
-    count = 0
-
-    def tick():
-        nonlocal count
-        if count >= 2 * samples:
-            return
-        path = PATHS[(count // block) % 2]
-        sent[_wobble(msg, home, count)] = path
-        pubs[path].publish(msg)
-        count += 1
-
+    answers = AnswerTimes(PATHS, ArmConfig.default())
+    pubs = add_probe(node, answers, PATHS)
     executor = EventsExecutor()
     executor.add_node(node)
-    deadline = time.monotonic() + 30.0
-    while any(p.get_subscription_count() < 1 for p in pubs.values()) or any(
-            node.count_publishers(f"{NAMESPACES[p].rstrip('/')}/actuator_setpoints") < 1 for p in PATHS):
-        executor.spin_once(timeout_sec=0.05)
-        if time.monotonic() > deadline:
-            raise SystemExit("probe: relay or controller not discovered in 30 s")
-    time.sleep(0.5)  # let both ends finish matching
-    node.create_timer(1.0 / RATE_HZ, tick)
-    start = time.monotonic()
-    while count < 2 * samples:
-        executor.spin_once(timeout_sec=0.01)
-    elapsed = time.monotonic() - start
-    drain = time.monotonic() + 0.5
-    while time.monotonic() < drain:
-        executor.spin_once(timeout_sec=0.01)
-    print(json.dumps({"sent": samples, "rate_hz": count / elapsed, "rtt_us": rtt}))
+
+    def discovered() -> bool:
+        return all(p.get_subscription_count() >= 1 for p in pubs.values()) and all(
+            node.count_publishers(f"{NAMESPACES[p].rstrip('/')}/actuator_setpoints") >= 1 for p in PATHS)
+
+    rate = drive_blocks(node, executor, PATHS, samples, block, _send_to(answers, pubs), discovered)
+    print(json.dumps({"sent": samples, "rate_hz": rate, "rtt_us": answers.rtt}))
+    rclpy.try_shutdown()
+
+
+def run_composed_probe(samples: int, block: int, param_files: list[Path]) -> None:
+    """The probe, stiffness_controller and the bare relay as nodes of this one process on one
+    EventsExecutor, the way arm_container runs the loop (its GC freeze too); print JSON round trips [us]."""
+    import rclpy
+    from rclpy.experimental import EventsExecutor
+    from rclpy.signals import SignalHandlerOptions
+
+    from compliant_arm_control.arm_config import ArmConfig
+    from compliant_arm_control.ros.spin import freeze_gc
+
+    args = ["bench_control_latency", "--ros-args"]
+    for f in param_files:
+        args += ["--params-file", str(f)]
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
+    from compliant_arm_control.stiffness_controller_node import StiffnessControllerNode
+
+    controller = StiffnessControllerNode()
+    relay = rclpy.create_node("relay", namespace=NAMESPACES["relay"])
+    add_relay(relay)
+    node = rclpy.create_node("latency_probe")
+    answers = AnswerTimes(PATHS, ArmConfig.default())
+    pubs = add_probe(node, answers, PATHS)
+    executor = EventsExecutor()
+    for n in (controller, relay, node):
+        executor.add_node(n)
+    freeze_gc()
+    rate = drive_blocks(node, executor, PATHS, samples, block, _send_to(answers, pubs),
+                        lambda: all(p.get_subscription_count() >= 1 for p in pubs.values()))
+    print(json.dumps({"sent": samples, "rate_hz": rate, "rtt_us": answers.rtt}))
+    for n in (node, relay, controller):
+        n.destroy_node()
     rclpy.try_shutdown()
 
 
@@ -176,66 +256,37 @@ def run_stream_probe(samples: int, block: int, topic: str, steady: bool) -> None
     from sensor_msgs.msg import JointState
 
     from compliant_arm_control.arm_config import ArmConfig
-    from compliant_arm_control.kinematics import inverse_kinematics
     from compliant_arm_msgs.msg import CartesianStiffness, ControllerStatus
 
     config = ArmConfig.default()
-    home = [float(v) for v in inverse_kinematics(config.geometry, config.geometry.home_pose)]
     rclpy.init()
     node = rclpy.create_node("latency_stream_probe")
-    sent: dict[int, str] = {}
-    rtt: dict[str, list[float]] = {path: [] for path in STREAM_PATHS}
+    answers = AnswerTimes(STREAM_PATHS, config)
     status: list = []
-
-    def on_answer(msg):
-        now = time.monotonic_ns()
-        path = sent.pop(msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec, None)
-        if path is not None:
-            rtt[path].append((now - msg.header.stamp.sec * 1_000_000_000 - msg.header.stamp.nanosec) * 1e-3)
-
     pub = node.create_publisher(JointState, "limb_states", _qos())
-    node.create_subscription(JointState, "actuator_setpoints", on_answer, _qos())
+    node.create_subscription(JointState, "actuator_setpoints", answers.on_answer, _qos(), raw=True)
     node.create_subscription(ControllerStatus, "controller_status", status.append, 10)
     types = {"stiffness_command": CartesianStiffness, "target_pose": PoseStamped, "target_wrench": WrenchStamped}
     stream_pub = node.create_publisher(types[topic], topic, 10)
     messages = _stream_messages(topic, config)
     every = int(round(RATE_HZ / STREAM_RATE_HZ))
-    msg = JointState(name=["limb_1", "limb_2", "limb_3"])
-    count = 0
 
-    def tick():
-        nonlocal count
-        if count >= 2 * samples:
-            return
-        path = STREAM_PATHS[(count // block) % 2]
-        sent[_wobble(msg, home, count)] = path
-        pub.publish(msg)
+    def send(path: str, count: int) -> None:
+        stamp, data = answers.limb_state(path, count)
+        pub.publish(data)
         if path == "streaming" and count % every == 0:
             command = messages[0 if steady else (count // every) % 2]
-            command.header.stamp = msg.header.stamp
+            command.header.stamp.sec, command.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
             stream_pub.publish(command)
-        count += 1
 
     executor = EventsExecutor()
     executor.add_node(node)
-    deadline = time.monotonic() + 30.0
-    while (pub.get_subscription_count() < 1 or stream_pub.get_subscription_count() < 1
-           or node.count_publishers("actuator_setpoints") < 1):
-        executor.spin_once(timeout_sec=0.05)
-        if time.monotonic() > deadline:
-            raise SystemExit("probe: controller not discovered in 30 s")
-    time.sleep(0.5)
-    node.create_timer(1.0 / RATE_HZ, tick)
-    start = time.monotonic()
-    while count < 2 * samples:
-        executor.spin_once(timeout_sec=0.01)
-    elapsed = time.monotonic() - start
-    drain = time.monotonic() + 0.5
-    while time.monotonic() < drain:
-        executor.spin_once(timeout_sec=0.01)
+    rate = drive_blocks(node, executor, STREAM_PATHS, samples, block, send,
+                        lambda: (pub.get_subscription_count() >= 1 and stream_pub.get_subscription_count() >= 1
+                                 and node.count_publishers("actuator_setpoints") >= 1))
     last = status[-1] if status else None
     counts = {k: getattr(last, f"{topic}_{k}") if last else -1 for k in ("accepted", "refused")}
-    print(json.dumps({"sent": samples, "rate_hz": count / elapsed, "rtt_us": rtt, "stream": counts,
+    print(json.dumps({"sent": samples, "rate_hz": rate, "rtt_us": answers.rtt, "stream": counts,
                       "last_refusal": getattr(last, f"{topic}_last_refusal", "") if last else ""}))
     rclpy.try_shutdown()
 
@@ -255,8 +306,7 @@ def stream_benchmark(args, suite_processes) -> None:
     try:
         # from 0.9 x the motors-still K: that one is on the springs' limit at home, and the controller's
         # re-check of K at the measured pose (which home_pose / preload changes run) refuses it off home
-        group.start("stiffness_controller", param_files=[
-            ROOT / "compliant_arm_control" / "config" / "stiffness_controller.yaml", *args.params_file],
+        group.start("stiffness_controller", param_files=[CONTROLLER_FILE, *args.params_file],
             params={"cartesian_stiffness": _start_stiffness()},
             scheduling=suite_processes.Scheduling())
         probe = subprocess.run([sys.executable, __file__, "--role", "stream_probe", "--samples", str(args.samples),
@@ -290,53 +340,9 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(round(q / 100.0 * (len(ordered) - 1))))]
 
 
-def main(argv: list[str] | None = None) -> None:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples", type=int, default=5000, help="limb states per path (1 kHz)")
-    parser.add_argument("--block", type=int, default=50, help="samples sent to one path before switching")
-    parser.add_argument("--params-file", action="append", default=[], type=Path,
-                        help="extra parameter file for stiffness_controller (after its own)")
-    parser.add_argument("--stream", choices=STREAMS, default=None,
-                        help="instead: the controller alone, this topic streamed at 100 Hz in every other block")
-    parser.add_argument("--steady", action="store_true",
-                        help="with --stream: one message repeated (a steady stream) instead of two in turn")
-    parser.add_argument("--role", choices=("bench", "relay", "probe", "stream_probe"), default="bench",
-                        help=argparse.SUPPRESS)
-    args = parser.parse_args([] if argv is None else argv)
-    if args.role == "relay":
-        return run_relay()
-    if args.role == "probe":
-        return run_probe(args.samples, args.block)
-    if args.role == "stream_probe":
-        return run_stream_probe(args.samples, args.block, args.stream, args.steady)
-
-    import suite_processes  # tools/, on PYTHONPATH by tools/env.sh
-
-    if args.stream:
-        return stream_benchmark(args, suite_processes)
-    domain = int(os.environ.get("ROS_DOMAIN_ID", "77"))
-    env = suite_processes.ros_environment(domain)
-    group = suite_processes.ProcessGroup(domain)
-    try:
-        group.start("stiffness_controller", param_files=[
-            ROOT / "compliant_arm_control" / "config" / "stiffness_controller.yaml", *args.params_file],
-            scheduling=suite_processes.Scheduling())  # normal, as the relay: a fair comparison
-        log = group.log_dir / "relay.log"
-        with open(log, "wb") as out:
-            relay = subprocess.Popen([sys.executable, __file__, "--role", "relay"], env=env,
-                                     stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
-                                     start_new_session=True)
-        group.processes.append(suite_processes.SuiteProcess("relay", relay, log))
-        probe = subprocess.run([sys.executable, __file__, "--role", "probe", "--samples", str(args.samples),
-                                "--block", str(args.block)], env=env, capture_output=True, text=True, timeout=300)
-        if probe.returncode != 0:
-            raise RuntimeError(f"probe failed: {probe.stderr[-2000:]}\n{group.report()}")
-        result = json.loads(probe.stdout.strip().splitlines()[-1])
-    finally:
-        group.stop_all()
-
-    print(f"{args.samples} limb states per path at {result['rate_hz']:.0f} Hz, alternating blocks of "
-          f"{args.block}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+def _report(result: dict, block: int, layout: str) -> None:
+    print(f"{layout}: {result['sent']} limb states per path at {result['rate_hz']:.0f} Hz, alternating blocks of "
+          f"{block}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     stats = {}
     for path in ("relay", "controller"):
         rtt = result["rtt_us"][path]
@@ -344,9 +350,79 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{path:10s} round trip p50 {stats[path][0]:6.0f} us  p99 {stats[path][1]:6.0f} us  "
               f"answered {100 * stats[path][2]:.2f} %")
     (r50, r99, _), (c50, c99, _) = stats["relay"], stats["controller"]
+    target = "p99 <= 1.2 x the in-process relay's" if layout == "composed" else "p99 < +500 us"
     print(f"added by the controller: p50 {c50 - r50:+.0f} us, p99 {c99 - r99:+.0f} us "
-          f"(target: p99 < +500 us, answered >= 99.9 %)")
+          f"(target: {target}, answered >= 99.9 %)")
     print(f"ratio controller / relay: p50 {c50 / r50:.2f}, p99 {c99 / r99:.2f}")
+
+
+def separate_benchmark(args, suite_processes) -> dict:
+    """The controller and the relay as processes of their own, the probe a third."""
+    domain = int(os.environ.get("ROS_DOMAIN_ID", "77"))
+    env = suite_processes.ros_environment(domain)
+    group = suite_processes.ProcessGroup(domain)
+    try:
+        group.start("stiffness_controller", param_files=[CONTROLLER_FILE, *args.params_file],
+                    scheduling=suite_processes.Scheduling())  # normal, as the relay: a fair comparison
+        log = group.log_dir / "relay.log"
+        with open(log, "wb") as out:
+            relay = subprocess.Popen([sys.executable, __file__, "--role", "relay"], env=env,
+                                     stdin=subprocess.DEVNULL, stdout=out, stderr=subprocess.STDOUT,
+                                     start_new_session=True)
+        group.processes.append(suite_processes.SuiteProcess("relay", relay, log))
+        return _run_role(["--role", "probe", "--samples", str(args.samples), "--block", str(args.block)], env,
+                         group.report)
+    finally:
+        group.stop_all()
+
+
+def composed_benchmark(args, suite_processes) -> dict:
+    """The probe, the controller and the relay in one process (run_composed_probe)."""
+    env = suite_processes.ros_environment(int(os.environ.get("ROS_DOMAIN_ID", "77")))
+    files = [str(suite_processes.SHARED_ARM_PARAMS), str(CONTROLLER_FILE), *map(str, args.params_file)]
+    return _run_role(["--role", "composed_probe", "--samples", str(args.samples), "--block", str(args.block),
+                      *(f"--params-file={f}" for f in files)], env, lambda: "")
+
+
+def _run_role(role_args: list[str], env: dict, report) -> dict:
+    probe = subprocess.run([sys.executable, __file__, *role_args], env=env, capture_output=True, text=True,
+                           timeout=300)
+    if probe.returncode != 0:
+        raise RuntimeError(f"probe failed: {probe.stderr[-2000:]}\n{report()}")
+    return json.loads(probe.stdout.strip().splitlines()[-1])
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--samples", type=int, default=5000, help="limb states per path (1 kHz)")
+    parser.add_argument("--block", type=int, default=50, help="samples sent to one path before switching")
+    parser.add_argument("--params-file", action="append", default=[], type=Path,
+                        help="extra parameter file for stiffness_controller (after its own)")
+    parser.add_argument("--layout", choices=("separate", "composed", "both"), default="both",
+                        help="processes of their own, all in one process, or one run of each [both]")
+    parser.add_argument("--stream", choices=STREAMS, default=None,
+                        help="instead: the controller alone, this topic streamed at 100 Hz in every other block")
+    parser.add_argument("--steady", action="store_true",
+                        help="with --stream: one message repeated (a steady stream) instead of two in turn")
+    parser.add_argument("--role", choices=("bench", "relay", "probe", "composed_probe", "stream_probe"),
+                        default="bench", help=argparse.SUPPRESS)
+    args = parser.parse_args([] if argv is None else argv)
+    if args.role == "relay":
+        return run_relay()
+    if args.role == "probe":
+        return run_probe(args.samples, args.block)
+    if args.role == "composed_probe":
+        return run_composed_probe(args.samples, args.block, args.params_file)
+    if args.role == "stream_probe":
+        return run_stream_probe(args.samples, args.block, args.stream, args.steady)
+
+    import suite_processes  # tools/, on PYTHONPATH by tools/env.sh
+
+    if args.stream:
+        return stream_benchmark(args, suite_processes)
+    for layout, run in (("separate", separate_benchmark), ("composed", composed_benchmark)):
+        if args.layout in (layout, "both"):
+            _report(run(args, suite_processes), args.block, layout)
 
 
 if __name__ == "__main__":

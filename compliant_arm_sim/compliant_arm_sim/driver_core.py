@@ -31,6 +31,10 @@ class SetpointDecision:
 def parse_setpoints(names: Sequence[str], positions: Sequence[float], stroke_min: float,
                     stroke_max: float) -> SetpointDecision:
     """Check a JointState of r_des: exactly limb_1..3 (any order), finite; clamp to the stroke."""
+    if len(positions) == 3 and tuple(names) == LIMB_NAMES:  # the controller's order, every 1 kHz cycle
+        r1, r2, r3 = float(positions[0]), float(positions[1]), float(positions[2])
+        if stroke_min <= r1 <= stroke_max and stroke_min <= r2 <= stroke_max and stroke_min <= r3 <= stroke_max:
+            return SetpointDecision((r1, r2, r3))
     names = list(names)
     positions = list(positions)
     if sorted(names) != sorted(LIMB_NAMES):

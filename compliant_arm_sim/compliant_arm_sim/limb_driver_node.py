@@ -25,7 +25,6 @@ consecutive limb_states stamps are exactly one step apart.
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 
@@ -46,7 +45,7 @@ from compliant_arm_control.ros.diagnostics import (
 from compliant_arm_control.ros.parameters import declare_arm_config, declare_parameters
 from compliant_arm_control.ros.polled_subscription import PolledSubscription
 from compliant_arm_control.ros.spin import spin_node
-from compliant_arm_control.ros.stamps import time_from_ns
+from compliant_arm_control.stamped_cdr import PoseStampedEncoder
 
 from .driver_core import LIMB_NAMES, Pacer, TimingMonitor, parse_setpoints, parse_wrench
 from .driver_parameters import ENVIRONMENT_PARAMETERS, limb_driver_parameter_specs
@@ -95,8 +94,7 @@ class LimbDriver(Node):
 
         # published raw (JointStateEncoder): half of rclpy's cost of publishing the message
         self._encode_state = JointStateEncoder(LIMB_NAMES, lengths=(3, 3, 3))
-        self._pose_msg = PoseStamped()
-        self._pose_msg.header.frame_id = self.frame_id
+        self._encode_pose = PoseStampedEncoder(self.frame_id)  # raw, as limb_states
         self._start_ros_ns = self.get_clock().now().nanoseconds
         self.pacer = Pacer(self.period, time.monotonic(), values["max_catch_up_steps"])
         self.timing = TimingMonitor(self.period, window=max(100, int(2.0 / self.period)))
@@ -144,14 +142,7 @@ class LimbDriver(Node):
         self.sim = sim
 
     def _publish_pose(self, stamp_ns: int) -> None:
-        x, y, th = self.sim.pose
-        msg = self._pose_msg
-        msg.header.stamp = time_from_ns(stamp_ns)
-        msg.pose.position.x = x
-        msg.pose.position.y = y
-        msg.pose.orientation.z = math.sin(0.5 * th)
-        msg.pose.orientation.w = math.cos(0.5 * th)
-        self.pose_pub.publish(msg)
+        self.pose_pub.publish(self._encode_pose(stamp_ns, *self.sim.pose))
 
     # --- inputs -------------------------------------------------------------------------------------
     def _take_setpoints(self) -> None:

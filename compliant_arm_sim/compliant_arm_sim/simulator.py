@@ -50,6 +50,18 @@ class Energy(NamedTuple):
 
 
 def _triple(values: Sequence[float], name: str) -> tuple[float, float, float]:
+    try:  # the 1 kHz setpoints: three finite numbers, checked without building a generator
+        a, b, c = values
+        out = (float(a), float(b), float(c))
+        if -math.inf < out[0] < math.inf and -math.inf < out[1] < math.inf and -math.inf < out[2] < math.inf:
+            return out
+    except (TypeError, ValueError):
+        pass
+    return _checked_triple(values, name)
+
+
+def _checked_triple(values: Sequence[float], name: str) -> tuple[float, float, float]:
+    """_triple's error path: say what is wrong with `values`."""
     try:
         out = tuple(float(v) for v in values)
     except (TypeError, ValueError):

@@ -1,0 +1,47 @@
+"""The driver's 1 kHz input checks: the fast paths (limb order, three finite numbers) decide exactly as the
+general checks do, on any input."""
+import math
+import re
+
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from compliant_arm_sim.driver_core import LIMB_NAMES, parse_setpoints
+from compliant_arm_sim.simulator import Simulator, _checked_triple, _triple
+
+STROKE = (-0.02, 0.02)
+values = st.one_of(st.floats(-0.05, 0.05), st.sampled_from([math.nan, math.inf, -math.inf, 0.02, -0.02]))
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.tuples(values, values, values))
+def test_setpoints_in_limb_order_decide_as_in_any_other_order(positions):
+    fast = parse_setpoints(LIMB_NAMES, positions, *STROKE)
+    general = parse_setpoints(LIMB_NAMES[::-1], positions[::-1], *STROKE)  # not the fast path's order
+    assert fast.setpoints == general.setpoints
+    assert fast.clamped == general.clamped
+    if fast.accepted:  # (a refusal names the first bad value in message order)
+        assert fast.reason == general.reason
+    else:
+        assert "must be a finite number of metres" in fast.reason
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.one_of(st.floats(), st.integers(-10, 10), st.text(max_size=3)), max_size=4))
+def test_triple_returns_or_refuses_as_the_checked_version(items):
+    try:
+        expected = _checked_triple(items, "wrench")
+    except ValueError as exc:
+        with pytest.raises(ValueError, match="^" + re.escape(str(exc)) + "$"):
+            _triple(items, "wrench")
+    else:
+        assert _triple(items, "wrench") == expected
+
+
+def test_simulator_refuses_a_bad_setpoint_and_keeps_the_last():
+    sim = Simulator()
+    sim.set_actuator_setpoints((0.001, 0.002, 0.003))
+    with pytest.raises(ValueError, match=r"actuator setpoints\[1\] = nan is not finite"):
+        sim.set_actuator_setpoints((0.0, math.nan, 0.0))
+    assert sim.actuator_setpoints == (0.001, 0.002, 0.003)
