@@ -153,6 +153,7 @@ class ForwardKinematics:
             self._link = math.hypot(kx - sx, ky - sy)  # |S P_k| on the end effector
             self._link_angle = math.atan2(ky - sy, kx - sx)
             self._home_branch = self.branch(self._home)
+            self.solve = self._closed_form_solver()  # the 1 kHz path: constants in closure cells
 
     # ---- scalar pieces ------------------------------------------------------------------------
     def pivots(self, x: float, y: float, theta: float) -> tuple[tuple[float, float], ...]:
@@ -260,6 +261,51 @@ class ForwardKinematics:
         c, s = math.cos(theta), math.sin(theta)
         sx, sy = self._body[i]
         return px - (c * sx - s * sy), py - (s * sx + c * sy), theta
+
+    def _closed_form_solver(self):
+        """solve() for the closed form on the home branch: _closed_form and both _intersect calls written
+        out with this geometry's constants (the same operations in the same order, so the same floats)."""
+        i, j, k = self._plan
+        (gix, giy), (gjx, gjy), (gkx, gky) = self._ground[i], self._ground[j], self._ground[k]
+        dx, dy = gjx - gix, gjy - giy
+        d = math.hypot(dx, dy)
+        ex, ey = dx / d, dy / d
+        dd, d2 = d * d, 2.0 * d
+        side_p, side_q = self._home_branch
+        link, link_angle, theta_ref = self._link, self._link_angle, self._home[2]
+        sx, sy = self._body[i]
+        tol = TRIANGLE_TOLERANCE
+        hypot, sqrt, atan2, remainder, cos, sin = math.hypot, math.sqrt, math.atan2, math.remainder, math.cos, math.sin
+        two_pi = 2.0 * math.pi
+
+        def solve(l1: float, l2: float, l3: float) -> tuple[float, float, float]:
+            """Fast path: pose (x, y, theta) from three lengths, home assembly branch, plain floats."""
+            # Sugar & Kumar 2002, eq 1–5 generalised to any pivots and quadrant
+            if not (l1 > 0.0 and l2 > 0.0 and l3 > 0.0):
+                as_lengths((l1, l2, l3))  # raises the precise error (also catches NaN)
+            lengths = (l1, l2, l3)
+            ra, rb = lengths[i], lengths[j]
+            if ra + rb < d - tol or abs(ra - rb) > d + tol:
+                raise self._triangle_error(lengths, None)
+            t = (ra * ra - rb * rb + dd) / d2
+            h = side_p * sqrt(max(ra * ra - t * t, 0.0))
+            px, py = gix + t * ex - h * ey, giy + t * ey + h * ex
+            # limb k from G_k to the other moving pivot, the link from P (eq 1–4 again)
+            qdx, qdy = gkx - px, gky - py
+            qd = hypot(qdx, qdy)
+            rb = lengths[k]
+            if link + rb < qd - tol or abs(link - rb) > qd + tol:
+                raise self._triangle_error(lengths, (px, py))
+            qex, qey = qdx / qd, qdy / qd
+            t = (link * link - rb * rb + qd * qd) / (2.0 * qd)
+            h = side_q * sqrt(max(link * link - t * t, 0.0))
+            qx, qy = px + t * qex - h * qey, py + t * qey + h * qex
+            # Sugar & Kumar 2002, eq 5 (theta = direction of the moving link; reference point from P)
+            theta = theta_ref + remainder(atan2(qy - py, qx - px) - link_angle - theta_ref, two_pi)
+            c, s = cos(theta), sin(theta)
+            return px - (c * sx - s * sy), py - (s * sx + c * sy), theta
+
+        return solve
 
     def _newton(self, lengths: Sequence[float], start: Sequence[float]) -> tuple[float, float, float]:
         """Solve inverse_kinematics(X) = l by Newton steps dX = -B^-T (l(X) - l) (eq 44)."""

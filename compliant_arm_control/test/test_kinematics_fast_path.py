@@ -1,0 +1,49 @@
+"""The 1 kHz forward kinematics (ForwardKinematics.solve, written out with the geometry's constants) gives
+the same floats as the general closed form and as forward_kinematics, and the same refusals, on any lengths."""
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from compliant_arm_control.arm_config import ArmConfig, ArmGeometry
+from compliant_arm_control.kinematics import ForwardKinematics, KinematicsError, forward_kinematics
+
+SQUARE = ArmConfig.default().geometry
+# the shared pivot on limbs 2 and 3 instead of 1 and 2, a tilted base: another plan of the closed form
+OTHER = ArmGeometry(ground_pivots=np.array([[0.0, 0.0], [0.6, 0.1], [0.3, -0.05]]),
+                    moving_pivots=np.array([[0.2, 0.0], [-0.2, 0.0], [-0.2, 0.0]]),
+                    home_pose=np.array([0.3, 0.5, 0.1]))
+lengths = st.floats(0.01, 1.5)
+
+
+def _general(fk: ForwardKinematics, l1: float, l2: float, l3: float):
+    """The general path the fast one replaces: _closed_form on the home branch."""
+    return ForwardKinematics._closed_form(fk, (l1, l2, l3), fk._home_branch, fk._home[2])
+
+
+@pytest.mark.parametrize("geometry", [SQUARE, OTHER], ids=["square", "other"])
+@settings(max_examples=400, deadline=None)
+@given(l1=lengths, l2=lengths, l3=lengths)
+def test_fast_solve_is_the_general_closed_form(geometry, l1, l2, l3):
+    fk = ForwardKinematics(geometry)
+    try:
+        expected = _general(fk, l1, l2, l3)
+    except KinematicsError as exc:
+        with pytest.raises(KinematicsError) as raised:
+            fk.solve(l1, l2, l3)
+        assert str(raised.value) == str(exc)
+        return
+    assert fk.solve(l1, l2, l3) == expected  # the same operations: the same floats
+    reference = forward_kinematics(geometry, [l1, l2, l3])  # the validating numpy entry point
+    np.testing.assert_allclose(expected[:2], reference[:2], rtol=1e-12, atol=1e-15)
+    assert math.remainder(expected[2] - reference[2], 2 * math.pi) == pytest.approx(0.0, abs=1e-12)
+
+
+def test_fast_solve_refuses_bad_lengths_with_the_limb_named():
+    fk = ForwardKinematics(SQUARE)
+    with pytest.raises(KinematicsError, match="limb 2 length"):
+        fk.solve(0.5, 0.0, 0.5)
+    with pytest.raises(KinematicsError, match="limb 1 length"):
+        fk.solve(math.nan, 0.5, 0.5)
