@@ -105,63 +105,41 @@ class Mechanism:
         return self.fast_accelerations(x, y, th, vx, vy, w, r, rd, ex, ey, em)
 
     def _build_accelerations(self):
-        """The hot function of the simulator, unrolled over the three limbs with constants in closure cells."""
+        """The hot function of the simulator, unrolled over the three limbs with constants in closure cells
+        (a helper call per limb would cost a tenth of the simulator's step)."""
         (g1x, g1y, p1x, p1y, k1, d1), (g2x, g2y, p2x, p2y, k2, d2), (g3x, g3y, p3x, p3y, k3, d3) = self.limbs
-        b1 = self.bearing_damping
-        m1 = self.end_mass
-        mt = self.total_mass
-        inertia = self.rotational_inertia
+        b1, m1, mt, inertia = self.bearing_damping, self.end_mass, self.total_mass, self.rotational_inertia
         spx, spy = self._sum_px, self._sum_py
         cos, sin, sqrt = math.cos, math.sin, math.sqrt
 
         def accelerations(x, y, th, vx, vy, w, r, rd, qx, qy, qm):
-            # Sugar & Kumar 2002, eq 28 (limb force) and eq 41 (B f) for each limb
+            # Sugar & Kumar 2002, eq 28 (limb force) and eq 41 (B f) for each limb: the pivot offset R p_i,
+            # the limb vector, its length and direction, the force along it, its wrench on the end effector
             c = cos(th)
             s = sin(th)
-            # limb 1
-            rx = c * p1x - s * p1y
-            ry = s * p1x + c * p1y
-            dx = x + rx - g1x
-            dy = y + ry - g1y
+            rx, ry = c * p1x - s * p1y, s * p1x + c * p1y  # limb 1
+            dx, dy = x + rx - g1x, y + ry - g1y
             ln = sqrt(dx * dx + dy * dy)
-            ux = dx / ln
-            uy = dy / ln
+            ux, uy = dx / ln, dy / ln
             f = -k1 * (ln - r[0] - d1) - b1 * (ux * (vx - w * ry) + uy * (vy + w * rx) - rd[0])
-            qx += f * ux
-            qy += f * uy
-            qm += f * (rx * uy - ry * ux)
-            # limb 2
-            rx = c * p2x - s * p2y
-            ry = s * p2x + c * p2y
-            dx = x + rx - g2x
-            dy = y + ry - g2y
+            qx, qy, qm = qx + f * ux, qy + f * uy, qm + f * (rx * uy - ry * ux)
+            rx, ry = c * p2x - s * p2y, s * p2x + c * p2y  # limb 2
+            dx, dy = x + rx - g2x, y + ry - g2y
             ln = sqrt(dx * dx + dy * dy)
-            ux = dx / ln
-            uy = dy / ln
+            ux, uy = dx / ln, dy / ln
             f = -k2 * (ln - r[1] - d2) - b1 * (ux * (vx - w * ry) + uy * (vy + w * rx) - rd[1])
-            qx += f * ux
-            qy += f * uy
-            qm += f * (rx * uy - ry * ux)
-            # limb 3
-            rx = c * p3x - s * p3y
-            ry = s * p3x + c * p3y
-            dx = x + rx - g3x
-            dy = y + ry - g3y
+            qx, qy, qm = qx + f * ux, qy + f * uy, qm + f * (rx * uy - ry * ux)
+            rx, ry = c * p3x - s * p3y, s * p3x + c * p3y  # limb 3
+            dx, dy = x + rx - g3x, y + ry - g3y
             ln = sqrt(dx * dx + dy * dy)
-            ux = dx / ln
-            uy = dy / ln
+            ux, uy = dx / ln, dy / ln
             f = -k3 * (ln - r[2] - d3) - b1 * (ux * (vx - w * ry) + uy * (vy + w * rx) - rd[2])
-            qx += f * ux
-            qy += f * uy
-            qm += f * (rx * uy - ry * ux)
+            qx, qy, qm = qx + f * ux, qy + f * uy, qm + f * (rx * uy - ry * ux)
             # centripetal force of the point masses m1, then M = [[mt, 0, m13], [0, mt, m23], [m13, m23, I]]
-            sx = c * spx - s * spy
-            sy = s * spx + c * spy
+            sx, sy = c * spx - s * spy, s * spx + c * spy
             w2 = m1 * w * w
-            qx += w2 * sx
-            qy += w2 * sy
-            m13 = -m1 * sy
-            m23 = m1 * sx
+            qx, qy = qx + w2 * sx, qy + w2 * sy
+            m13, m23 = -m1 * sy, m1 * sx
             alpha = (qm - (m13 * qx + m23 * qy) / mt) / (inertia - (m13 * m13 + m23 * m23) / mt)
             return (qx - m13 * alpha) / mt, (qy - m23 * alpha) / mt, alpha
 

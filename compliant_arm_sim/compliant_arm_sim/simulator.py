@@ -216,9 +216,7 @@ class Simulator:
         h = self.step_size / n
         env = self.environment
         servos = self.servos
-        accel = self.mechanism.fast_accelerations
-        ex, ey, em = self.external_wrench
-        free = type(env) is FreeSpace
+        rk4 = self._rk4_free if type(env) is FreeSpace else self._rk4_environment
         for k in range(n):
             t0 = self.t + k * h
             r0 = servos.positions
@@ -226,47 +224,61 @@ class Simulator:
             r_mid, v_mid, r_end, v_end = servos.advance()
             if env.kinematic:
                 self._apply_motion(t0 + h)
-                continue
-            x, y, th, vx, vy, w = self._state
-            hh = 0.5 * h
-            if free:
-                a1 = accel(x, y, th, vx, vy, w, r0, v0, ex, ey, em)
-                x2, y2, t2 = x + hh * vx, y + hh * vy, th + hh * w
-                vx2, vy2, w2 = vx + hh * a1[0], vy + hh * a1[1], w + hh * a1[2]
-                a2 = accel(x2, y2, t2, vx2, vy2, w2, r_mid, v_mid, ex, ey, em)
-                x3, y3, t3 = x + hh * vx2, y + hh * vy2, th + hh * w2
-                vx3, vy3, w3 = vx + hh * a2[0], vy + hh * a2[1], w + hh * a2[2]
-                a3 = accel(x3, y3, t3, vx3, vy3, w3, r_mid, v_mid, ex, ey, em)
-                x4, y4, t4 = x + h * vx3, y + h * vy3, th + h * w3
-                vx4, vy4, w4 = vx + h * a3[0], vy + h * a3[1], w + h * a3[2]
-                a4 = accel(x4, y4, t4, vx4, vy4, w4, r_end, v_end, ex, ey, em)
             else:
-                wr = env.wrench
-                e1 = wr(t0, x, y, th, vx, vy, w)
-                a1 = accel(x, y, th, vx, vy, w, r0, v0, ex + e1[0], ey + e1[1], em + e1[2])
-                x2, y2, t2 = x + hh * vx, y + hh * vy, th + hh * w
-                vx2, vy2, w2 = vx + hh * a1[0], vy + hh * a1[1], w + hh * a1[2]
-                e2 = wr(t0 + hh, x2, y2, t2, vx2, vy2, w2)
-                a2 = accel(x2, y2, t2, vx2, vy2, w2, r_mid, v_mid, ex + e2[0], ey + e2[1], em + e2[2])
-                x3, y3, t3 = x + hh * vx2, y + hh * vy2, th + hh * w2
-                vx3, vy3, w3 = vx + hh * a2[0], vy + hh * a2[1], w + hh * a2[2]
-                e3 = wr(t0 + hh, x3, y3, t3, vx3, vy3, w3)
-                a3 = accel(x3, y3, t3, vx3, vy3, w3, r_mid, v_mid, ex + e3[0], ey + e3[1], em + e3[2])
-                x4, y4, t4 = x + h * vx3, y + h * vy3, th + h * w3
-                vx4, vy4, w4 = vx + h * a3[0], vy + h * a3[1], w + h * a3[2]
-                e4 = wr(t0 + h, x4, y4, t4, vx4, vy4, w4)
-                a4 = accel(x4, y4, t4, vx4, vy4, w4, r_end, v_end, ex + e4[0], ey + e4[1], em + e4[2])
-            h6 = h / 6.0
-            self._state = [
-                x + h6 * (vx + 2.0 * vx2 + 2.0 * vx3 + vx4),
-                y + h6 * (vy + 2.0 * vy2 + 2.0 * vy3 + vy4),
-                th + h6 * (w + 2.0 * w2 + 2.0 * w3 + w4),
-                vx + h6 * (a1[0] + 2.0 * a2[0] + 2.0 * a3[0] + a4[0]),
-                vy + h6 * (a1[1] + 2.0 * a2[1] + 2.0 * a3[1] + a4[1]),
-                w + h6 * (a1[2] + 2.0 * a2[2] + 2.0 * a3[2] + a4[2]),
-            ]
+                self._state = rk4(h, t0, r0, v0, r_mid, v_mid, r_end, v_end)
         self.steps += 1
         self.t = self.steps * self.step_size
+        return self._sample()
+
+    def _rk4_free(self, h, _t0, r0, v0, r_mid, v_mid, r_end, v_end) -> list[float]:
+        """One classical RK4 step of (X, X') with the external wrench alone (free space)."""
+        accel = self.mechanism.fast_accelerations
+        ex, ey, em = self.external_wrench
+        x, y, th, vx, vy, w = self._state
+        hh = 0.5 * h
+        a1 = accel(x, y, th, vx, vy, w, r0, v0, ex, ey, em)
+        x2, y2, t2 = x + hh * vx, y + hh * vy, th + hh * w
+        vx2, vy2, w2 = vx + hh * a1[0], vy + hh * a1[1], w + hh * a1[2]
+        a2 = accel(x2, y2, t2, vx2, vy2, w2, r_mid, v_mid, ex, ey, em)
+        x3, y3, t3 = x + hh * vx2, y + hh * vy2, th + hh * w2
+        vx3, vy3, w3 = vx + hh * a2[0], vy + hh * a2[1], w + hh * a2[2]
+        a3 = accel(x3, y3, t3, vx3, vy3, w3, r_mid, v_mid, ex, ey, em)
+        x4, y4, t4 = x + h * vx3, y + h * vy3, th + h * w3
+        vx4, vy4, w4 = vx + h * a3[0], vy + h * a3[1], w + h * a3[2]
+        a4 = accel(x4, y4, t4, vx4, vy4, w4, r_end, v_end, ex, ey, em)
+        h6 = h / 6.0
+        return [x + h6 * (vx + 2.0 * vx2 + 2.0 * vx3 + vx4), y + h6 * (vy + 2.0 * vy2 + 2.0 * vy3 + vy4),
+                th + h6 * (w + 2.0 * w2 + 2.0 * w3 + w4), vx + h6 * (a1[0] + 2.0 * a2[0] + 2.0 * a3[0] + a4[0]),
+                vy + h6 * (a1[1] + 2.0 * a2[1] + 2.0 * a3[1] + a4[1]), w + h6 * (a1[2] + 2.0 * a2[2] + 2.0 * a3[2] + a4[2])]
+
+    def _rk4_environment(self, h, t0, r0, v0, r_mid, v_mid, r_end, v_end) -> list[float]:
+        """One classical RK4 step of (X, X') with the environment's wrench evaluated at every stage."""
+        accel = self.mechanism.fast_accelerations
+        wr = self.environment.wrench
+        ex, ey, em = self.external_wrench
+        x, y, th, vx, vy, w = self._state
+        hh = 0.5 * h
+        e1 = wr(t0, x, y, th, vx, vy, w)
+        a1 = accel(x, y, th, vx, vy, w, r0, v0, ex + e1[0], ey + e1[1], em + e1[2])
+        x2, y2, t2 = x + hh * vx, y + hh * vy, th + hh * w
+        vx2, vy2, w2 = vx + hh * a1[0], vy + hh * a1[1], w + hh * a1[2]
+        e2 = wr(t0 + hh, x2, y2, t2, vx2, vy2, w2)
+        a2 = accel(x2, y2, t2, vx2, vy2, w2, r_mid, v_mid, ex + e2[0], ey + e2[1], em + e2[2])
+        x3, y3, t3 = x + hh * vx2, y + hh * vy2, th + hh * w2
+        vx3, vy3, w3 = vx + hh * a2[0], vy + hh * a2[1], w + hh * a2[2]
+        e3 = wr(t0 + hh, x3, y3, t3, vx3, vy3, w3)
+        a3 = accel(x3, y3, t3, vx3, vy3, w3, r_mid, v_mid, ex + e3[0], ey + e3[1], em + e3[2])
+        x4, y4, t4 = x + h * vx3, y + h * vy3, th + h * w3
+        vx4, vy4, w4 = vx + h * a3[0], vy + h * a3[1], w + h * a3[2]
+        e4 = wr(t0 + h, x4, y4, t4, vx4, vy4, w4)
+        a4 = accel(x4, y4, t4, vx4, vy4, w4, r_end, v_end, ex + e4[0], ey + e4[1], em + e4[2])
+        h6 = h / 6.0
+        return [x + h6 * (vx + 2.0 * vx2 + 2.0 * vx3 + vx4), y + h6 * (vy + 2.0 * vy2 + 2.0 * vy3 + vy4),
+                th + h6 * (w + 2.0 * w2 + 2.0 * w3 + w4), vx + h6 * (a1[0] + 2.0 * a2[0] + 2.0 * a3[0] + a4[0]),
+                vy + h6 * (a1[1] + 2.0 * a2[1] + 2.0 * a3[1] + a4[1]), w + h6 * (a1[2] + 2.0 * a2[2] + 2.0 * a3[2] + a4[2])]
+
+    def _sample(self) -> SensorReading:
+        """Check the new state and sample the sensors at it."""
         state = self._state
         if not math.isfinite(state[0] + state[1] + state[2] + state[3] + state[4] + state[5]):
             raise SimulationError(f"simulated state became non-finite at t = {self.t:.6f} s: {state}")
@@ -275,5 +287,5 @@ class Simulator:
         except (ValueError, OverflowError) as exc:
             raise SimulationError(f"limb lengths undefined at t = {self.t:.6f} s: {exc}") from exc
         self._env_wrench = None  # computed when asked for
-        self._reading = self.sensors.measure(self.t, lengths, servos.positions)
+        self._reading = self.sensors.measure(self.t, lengths, self.servos.positions)
         return self._reading
