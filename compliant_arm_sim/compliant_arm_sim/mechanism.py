@@ -57,6 +57,7 @@ class Mechanism:
         self.rotational_inertia = config.effector_inertia + lp.end_mass * float(np.sum(g.moving_pivots**2))
         # the same as accelerations() without the method call, for the integrator's inner loop
         self.fast_accelerations = self._build_accelerations()
+        self.fast_limb_lengths = self._build_limb_lengths()
 
     def limb_lengths(self, x: float, y: float, th: float) -> tuple[float, float, float]:
         """l_i = |P_i - G_i| [m] (exact inverse kinematics)."""
@@ -103,6 +104,20 @@ class Mechanism:
         """X'' from M(theta) X'' = B f + (ex, ey, em) + centripetal terms; (ex, ey, em) = other wrenches."""
         # Sugar & Kumar 2002, eq 28 and eq 41 in the mechanism's equations of motion
         return self.fast_accelerations(x, y, th, vx, vy, w, r, rd, ex, ey, em)
+
+    def _build_limb_lengths(self):
+        """limb_lengths unrolled with the pivots in closure cells (the simulator's sensors, every step)."""
+        (g1x, g1y, p1x, p1y, _, _), (g2x, g2y, p2x, p2y, _, _), (g3x, g3y, p3x, p3y, _, _) = self.limbs
+        cos, sin, hypot = math.cos, math.sin, math.hypot
+
+        def limb_lengths(x: float, y: float, th: float) -> tuple[float, float, float]:
+            # Sugar & Kumar 2002, eq 3–5 inverted
+            c, s = cos(th), sin(th)
+            return (hypot(x + c * p1x - s * p1y - g1x, y + s * p1x + c * p1y - g1y),
+                    hypot(x + c * p2x - s * p2y - g2x, y + s * p2x + c * p2y - g2y),
+                    hypot(x + c * p3x - s * p3y - g3x, y + s * p3x + c * p3y - g3y))
+
+        return limb_lengths
 
     def _build_accelerations(self):
         """The hot function of the simulator, unrolled over the three limbs with constants in closure cells

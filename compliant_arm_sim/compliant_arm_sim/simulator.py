@@ -283,7 +283,7 @@ class Simulator:
         if not math.isfinite(state[0] + state[1] + state[2] + state[3] + state[4] + state[5]):
             raise SimulationError(f"simulated state became non-finite at t = {self.t:.6f} s: {state}")
         try:
-            lengths = self.mechanism.limb_lengths(state[0], state[1], state[2])
+            lengths = self.mechanism.fast_limb_lengths(state[0], state[1], state[2])
         except (ValueError, OverflowError) as exc:
             raise SimulationError(f"limb lengths undefined at t = {self.t:.6f} s: {exc}") from exc
         self._env_wrench = None  # computed when asked for

@@ -6,7 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from compliant_arm_control.arm_config import ArmConfig
-from compliant_arm_control.kinematics import moving_pivot_positions
+from compliant_arm_control.kinematics import inverse_kinematics, moving_pivot_positions
 from compliant_arm_control.transmission import force_transmission_matrix
 from compliant_arm_sim.environment import EnvironmentSettings
 from compliant_arm_sim.mechanism import Mechanism
@@ -48,6 +48,14 @@ def test_accelerations_are_the_equations_of_motion(dpose, twist, r, rd, wrench):
     expected = numpy_accelerations(pose, twist, r, rd, wrench)
     actual = MECH.fast_accelerations(*pose, *twist, list(r), list(rd), *wrench)
     _close(actual, expected, float(np.max(np.abs(expected))))
+
+
+@settings(max_examples=300, deadline=None)
+@given(triples)
+def test_fast_limb_lengths_are_the_general_ones(dpose):
+    pose = tuple(HOME + np.multiply(dpose, [0.1, 0.1, 1.0]))
+    assert MECH.fast_limb_lengths(*pose) == MECH.limb_lengths(*pose)  # the same operations
+    np.testing.assert_allclose(MECH.fast_limb_lengths(*pose), inverse_kinematics(CONFIG.geometry, pose), rtol=1e-12)
 
 
 def numpy_rk4_step(sim: Simulator, servos: ServoBank, wrench_of) -> np.ndarray:
