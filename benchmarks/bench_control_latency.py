@@ -301,34 +301,22 @@ def _start_stiffness() -> list[float]:
 def stream_benchmark(args, suite_processes) -> None:
     """p50/p99 of the controller's round trip with a 100 Hz `args.stream` stream vs without, same run."""
     domain = int(os.environ.get("ROS_DOMAIN_ID", "77"))
-    env = suite_processes.ros_environment(domain)
     group = suite_processes.ProcessGroup(domain)
     try:
         # from 0.9 x the motors-still K: that one is on the springs' limit at home, and the controller's
         # re-check of K at the measured pose (which home_pose / preload changes run) refuses it off home
         group.start("stiffness_controller", param_files=[CONTROLLER_FILE, *args.params_file],
-            params={"cartesian_stiffness": _start_stiffness()},
-            scheduling=suite_processes.Scheduling())
-        probe = subprocess.run([sys.executable, __file__, "--role", "stream_probe", "--samples", str(args.samples),
-                                "--block", str(args.block), "--stream", args.stream]
-                               + (["--steady"] if args.steady else []),
-                               env=env, capture_output=True, text=True, timeout=300)
-        if probe.returncode != 0:
-            raise RuntimeError(f"probe failed: {probe.stderr[-2000:]}\n{group.report()}")
-        result = json.loads(probe.stdout.strip().splitlines()[-1])
+                    params={"cartesian_stiffness": _start_stiffness()}, scheduling=suite_processes.Scheduling())
+        result = _run_role(["--role", "stream_probe", "--samples", str(args.samples), "--block", str(args.block),
+                            "--stream", args.stream] + (["--steady"] if args.steady else []),
+                           suite_processes.ros_environment(domain), group.report)
     finally:
         group.stop_all()
     print(f"{args.samples} limb states per block kind at {result['rate_hz']:.0f} Hz, alternating blocks of "
           f"{args.block}, {args.stream} at {STREAM_RATE_HZ:.0f} Hz in every other block "
           f"({'one message repeated' if args.steady else 'two messages in turn'}); load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    stats = {}
-    for path in STREAM_PATHS:
-        values = result["rtt_us"][path]
-        stats[path] = (_percentile(values, 50), _percentile(values, 99), len(values) / result["sent"])
-        print(f"{path:10s} round trip p50 {stats[path][0]:6.0f} us  p99 {stats[path][1]:6.0f} us  "
-              f"answered {100 * stats[path][2]:.2f} %")
-    (q50, q99, _), (s50, s99, _) = stats["quiet"], stats["streaming"]
+    (q50, q99), (s50, s99) = _path_stats(result, STREAM_PATHS)
     print(f"added by the stream: p50 {s50 - q50:+.0f} us, p99 {s99 - q99:+.0f} us; {args.stream} "
           f"accepted {result['stream']['accepted']}, refused {result['stream']['refused']} "
           f"{result['last_refusal']!r}")
@@ -340,16 +328,21 @@ def _percentile(values: list[float], q: float) -> float:
     return ordered[min(len(ordered) - 1, int(round(q / 100.0 * (len(ordered) - 1))))]
 
 
+def _path_stats(result: dict, paths) -> list[tuple[float, float]]:
+    """Print each path's round-trip p50 / p99 and share answered; [(p50, p99), ...] in `paths` order."""
+    stats = []
+    for path in paths:
+        rtt = result["rtt_us"][path]
+        p50, p99 = _percentile(rtt, 50), _percentile(rtt, 99)
+        print(f"{path:10s} round trip p50 {p50:6.0f} us  p99 {p99:6.0f} us  answered {100 * len(rtt) / result['sent']:.2f} %")
+        stats.append((p50, p99))
+    return stats
+
+
 def _report(result: dict, block: int, layout: str) -> None:
     print(f"{layout}: {result['sent']} limb states per path at {result['rate_hz']:.0f} Hz, alternating blocks of "
           f"{block}; load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    stats = {}
-    for path in ("relay", "controller"):
-        rtt = result["rtt_us"][path]
-        stats[path] = (_percentile(rtt, 50), _percentile(rtt, 99), len(rtt) / result["sent"])
-        print(f"{path:10s} round trip p50 {stats[path][0]:6.0f} us  p99 {stats[path][1]:6.0f} us  "
-              f"answered {100 * stats[path][2]:.2f} %")
-    (r50, r99, _), (c50, c99, _) = stats["relay"], stats["controller"]
+    (r50, r99), (c50, c99) = _path_stats(result, ("relay", "controller"))
     target = "p99 <= 1.2 x the in-process relay's" if layout == "composed" else "p99 < +500 us"
     print(f"added by the controller: p50 {c50 - r50:+.0f} us, p99 {c99 - r99:+.0f} us "
           f"(target: {target}, answered >= 99.9 %)")
