@@ -14,43 +14,23 @@ import struct
 
 from .cdr import ENCAPSULATION_SIZE, encode_message, message_layout, parse_schema
 
-_HEADER = """================================================================================
-MSG: std_msgs/Header
-builtin_interfaces/Time stamp
-string frame_id
-"""
+
+def _section(type_name: str, fields: str) -> str:
+    """One `MSG:` section of rosbag2's ros2msg schema text."""
+    return "=" * 80 + f"\nMSG: {type_name}\n{fields}"
+
+
+_HEADER = _section("std_msgs/Header", "builtin_interfaces/Time stamp\nstring frame_id\n")
+_XYZ = "float64 x\nfloat64 y\nfloat64 z\n"
 POSE_STAMPED = "geometry_msgs/msg/PoseStamped"
-POSE_STAMPED_SCHEMA = """std_msgs/Header header
-geometry_msgs/Pose pose
-""" + _HEADER + """================================================================================
-MSG: geometry_msgs/Pose
-Point position
-Quaternion orientation
-================================================================================
-MSG: geometry_msgs/Point
-float64 x
-float64 y
-float64 z
-================================================================================
-MSG: geometry_msgs/Quaternion
-float64 x
-float64 y
-float64 z
-float64 w
-"""
+POSE_STAMPED_SCHEMA = ("std_msgs/Header header\ngeometry_msgs/Pose pose\n" + _HEADER
+                       + _section("geometry_msgs/Pose", "Point position\nQuaternion orientation\n")
+                       + _section("geometry_msgs/Point", _XYZ)
+                       + _section("geometry_msgs/Quaternion", _XYZ + "float64 w\n"))
 WRENCH_STAMPED = "geometry_msgs/msg/WrenchStamped"
-WRENCH_STAMPED_SCHEMA = """std_msgs/Header header
-geometry_msgs/Wrench wrench
-""" + _HEADER + """================================================================================
-MSG: geometry_msgs/Wrench
-Vector3 force
-Vector3 torque
-================================================================================
-MSG: geometry_msgs/Vector3
-float64 x
-float64 y
-float64 z
-"""
+WRENCH_STAMPED_SCHEMA = ("std_msgs/Header header\ngeometry_msgs/Wrench wrench\n" + _HEADER
+                         + _section("geometry_msgs/Wrench", "Vector3 force\nVector3 torque\n")
+                         + _section("geometry_msgs/Vector3", _XYZ))
 
 
 class _StampedEncoder:
