@@ -40,7 +40,7 @@ class PoseWrenchEstimator:
         """(pose, wrench); raises KinematicsError when no assembly has these lengths."""
         # Sugar & Kumar 2002, eq 1–5 (pose) and eq 41 (W_ext = -B F at rest)
         pose = self._fk.solve(lengths[0], lengths[1], lengths[2])
-        B = self._fk.transmission_rows(*pose)
+        (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = self._fk.transmission_rows(*pose)
         f0, f1, f2 = forces
-        wrench = tuple(-(row[0] * f0 + row[1] * f1 + row[2] * f2) for row in B)
-        return pose, wrench  # type: ignore[return-value]
+        return pose, (-(b00 * f0 + b01 * f1 + b02 * f2), -(b10 * f0 + b11 * f1 + b12 * f2),
+                      -(b20 * f0 + b21 * f1 + b22 * f2))

@@ -1,5 +1,6 @@
 """The 1 kHz forward kinematics (ForwardKinematics.solve, written out with the geometry's constants) gives
-the same floats as the general closed form and as forward_kinematics, and the same refusals, on any lengths."""
+the same floats as the general closed form and as forward_kinematics, and the same refusals, on any lengths;
+the wrench estimator's plain-float pose and wrench against the numpy formulation."""
 import math
 
 import numpy as np
@@ -47,3 +48,22 @@ def test_fast_solve_refuses_bad_lengths_with_the_limb_named():
         fk.solve(0.5, 0.0, 0.5)
     with pytest.raises(KinematicsError, match="limb 1 length"):
         fk.solve(math.nan, 0.5, 0.5)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0)),
+       st.tuples(st.floats(-500.0, 500.0), st.floats(-500.0, 500.0), st.floats(-500.0, 500.0)))
+def test_estimator_pose_and_wrench_are_the_numpy_formulation(dpose, forces):
+    """PoseWrenchEstimator.estimate (plain floats) against X = forward_kinematics(l), W = -B(X) F (eq 41)."""
+    from compliant_arm_control.kinematics import inverse_kinematics
+    from compliant_arm_control.pose_wrench import PoseWrenchEstimator
+    from compliant_arm_control.transmission import force_transmission_matrix
+
+    config = ArmConfig.default()
+    pose = config.geometry.home_pose + np.multiply(dpose, [0.03, 0.03, 0.2])
+    lengths = inverse_kinematics(config.geometry, pose)
+    estimated_pose, wrench = PoseWrenchEstimator(config).estimate(tuple(lengths), forces)
+    reference = forward_kinematics(config.geometry, lengths)
+    np.testing.assert_allclose(estimated_pose, reference, rtol=1e-12, atol=1e-15)
+    expected = -force_transmission_matrix(config.geometry, reference) @ np.asarray(forces)
+    np.testing.assert_allclose(wrench, expected, rtol=1e-12, atol=1e-12 * max(1.0, float(np.max(np.abs(forces)))))
