@@ -1,5 +1,6 @@
-"""Command-line plumbing of the offline tools: a usage error is one line on stderr and exit code 2, numbers
-are checked where they are parsed (finite, in range), output folders are checked before any work."""
+"""Command-line plumbing of the offline tools (identify, stack_stiffness): the suite's parser
+(compliant_arm_control.command_line: a usage error is one line on stderr, `PROG: error: MESSAGE`, exit
+code 2), numbers checked where they are parsed (finite, in range), output folders checked before any work."""
 from __future__ import annotations
 
 import argparse
@@ -9,16 +10,13 @@ import sys
 import tempfile
 from collections.abc import Callable, Sequence
 from pathlib import Path
-from typing import NoReturn
 
-EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, 2
+from compliant_arm_control.command_line import USAGE_ERROR, OneLineParser, error_line, exit_status, fail
 
+__all__ = ["EXIT_INTERNAL", "EXIT_OK", "EXIT_USAGE", "OneLineParser", "integer", "number", "one_line",
+           "output_directory", "run_tool"]
 
-class OneLineParser(argparse.ArgumentParser):
-    """argparse whose errors are one line (`prog: error: …`, exit 2) instead of the usage block."""
-
-    def error(self, message: str) -> NoReturn:
-        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+EXIT_OK, EXIT_INTERNAL, EXIT_USAGE = 0, 1, USAGE_ERROR
 
 
 def one_line(message: object) -> str:
@@ -33,17 +31,16 @@ def run_tool(prog: str, parser: argparse.ArgumentParser, argv: Sequence[str] | N
     """Parse `argv` and return run(args): --help exits 0, a usage error or an `expected` error is one line
     on stderr and exit 2, any other exception (a bug) one line and exit 1, never a traceback."""
     try:
-        args = parser.parse_args(argv)
-    except SystemExit as exc:  # --help (0) or a usage error (2, already said on one line)
-        return exc.code if isinstance(exc.code, int) else EXIT_USAGE
+        args = parser.parse_args(argv)  # ROS arguments (a launch file's) are split off and not used
+    except SystemExit as stop:  # --help (0) or a usage error (2, already said on one line)
+        return exit_status(stop)
     try:
         return run(args)
     except expected as exc:
-        print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
-        return EXIT_USAGE
+        return fail(prog, one_line(exc))
     except Exception as exc:  # noqa: BLE001 - a bug must still be one line, not a traceback
-        print(f"{prog}: internal error: {type(exc).__name__}: {one_line(exc)} (please report it with "
-              f"{report_with})", file=sys.stderr)
+        print(error_line(prog, f"internal error: {type(exc).__name__}: {one_line(exc)} (please report it "
+                               f"with {report_with})"), file=sys.stderr)
         return EXIT_INTERNAL
 
 

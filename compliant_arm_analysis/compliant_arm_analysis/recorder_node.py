@@ -33,7 +33,7 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from compliant_arm_control.cdr import CdrError, header_stamp_ns, parse_schema, starts_with_header
-from compliant_arm_control.ros.node_cli import OneLineArgumentParser, finite_number, split_ros_args
+from compliant_arm_control.command_line import OneLineParser, finite_number
 from compliant_arm_control.ros.polled_subscription import PolledSubscription
 from compliant_arm_control.ros.spin import spin_node
 
@@ -55,7 +55,7 @@ VIRTUAL_FILE_SYSTEMS = (Path("/proc"), Path("/sys"))
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
     """The recorder's options, validated: a usage error is one line on stderr and exit 2."""
-    parser = OneLineArgumentParser(prog="recorder", description=__doc__.split("\n\n")[0])
+    parser = OneLineParser(prog="recorder", description=__doc__.split("\n\n")[0])
     parser.add_argument("topics_positional", nargs="*", metavar="TOPIC", help="topics to record")
     parser.add_argument("--topics", nargs="+", default=[], metavar="TOPIC", help="topics to record")
     parser.add_argument("-a", "--all", action="store_true", help="record every topic discovered")
@@ -237,10 +237,9 @@ class RecorderNode(Node):
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the `recorder` executable: record until SIGINT/SIGTERM (exit 0), 2 on bad usage."""
-    own, ros = split_ros_args(list(sys.argv[1:] if argv is None else argv))
-    args = parse_args(own)
+    args = parse_args(list(sys.argv[1:] if argv is None else argv))
     # only the ROS arguments to rcl: it would read a TOPIC like x:=y as a (deprecated) remap rule
-    return spin_node(lambda: RecorderNode(args), ["recorder", *ros], "recorder")
+    return spin_node(lambda: RecorderNode(args), ["recorder", *args.ros_args], "recorder")
 
 
 def _print_summary(writer: Ros2BagWriter) -> None:

@@ -143,7 +143,7 @@ def test_bad_arguments_are_one_line_and_exit_two(timed_bag, args, says):
     assert result.returncode == 2
     assert result.stdout == ""
     lines = result.stderr.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("player: ") and says in lines[0], result.stderr
+    assert len(lines) == 1 and lines[0].startswith("player: error: ") and says in lines[0], result.stderr
 
 
 @settings(max_examples=200, deadline=None)
@@ -154,16 +154,15 @@ def test_hostile_command_lines_give_one_line_and_exit_two(argv):
     import contextlib
     import io
 
-    err = io.StringIO()
-    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
-        try:
-            code = player_cli.main(argv)
-        except SystemExit as exc:  # --help (or an abbreviation of it) prints the help and exits 0
-            assert exc.code == 0
-            return
+    err, out = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stderr(err), contextlib.redirect_stdout(out):
+        code = player_cli.main(argv)
+    if code == 0:  # --help (or an abbreviation of it) prints the help
+        assert out.getvalue().startswith("usage: player") and err.getvalue() == "", (argv, err.getvalue())
+        return
     assert code == 2  # the bag does not exist, so a command line that parses is refused too
     text = err.getvalue()
-    assert text.count("\n") == 1 and text.startswith("player: "), text
+    assert text.count("\n") == 1 and text.startswith("player: error: "), text
 
 
 def test_terminal_shows_a_status_line_and_space_toggles_pause(timed_bag, ros_domain):

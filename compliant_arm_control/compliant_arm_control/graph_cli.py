@@ -1,6 +1,6 @@
-"""What the `topic` and `node` commands share: one-line usage errors, a hidden node that has looked
-at the graph for a moment (ros2cli's direct node without a daemon: `--spin-time`), and Ctrl-C or
-SIGTERM ending the command with exit code 0.
+"""What the `topic` and `node` commands share: one-line usage errors (the suite's parser of
+compliant_arm_control.command_line), a hidden node that has looked at the graph for a moment (ros2cli's
+direct node without a daemon: `--spin-time`), and Ctrl-C or SIGTERM ending the command with exit code 0.
 """
 from __future__ import annotations
 
@@ -13,17 +13,10 @@ from collections.abc import Callable, Sequence
 from contextlib import contextmanager
 from typing import Any
 
+from .command_line import UsageError, exit_status, fail
+
 DEFAULT_SPIN_TIME = 1.0  # s of discovery before answering (ros2cli: 0.5 s; a loaded machine needs more)
 NODE_NAME_PREFIX = "_ros2cli"  # a leading underscore hides the node from `node list`, as ros2cli's
-
-
-class UsageError(Exception):
-    """A bad command line or an unknown name: one line on stderr, exit 2."""
-
-
-class OneLineParser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:
-        raise UsageError(message)
 
 
 def add_spin_time(parser: argparse.ArgumentParser) -> None:
@@ -33,25 +26,19 @@ def add_spin_time(parser: argparse.ArgumentParser) -> None:
 
 def run_command(prog: str, parser: argparse.ArgumentParser, argv: Sequence[str] | None,
                 body: Callable[[Any, argparse.Namespace], int]) -> int:
-    """Parse, start rclpy with a hidden node, run body(node, args); errors as one line, exit 2."""
-    argv = list(sys.argv[1:] if argv is None else argv)
-    own = argv[:argv.index("--ros-args")] if "--ros-args" in argv else argv
+    """Parse, start rclpy with a hidden node (given the ROS arguments), run body(node, args); a usage
+    error or a UsageError of the body is one line, exit 2; Ctrl-C exit 0."""
     try:
-        args = parser.parse_args(own)
-    except UsageError as exc:
-        return _fail(prog, str(exc))
+        args = parser.parse_args(sys.argv[1:] if argv is None else list(argv))
+    except SystemExit as stop:  # --help (0) or a usage error (2, already said on one line)
+        return exit_status(stop)
     try:
-        with graph_node(prog, argv[len(own):]) as node:
+        with graph_node(prog, args.ros_args) as node:
             return body(node, args)
     except UsageError as exc:
-        return _fail(prog, str(exc))
+        return fail(prog, exc)
     except KeyboardInterrupt:
         return 0
-
-
-def _fail(prog: str, message: str) -> int:
-    print(f"{prog}: " + message.replace("\n", "\\n"), file=sys.stderr)
-    return 2
 
 
 @contextmanager

@@ -11,7 +11,8 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from .graph_cli import OneLineParser, UsageError, add_spin_time, is_hidden, run_command, spin_for, wait_for
+from .command_line import OneLineParser, UsageError
+from .graph_cli import add_spin_time, is_hidden, run_command, spin_for, wait_for
 
 
 def build_parser() -> OneLineParser:

@@ -15,7 +15,7 @@ import sys
 
 import yaml
 
-from .ros.node_cli import OneLineArgumentParser, finite_number
+from .command_line import OneLineParser, UsageError, fail, finite_number
 
 PARAMETER_TYPE_NAMES = {
     1: "bool", 2: "integer", 3: "double", 4: "string", 5: "byte array",
@@ -25,8 +25,7 @@ DOUBLE, DOUBLE_ARRAY = 3, 8
 NEGATIVE_NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-\.?(inf|infinity|nan)$", re.IGNORECASE)
 
 
-class ParamError(Exception):
-    """A usage problem: printed as one line, exit 2."""
+ParamError = UsageError  # a usage problem (no such node or parameter, a bad VALUE): one line, exit 2
 
 
 def _as_double(value):
@@ -57,8 +56,8 @@ def parse_value(text: str, declared_type: int | None):
     return value
 
 
-def _build_parser() -> OneLineArgumentParser:
-    parser = OneLineArgumentParser(prog="param", description=__doc__.split("\n\n")[0])
+def _build_parser() -> OneLineParser:
+    parser = OneLineParser(prog="param", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
     for name, extra in (("list", ()), ("get", ("name",)), ("set", ("name", "value"))):
         p = sub.add_parser(name)
@@ -144,7 +143,7 @@ def run(args) -> int:
     import rclpy
     from rclpy.parameter_client import AsyncParameterClient
 
-    rclpy.init()
+    rclpy.init(args=["param", *args.ros_args])
     node = rclpy.create_node("param_cli", start_parameter_services=False)
     try:
         client = AsyncParameterClient(node, args.node)
@@ -153,9 +152,7 @@ def run(args) -> int:
         session = _Session(rclpy, node, client, args)
         return {"list": _list, "get": _get, "set": _set}[args.command](session)
     except ParamError as exc:
-        print(f"param: {args.node}: {exc}" if not str(exc).startswith("node ") else f"param: {exc}",
-              file=sys.stderr)
-        return 2
+        return fail("param", exc if str(exc).startswith("node ") else f"{args.node}: {exc}")
     finally:
         node.destroy_node()
         rclpy.try_shutdown()
@@ -166,7 +163,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return run(args)
     except KeyboardInterrupt:
-        return 130
+        return 0  # Ctrl-C ends the command cleanly, as every executable of the suite
 
 
 if __name__ == "__main__":

@@ -21,7 +21,8 @@ import threading
 from collections.abc import Sequence
 from typing import Any
 
-from .graph_cli import OneLineParser, UsageError, add_spin_time, is_hidden, run_command, spin_for, wait_for
+from .command_line import OneLineParser, UsageError
+from .graph_cli import add_spin_time, is_hidden, run_command, spin_for, wait_for
 from .message_yaml import (
     DEFAULT_TRUNCATE_LENGTH,
     RateMeter,

@@ -119,3 +119,4 @@ def test_unknown_names_are_one_line_and_exit_two(suite, args, says):
     assert result.returncode == 2, result
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and says in lines[0], result.stderr
+    assert lines[0].startswith(f"{args[0]}") and ": error: " in lines[0], lines[0]  # `topic echo: error: …`

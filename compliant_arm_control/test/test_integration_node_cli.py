@@ -67,7 +67,8 @@ def test_a_node_refuses_arguments_that_are_not_ros_arguments():
     cases = [(node, arg) for node in NODES for arg in ("--bogus", "extra")]
     cases += [("limb_driver", "--ros-args", "-p", "rate:=500.0", "--", "stray")]
     for case, done in zip(cases, run_all(cases), strict=True):
-        assert_one_line_error(done, case[0], "unrecognised argument", repr(case[-1]))
+        assert_one_line_error(done, f"{case[0]}: error: unrecognised argument {case[-1]!r}: a node takes only ROS "
+                                    "arguments")
 
 
 @pytest.mark.parametrize("override, words", [
@@ -142,7 +143,7 @@ def test_recorder_refuses_outputs_it_cannot_write(tmp_path):
     ]
     results = run_all([("recorder", *args) for args, _ in cases])
     for (_args, words), done in zip(cases, results, strict=True):
-        assert_one_line_error(done, "recorder", words)
+        assert_one_line_error(done, "recorder: error: ", words)
         assert "split_duration_s" not in done.stderr
 
 

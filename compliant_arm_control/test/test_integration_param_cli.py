@@ -78,11 +78,12 @@ def test_what_does_not_exist_is_one_line_exit_2(param):
     with ThreadPoolExecutor(3) as pool:
         results = list(pool.map(lambda c: param(*c), cases))
     get_missing, set_missing, bad_yaml, bad_kind, no_node, bad_timeout, bad_command = results
-    _one_line(get_missing, 2, "has no parameter 'no_such'", "window_s", "min_motion")
-    line = _one_line(set_missing, 2, "not declared", "it declares:")
+    _one_line(get_missing, 2, "param: error: /stiffness_estimator: has no parameter 'no_such'", "window_s",
+              "min_motion")
+    line = _one_line(set_missing, 2, "param: error: ", "not declared", "it declares:")
     assert "window_s" in line and "arm.stroke" in line
-    _one_line(bad_yaml, 2, "not valid YAML")
-    _one_line(bad_kind, 2, "not a parameter value")
-    _one_line(no_node, 2, "node /nobody not found")
-    _one_line(bad_timeout, 2, "--timeout")
-    _one_line(bad_command, 2, "frobnicate")
+    _one_line(bad_yaml, 2, "param: error: ", "not valid YAML")
+    _one_line(bad_kind, 2, "param: error: ", "not a parameter value")
+    assert _one_line(no_node, 2).startswith("param: error: node /nobody not found")
+    _one_line(bad_timeout, 2, "param: error: argument --timeout: 'nan' is not a finite number")
+    _one_line(bad_command, 2, "param: error: argument command: invalid choice: 'frobnicate'")

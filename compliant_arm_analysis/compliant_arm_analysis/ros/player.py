@@ -27,7 +27,7 @@ import threading
 from collections.abc import Sequence
 from typing import Any
 
-from compliant_arm_control.ros.node_cli import finite_number, split_ros_args
+from compliant_arm_control.command_line import OneLineParser, UsageError, exit_status, fail, finite_number
 
 from ..playback_schedule import check_regex, parse_remaps, playback_window, until_timestamp_ns
 from ..player_source import BagSource
@@ -37,18 +37,9 @@ NODE_NAME = "rosbag2_player"  # rosbag2's player node name
 PROGRESS_PERIOD_S = 0.1  # the terminal's status line
 
 
-class UsageError(Exception):
-    """A bad command line: one line on stderr, exit 2."""
-
-
-class _Parser(argparse.ArgumentParser):
-    def error(self, message: str) -> None:  # argparse prints usage over several lines; we print one
-        raise UsageError(message)
-
-
 def build_parser() -> argparse.ArgumentParser:
     positive, not_negative = finite_number(float, positive=True), finite_number(float, minimum=0.0)
-    p = _Parser(prog="player", description=__doc__.split("\n\n")[0])
+    p = OneLineParser(prog="player", description=__doc__.split("\n\n")[0])
     p.add_argument("bag_path", help="rosbag2 bag directory or .mcap file")
     p.add_argument("-s", "--storage", default="mcap", choices=("mcap",), help="storage plugin (mcap)")
     p.add_argument("--read-ahead-queue-size", type=int, default=1000, help="messages held ahead of playback")
@@ -78,6 +69,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def parse_args(argv: Sequence[str]) -> argparse.Namespace:
+    """The player's options, checked (a usage error exits 2 with one line), and its ROS arguments
+    (`ros_args`)."""
     args = build_parser().parse_args(list(argv))
     if args.read_ahead_queue_size < 1:
         raise UsageError(f"--read-ahead-queue-size {args.read_ahead_queue_size} must be at least 1")
@@ -97,9 +90,7 @@ def _ros_args(ros: Sequence[str], remaps: dict[str, str]) -> list[str]:
 
 
 def _setup(argv: list[str]) -> tuple[argparse.Namespace, BagSource]:
-    own, ros = split_ros_args(argv)
-    args = parse_args(own)
-    args.ros_args = ros
+    args = parse_args(argv)
     return args, BagSource(args.bag_path)
 
 
@@ -130,9 +121,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     try:
         args, source = _setup(argv)
+    except SystemExit as stop:  # --help (0) or a usage error (2, already said on one line)
+        return exit_status(stop)
     except (UsageError, ValueError) as exc:  # BagError is a ValueError
-        print("player: " + str(exc).replace("\n", "\\n"), file=sys.stderr)  # one line, whatever was typed
-        return 2
+        return fail("player", exc)
     import rclpy
     from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
     from rclpy.parameter import Parameter
