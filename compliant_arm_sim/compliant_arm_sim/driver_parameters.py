@@ -24,9 +24,15 @@ def default_environment(config: ArmConfig) -> EnvironmentSettings:
 
 
 def limb_driver_parameter_specs(config: ArmConfig) -> tuple[ParameterSpec, ...]:
-    """Specs of limb_driver's own parameters, defaults in SI (environment ones from EnvironmentSettings)."""
+    """Specs of limb_driver's own parameters, defaults in SI (environment ones from EnvironmentSettings),
+    group by group in the order `--help` lists them."""
     env = default_environment(config).to_parameters()
-    sensors = SensorSettings()
+    return (*_simulation_specs(), *_environment_mode_spec(env), *_clamp_specs(env), *_contact_specs(env),
+            *_operator_specs(env), *_base_error_specs(env), *_sensor_specs(SensorSettings()))
+
+
+def _simulation_specs() -> tuple[ParameterSpec, ...]:
+    """The simulation loop and its outputs (all start-up only)."""
     return (
         ParameterSpec("rate", "double", 1000.0,
                       "Simulation step and limb_states rate (sample period of the encoders).",
@@ -42,12 +48,30 @@ def limb_driver_parameter_specs(config: ArmConfig) -> tuple[ParameterSpec, ...]:
                       "After a stall, at most this many steps are run back to back; longer stalls are skipped "
                       "and counted as overruns.", min_value=1, max_value=1000, read_only=True),
         ParameterSpec("frame_id", "string", "arm_base", "Frame of sim/ee_pose.", read_only=True),
+    )
+
+
+def _environment_mode_spec(env: dict) -> tuple[ParameterSpec, ...]:
+    """What the end effector touches."""
+    return (
         ParameterSpec("environment.mode", "string", env["environment.mode"],
                       "What the end effector touches; changeable at run time.", choices=ENVIRONMENT_MODES),
+    )
+
+
+def _clamp_specs(env: dict) -> tuple[ParameterSpec, ...]:
+    """clamped mode."""
+    return (
         ParameterSpec("clamp.use_current_pose", "bool", env["clamp.use_current_pose"],
                       "clamped mode: clamp the end effector where it is when the mode starts (else at clamp.pose)."),
         ParameterSpec("clamp.pose", "double_array", env["clamp.pose"],
                       "clamped mode: clamp pose when clamp.use_current_pose is false.", units=_AXES, length=3),
+    )
+
+
+def _contact_specs(env: dict) -> tuple[ParameterSpec, ...]:
+    """contact mode: a wall with contact points."""
+    return (
         ParameterSpec("contact.wall_point", "double_array", env["contact.wall_point"],
                       "contact mode: a point of the wall in arm_base.", units="m", length=2),
         ParameterSpec("contact.wall_normal", "double_array", env["contact.wall_normal"],
@@ -60,6 +84,12 @@ def limb_driver_parameter_specs(config: ArmConfig) -> tuple[ParameterSpec, ...]:
         ParameterSpec("contact.damping", "double", env["contact.damping"],
                       "contact mode: wall damping per contact point (pushes only).", units="N s/m",
                       min_value=0.0, max_value=1.0e6),
+    )
+
+
+def _operator_specs(env: dict) -> tuple[ParameterSpec, ...]:
+    """operator mode: a hand moving the end effector."""
+    return (
         ParameterSpec("operator.center", "double_array", env["operator.center"],
                       "operator mode: centre of the motion. Default: arm.home_pose.", units=_AXES, length=3),
         ParameterSpec("operator.amplitude", "double_array", env["operator.amplitude"],
@@ -80,6 +110,12 @@ def limb_driver_parameter_specs(config: ArmConfig) -> tuple[ParameterSpec, ...]:
                       min_value=0.0, max_value=60.0),
         ParameterSpec("operator.rigid", "bool", env["operator.rigid"],
                       "operator mode: the pose follows the trajectory exactly (infinitely stiff grip)."),
+    )
+
+
+def _base_error_specs(env: dict) -> tuple[ParameterSpec, ...]:
+    """base_error mode: the mobile base off where it should be."""
+    return (
         ParameterSpec("base_error.pose", "double_array", env["base_error.pose"],
                       "base_error mode: pose error of the mobile base (its frame relative to where it should be).",
                       units=_AXES, length=3),
@@ -99,6 +135,12 @@ def limb_driver_parameter_specs(config: ArmConfig) -> tuple[ParameterSpec, ...]:
         ParameterSpec("base_error.frequency", "double_array", env["base_error.frequency"],
                       "base_error mode: frequency of that motion per axis.", units="Hz", length=3,
                       min_value=0.0, max_value=50.0),
+    )
+
+
+def _sensor_specs(sensors: SensorSettings) -> tuple[ParameterSpec, ...]:
+    """The encoders (start-up only)."""
+    return (
         ParameterSpec("sensor.noise_length", "double", sensors.noise_length,
                       "Standard deviation of the limb-length encoder noise (before quantisation).", units="m",
                       min_value=0.0, max_value=0.01, read_only=True),
