@@ -106,6 +106,24 @@ class TestNode:
     def wait_for(self, predicate, timeout: float) -> bool:
         return suite_processes.wait_until(predicate, timeout)
 
+    def parameter_clients(self, *names: str, timeout: float = 10.0) -> dict:
+        """Name -> AsyncParameterClient of each node, its services found (asserted) within `timeout` s."""
+        from rclpy.parameter_client import AsyncParameterClient
+
+        clients = {name: AsyncParameterClient(self.node, name) for name in names}
+        for name, client in clients.items():
+            assert client.wait_for_services(timeout_sec=timeout), f"{name} offers no parameter services"
+        return clients
+
+    def set_parameter(self, client, name: str, value) -> None:
+        """Set one parameter through `client`; asserted answered within 10 s and accepted."""
+        from rclpy.parameter import Parameter
+
+        future = client.set_parameters([Parameter(name, value=value)])
+        assert self.wait_for(future.done, 10.0), f"no answer to setting {name}"
+        result = future.result().results[0]
+        assert result.successful, f"{name} refused: {result.reason}"
+
     def close(self):
         self.executor.shutdown(timeout_sec=1.0)
         self.node.destroy_node()
@@ -121,3 +139,21 @@ def ros_node(ros_domain, request):
     test_node = TestNode(ros_domain, "test_" + request.node.name.split("[")[0][:40])
     yield test_node
     test_node.close()
+
+
+LIVE_ESTIMATE_NODES = ("limb_driver", "wrench_estimator", "stiffness_controller", "stiffness_estimator")
+
+
+@pytest.fixture
+def live_estimate_arm(launch):
+    """The simulated arm with the live estimator, four processes with their parameter files, as the
+    tests of the live estimate run it -> the SuiteProcesses. It measures the stiffness the loop
+    achieves, so the 1 kHz loop runs real-time, one core each (suite_processes.measured_loop_scheduling):
+    at normal priority a 2-core machine busy with these four nodes and the test delayed the answers
+    enough to bias K by up to 16 %. Asserted, not assumed."""
+    processes = [launch(name, param_files=suite_processes.node_config_files(name),
+                        scheduling=suite_processes.measured_loop_scheduling(name))
+                 for name in LIVE_ESTIMATE_NODES]
+    suite_processes.assert_real_time([p for p in processes if p.name in ("limb_driver", "stiffness_controller")],
+                                     "the live estimate of the stiffness the 1 kHz loop achieves")
+    return processes

@@ -13,7 +13,7 @@ import subprocess
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -47,6 +47,15 @@ _SHARED_ARM_KEY = ("compliant_arm_control", "arm.yaml")
 def _config_file(package: str, file_name: str) -> Path:
     """A parameter file of the source tree (what the installed share/PACKAGE/config holds)."""
     return ROOT / package / "config" / file_name
+
+
+def node_config_files(executable: str, layout: Callable[[], Sequence] | None = None) -> list[Path]:
+    """The parameter files of `executable` in the suite's layout (`layout()`: suite_layout's
+    simulated_arm_nodes unless given) after the shared arm.yaml, which ProcessGroup.start adds itself."""
+    if layout is None:
+        from compliant_arm_control.suite_layout import simulated_arm_nodes as layout
+    spec = next(s for s in layout() if s.executable == executable)
+    return [_config_file(package, name) for package, name in spec.config_files if (package, name) != _SHARED_ARM_KEY]
 
 
 def executable_path(name: str) -> Path:
@@ -131,6 +140,15 @@ def measured_loop_scheduling(executable: str) -> Scheduling:
     for the rest of the second: two of them on one core can)."""
     core = LOOP_CORES.get(executable) if (os.cpu_count() or 1) > 1 else None
     return Scheduling(realtime_priority=suite_scheduling(executable).realtime_priority, cpu=core)
+
+
+def assert_real_time(processes, why: str) -> None:
+    """Each of `processes` (SuiteProcess) runs at SCHED_FIFO, as a test that measures the loop needs;
+    else fail saying which did not and `why` it matters (a machine-dependent condition is asserted)."""
+    for process in processes:
+        got = scheduling_of(process.popen.pid)
+        assert got.startswith("SCHED_FIFO"), (
+            f"{process.name} runs at {got}: {why} needs it at SCHED_FIFO, which needs root or CAP_SYS_NICE")
 
 
 def scheduling_of(pid: int) -> str:

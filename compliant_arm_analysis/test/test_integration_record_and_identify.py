@@ -18,8 +18,7 @@ import numpy as np
 import suite_processes
 from compliant_arm_analysis.identification import relative_error
 from compliant_arm_analysis.paper_table1 import TABLE1
-from compliant_arm_control.suite_layout import simulated_arm_nodes
-from suite_processes import ROOT
+from suite_processes import node_config_files
 
 EXPERIMENTS = (TABLE1[0], TABLE1[2])  # two different K, one after the other in one bag
 # Entry-wise |K_hat - K| / sqrt(K_ii K_jj), as `make demo` and `make bags` demand of the same chain.
@@ -35,12 +34,6 @@ SETTLE_S = 3.0
 # with a publisher in this two-node suite (the default list also names the estimators' topics).
 TOPICS = ("limb_states", "actuator_setpoints", "controller_status", "/parameter_events", "/diagnostics")
 MIN_SAMPLES = 5000  # per segment: 1 kHz over MOTION_S less ramp and identify's settle time
-
-
-def _files(executable: str):
-    """The node's own parameter files (the launch fixture adds the shared arm.yaml first)."""
-    spec = next(s for s in simulated_arm_nodes() if s.executable == executable)
-    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
 
 
 class StatusWatch:
@@ -65,26 +58,13 @@ class StatusWatch:
                 and list(last.applied_stiffness) == list(k.ravel()))
 
 
-def _set(ros_node, client, name, value) -> None:
-    from rclpy.parameter import Parameter
-
-    future = client.set_parameters([Parameter(name, value=value)])
-    assert ros_node.wait_for(future.done, 10.0), f"no answer to setting {name}"
-    result = future.result().results[0]
-    assert result.successful, f"{name} refused: {result.reason}"
-
-
 def _start_loop(launch):
     """limb_driver and stiffness_controller real-time, one core each, as the live-estimate test runs
     them: at normal priority a 2-core machine busy with other work delays the loop's answers enough to
     bias the identified K by more than 3 %. Asserted, not assumed."""
-    loop = [launch(name, param_files=_files(name), scheduling=suite_processes.measured_loop_scheduling(name))
+    loop = [launch(name, param_files=node_config_files(name), scheduling=suite_processes.measured_loop_scheduling(name))
             for name in ("limb_driver", "stiffness_controller")]
-    for p in loop:
-        got = suite_processes.scheduling_of(p.popen.pid)
-        assert got.startswith("SCHED_FIFO"), (
-            f"{p.name} runs at {got}: identifying K within 3 % needs the 1 kHz loop at SCHED_FIFO, which "
-            "needs root or CAP_SYS_NICE")
+    suite_processes.assert_real_time(loop, "identifying K within 3 % of the 1 kHz loop")
     return loop
 
 
@@ -140,22 +120,18 @@ def _loop_holds(bag) -> list[str]:
 
 
 def test_recorded_live_suite_identifies_the_commanded_stiffness(launch, ros_node, tmp_path):
-    from rclpy.parameter_client import AsyncParameterClient
-
     started = time.monotonic()
     loop = _start_loop(launch)
     status = StatusWatch(ros_node.node)
-    clients = {name: AsyncParameterClient(ros_node.node, name) for name in ("limb_driver", "stiffness_controller")}
-    for client in clients.values():
-        assert client.wait_for_services(timeout_sec=20.0)
+    clients = ros_node.parameter_clients("limb_driver", "stiffness_controller", timeout=20.0)
     assert ros_node.wait_for(lambda: len(status.messages) > 10, 20.0), "no controller_status"
-    _set(ros_node, clients["limb_driver"], "environment.mode", "operator")
+    ros_node.set_parameter(clients["limb_driver"], "environment.mode", "operator")
 
     bag = tmp_path / "chain_bag"
     recorder = None
     for experiment in EXPERIMENTS:
         k = experiment.desired
-        _set(ros_node, clients["stiffness_controller"], "cartesian_stiffness", [float(v) for v in k.ravel()])
+        ros_node.set_parameter(clients["stiffness_controller"], "cartesian_stiffness", [float(v) for v in k.ravel()])
         assert ros_node.wait_for(lambda k=k: status.applied(k), 5.0 + RAMP_S), (
             f"experiment {experiment.number}'s K never fully applied; last status: {status.messages[-1]}")
         if recorder is None:  # from the first K on, so the bag holds exactly the two commanded K

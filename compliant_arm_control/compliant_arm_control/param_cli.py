@@ -152,7 +152,8 @@ def run(args) -> int:
         session = _Session(rclpy, node, client, args)
         return {"list": _list, "get": _get, "set": _set}[args.command](session)
     except ParamError as exc:
-        return fail("param", exc if str(exc).startswith("node ") else f"{args.node}: {exc}")
+        said = str(exc)  # name the node once: its own messages ("node X not found", "X has no …") do
+        return fail("param", said if said.startswith(("node ", f"{args.node} ")) else f"{args.node}: {said}")
     finally:
         node.destroy_node()
         rclpy.try_shutdown()

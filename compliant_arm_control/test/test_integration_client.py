@@ -11,18 +11,12 @@ import yaml
 from compliant_arm_analysis.paper_table1 import TABLE1
 from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.controller_core import default_parameters
-from compliant_arm_control.suite_layout import simulated_arm_nodes
-from suite_processes import ROOT, wait_until
+from suite_processes import ROOT, node_config_files, wait_until
 
 HOME = np.array([0.254, 0.508, 0.0])
 # softer than the motors-still K, which the controller's re-check refuses a few micrometres off home
 START_K = [0.8 * v for v in default_parameters(ArmConfig.default())["cartesian_stiffness"]]
 POSE_TOLERANCE = np.array([0.3e-3, 0.3e-3, 2e-3])
-
-
-def _files(executable: str):
-    spec = next(s for s in simulated_arm_nodes() if s.executable == executable)
-    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
 
 
 @pytest.fixture
@@ -36,7 +30,7 @@ def two_arms(launch, ros_domain, tmp_path, monkeypatch):
     processes = []
     for ns, extra in (("/arm_a", ["stiffness_estimator"]), ("/arm_b", [])):
         for name in ["limb_driver", "stiffness_controller", *extra]:
-            files = _files(name) + ([start_k] if name == "stiffness_controller" else [])
+            files = node_config_files(name) + ([start_k] if name == "stiffness_controller" else [])
             processes.append(launch(name, "--ros-args", "-r", f"__ns:={ns}", param_files=files))
     clients = [ArmClient("/arm_a", domain_id=ros_domain), ArmClient("arm_b", domain_id=ros_domain)]
     yield clients
@@ -108,7 +102,7 @@ def test_the_example_drives_the_live_suite(launch, ros_domain, tmp_path):
     import suite_processes
 
     for name in ("limb_driver", "stiffness_controller"):
-        launch(name, "--ros-args", "-r", "__ns:=/demo_arm", param_files=_files(name))
+        launch(name, "--ros-args", "-r", "__ns:=/demo_arm", param_files=node_config_files(name))
     run = subprocess.run([sys.executable, str(ROOT / "examples" / "drive_arm.py"), "--namespace", "/demo_arm"],
                          env=suite_processes.ros_environment(ros_domain), capture_output=True, text=True, timeout=120)
     print(run.stdout)

@@ -21,8 +21,7 @@ import numpy as np
 import pytest
 
 from compliant_arm_control.arm_config import ArmConfig
-from compliant_arm_control.suite_layout import simulated_arm_nodes
-from suite_processes import ROOT
+from suite_processes import node_config_files
 
 ARM = ArmConfig.default()  # = config/arm.yaml, which every process reads
 SIDE = 0.508  # the square arm: G1 = G2 = (a, 0), G3 = (0, 0); P1, P2 = c +- R(theta) (a/2, 0); P3 = P2
@@ -61,11 +60,6 @@ def transmission_by_hand(pose) -> np.ndarray:
     return np.array(columns).T
 
 
-def _files(executable: str):
-    spec = next(s for s in simulated_arm_nodes() if s.executable == executable)
-    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
-
-
 def _ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
@@ -82,9 +76,9 @@ class Controller:
         self.lock = threading.Lock()
         self.status: list = []
         ros_node.node.create_subscription(ControllerStatus, "controller_status", self._on_status, 200)
-        self.driver = launch("limb_driver", param_files=_files("limb_driver"), params={
+        self.driver = launch("limb_driver", param_files=node_config_files("limb_driver"), params={
             "environment.mode": "clamped", "clamp.use_current_pose": False, "clamp.pose": CLAMP_POSE})
-        self.process = launch("stiffness_controller", param_files=_files("stiffness_controller"))
+        self.process = launch("stiffness_controller", param_files=node_config_files("stiffness_controller"))
         self.params = AsyncParameterClient(ros_node.node, "stiffness_controller")
         assert self.params.wait_for_services(timeout_sec=20.0), self.process.output()[-2000:]
         assert ros_node.wait_for(lambda: self.latest() is not None and self.latest().cycles > 500, 40.0), (

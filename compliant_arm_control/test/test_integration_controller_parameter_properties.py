@@ -23,8 +23,7 @@ from hypothesis import strategies as st
 from hypothesis.stateful import RuleBasedStateMachine, invariant, rule, run_state_machine_as_test
 
 from compliant_arm_control.controller_parameters import CONTROL_MODES, STIFFNESS_CONTROLLER_PARAMETERS
-from compliant_arm_control.suite_layout import simulated_arm_nodes
-from suite_processes import ROOT
+from suite_processes import node_config_files
 
 SPECS = {s.name: s for s in STIFFNESS_CONTROLLER_PARAMETERS}
 HOME = [0.254, 0.508, 0.0]
@@ -33,11 +32,6 @@ NASTY = [math.nan, math.inf, -math.inf, 1e308, -1e308, 0.0, -0.0, -1.0, 1e-300, 
 POSES = [[0.0, 0.0, 0.0], [10.0, 10.0, 0.0], [0.254, 0.508, 3.0], [0.254, -0.508, 0.0], [0.508, 0.0, 0.0],
          [0.26, 0.51, 0.02], HOME]
 ANSWER_TIMEOUT = 10.0  # [s] for the parameter service to answer one request
-
-
-def _files(executable: str):
-    spec = next(s for s in simulated_arm_nodes() if s.executable == executable)
-    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
 
 
 def _edges(spec) -> list[float]:
@@ -96,8 +90,8 @@ class Arm:
         node = ros_node.node
         node.create_subscription(JointState, "actuator_setpoints", self._on_setpoint, 10, raw=True)
         node.create_subscription(ControllerStatus, "controller_status", self._on_status, 10)
-        self.driver = launch("limb_driver", param_files=_files("limb_driver"))
-        self.controller = launch("stiffness_controller", param_files=_files("stiffness_controller"))
+        self.driver = launch("limb_driver", param_files=node_config_files("limb_driver"))
+        self.controller = launch("stiffness_controller", param_files=node_config_files("stiffness_controller"))
         self.params = AsyncParameterClient(node, "stiffness_controller")
         assert self.params.wait_for_services(timeout_sec=20.0), self.controller.output()[-2000:]
         assert ros_node.wait_for(lambda: self.setpoints > 500, 40.0), "the loop is not running"

@@ -13,24 +13,15 @@ import threading
 import time
 
 import numpy as np
-import pytest
 
-import suite_processes
 from compliant_arm_analysis.paper_table1 import TABLE1
 from compliant_arm_control.estimate_spread import SPREAD_WINDOWS
-from compliant_arm_control.suite_layout import simulated_arm_nodes
-from suite_processes import ROOT
 
 K1 = TABLE1[0].desired
 WINDOW = 4.0  # [s] stiffness_estimator's default window_s
 JUDGED_WINDOWS = 6  # disjoint windows of estimates judged, after the history is full
 FADE_IN = 0.7  # [s] the operator's 0.5 s fade-in and some
 FACTOR = 2.0
-
-
-def _files(executable: str):
-    spec = next(s for s in simulated_arm_nodes() if s.executable == executable)
-    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
 
 
 class Estimates:
@@ -50,38 +41,17 @@ class Estimates:
             return [m for m in self.messages if m.valid and _ns(m.window_start) >= t_ns]
 
 
-def _set(ros_node, client, name, value) -> None:
-    from rclpy.parameter import Parameter
-
-    future = client.set_parameters([Parameter(name, value=value)])
-    assert ros_node.wait_for(future.done, 10.0)
-    result = future.result().results[0]
-    assert result.successful, result.reason
-
-
 def _ns(stamp) -> int:
     return stamp.sec * 1_000_000_000 + stamp.nanosec
 
 
-def test_published_stderr_is_within_a_factor_two_of_the_spread_of_published_estimates(launch, ros_node):
-    from rclpy.parameter_client import AsyncParameterClient
-
-    names = ("limb_driver", "wrench_estimator", "stiffness_controller", "stiffness_estimator")
-    processes = [launch(n, param_files=_files(n), scheduling=suite_processes.measured_loop_scheduling(n))
-                 for n in names]
-    for p in processes:
-        if p.name in ("limb_driver", "stiffness_controller"):
-            got = suite_processes.scheduling_of(p.popen.pid)
-            if not got.startswith("SCHED_FIFO"):
-                pytest.skip(f"the live estimate needs SCHED_FIFO for {p.name} (root or CAP_SYS_NICE), "
-                            f"which this machine did not grant: {got}")
+def test_published_stderr_is_within_a_factor_two_of_the_spread_of_published_estimates(live_estimate_arm, ros_node):
+    processes = live_estimate_arm
     estimates = Estimates(ros_node.node)
     assert ros_node.wait_for(lambda: bool(estimates.messages), 40.0), [(p.name, p.alive()) for p in processes]
-    clients = {n: AsyncParameterClient(ros_node.node, n) for n in ("stiffness_controller", "limb_driver")}
-    for client in clients.values():
-        assert client.wait_for_services(timeout_sec=10.0)
-    _set(ros_node, clients["stiffness_controller"], "cartesian_stiffness", [float(v) for v in K1.ravel()])
-    _set(ros_node, clients["limb_driver"], "environment.mode", "operator")
+    clients = ros_node.parameter_clients("stiffness_controller", "limb_driver")
+    ros_node.set_parameter(clients["stiffness_controller"], "cartesian_stiffness", [float(v) for v in K1.ravel()])
+    ros_node.set_parameter(clients["limb_driver"], "environment.mode", "operator")
     # the estimates' history of motion is still filling for SPREAD_WINDOWS windows: claims judged after it
     # (limb_states, hence the windows, are stamped with the wall clock)
     motion_from = time.time_ns() + int(FADE_IN * 1e9)

@@ -20,7 +20,7 @@ from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.kinematics import inverse_kinematics
 from compliant_arm_control.safety import DROP_REASONS
 from compliant_arm_control.suite_layout import arm_nodes
-from suite_processes import ROOT, wait_until
+from suite_processes import node_config_files, wait_until
 
 VALID_SAMPLES = 1000
 MALFORMED_PER_VALID = 3
@@ -28,11 +28,6 @@ NAMES = ["limb_1", "limb_2", "limb_3"]
 ARM = ArmConfig.default()  # = config/arm.yaml, which the nodes read
 HOME_LENGTHS = [float(v) for v in inverse_kinematics(ARM.geometry, ARM.geometry.home_pose)]
 SPRING, FREE_LENGTH = float(ARM.limbs.spring_stiffness[0]), [float(v) for v in ARM.limbs.free_length]
-
-
-def _files(executable: str):
-    spec = next(s for s in arm_nodes() if s.executable == executable)
-    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
 
 
 def _raw_stamp(raw: bytes) -> int:
@@ -135,9 +130,9 @@ def nodes(launch, ros_node):
 
     # A long input_timeout: a slow machine must not turn the test's pauses into stale-input restarts
     # (which reset the stamp order and would make the out-of-order samples valid).
-    controller = launch("stiffness_controller", param_files=_files("stiffness_controller"),
+    controller = launch("stiffness_controller", param_files=node_config_files("stiffness_controller", arm_nodes),
                         params={"input_timeout": 10.0})
-    estimator = launch("wrench_estimator", param_files=_files("wrench_estimator"))
+    estimator = launch("wrench_estimator", param_files=node_config_files("wrench_estimator", arm_nodes))
     node = ros_node.node
     answers = Answers(node)
     pub = node.create_publisher(JointState, "limb_states", QoSProfile(depth=100, reliability=ReliabilityPolicy.RELIABLE))

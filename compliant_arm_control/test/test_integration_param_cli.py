@@ -78,7 +78,7 @@ def test_what_does_not_exist_is_one_line_exit_2(param):
     with ThreadPoolExecutor(3) as pool:
         results = list(pool.map(lambda c: param(*c), cases))
     get_missing, set_missing, bad_yaml, bad_kind, no_node, bad_timeout, bad_command = results
-    _one_line(get_missing, 2, "param: error: /stiffness_estimator: has no parameter 'no_such'", "window_s",
+    _one_line(get_missing, 2, "param: error: /stiffness_estimator has no parameter 'no_such'", "window_s",
               "min_motion")
     line = _one_line(set_missing, 2, "param: error: ", "not declared", "it declares:")
     assert "window_s" in line and "arm.stroke" in line

@@ -23,19 +23,13 @@ import pytest
 import suite_processes
 from compliant_arm_analysis.paper_table1 import TABLE1
 from compliant_arm_control.arm_config import ArmConfig
-from compliant_arm_control.suite_layout import simulated_arm_nodes
-from suite_processes import ROOT
+from suite_processes import node_config_files
 
 K2 = [float(v) for v in TABLE1[1].desired.ravel()]  # Table 1 experiment 2, SI
 K3 = [float(v) for v in TABLE1[2].desired.ravel()]
 LIMBS = ArmConfig.default().limbs  # = config/arm.yaml, which every process reads
 # Clamped 3 mm / 3 mm / 0.01 rad off home: there the setpoints depend on K (eq 47) and are constant.
 CLAMP_POSE = [0.257, 0.505, 0.01]
-
-
-def _files(executable: str):
-    spec = next(s for s in simulated_arm_nodes() if s.executable == executable)
-    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
 
 
 def _stamp_ns(header) -> int:
@@ -104,7 +98,7 @@ class Suite:
     def start(self, name: str, scheduling: suite_processes.Scheduling | None = None, **params):
         """`scheduling`: as `ros2 run` starts a node unless given."""
         extra = {} if scheduling is None else {"scheduling": scheduling}
-        self.processes[name] = self.launch(name, param_files=_files(name), params=params or None, **extra)
+        self.processes[name] = self.launch(name, param_files=node_config_files(name), params=params or None, **extra)
         return self.processes[name]
 
     def stop(self, name: str) -> None:
@@ -274,10 +268,8 @@ def test_scale_k_by_at_most_x_holds_over_ros(launch, ros_node):
 
 
 def _assert_real_time(process, name: str) -> None:
-    """The scheduling this test needs: SCHED_FIFO (root or CAP_SYS_NICE), else skip saying so."""
-    got = suite_processes.scheduling_of(process.popen.pid)
-    if not got.startswith("SCHED_FIFO"):
-        pytest.skip(f"needs SCHED_FIFO for {name} (root or CAP_SYS_NICE), which this machine did not grant: {got}")
+    """The scheduling this test needs: SCHED_FIFO (root or CAP_SYS_NICE), asserted."""
+    suite_processes.assert_real_time([process], f"the loop as on a robot set up for it ({name})")
 
 
 def test_update_flood_is_answered_and_the_loop_never_stalls(launch, ros_node):

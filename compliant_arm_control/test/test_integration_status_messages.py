@@ -15,14 +15,11 @@ import time
 import numpy as np
 import pytest
 
-import suite_processes
 from compliant_arm_analysis.paper_table1 import TABLE1
 from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.kinematics import inverse_kinematics
 from compliant_arm_control.stiffness import joint_stiffness
-from compliant_arm_control.suite_layout import simulated_arm_nodes
 from compliant_arm_control.transmission import condition_number, force_transmission_matrix
-from suite_processes import ROOT
 
 K1 = TABLE1[0].desired
 ARM = ArmConfig.default()  # = config/arm.yaml, which every process reads
@@ -34,11 +31,6 @@ HOME = ARM.geometry.home_pose
 # jitter cost up to 16 %. The default (motors-still) K would be off by 400 %. The demo's bar: 3 %.
 ESTIMATE_TOLERANCE = 0.03
 ESTIMATES_OVER = 2.0  # [s] of consecutive estimates whose median is checked
-
-
-def _files(executable: str):
-    spec = next(s for s in simulated_arm_nodes() if s.executable == executable)
-    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
 
 
 def _scaled_error(estimate: np.ndarray, desired: np.ndarray) -> float:
@@ -69,49 +61,23 @@ class Messages:
             return next((m for m in reversed(getattr(self, which)) if predicate(m)), None)
 
 
-def _loop_scheduling(name: str):
-    """The live estimate measures the stiffness the loop achieves, so the 1 kHz loop runs real-time
-    (where permitted), one core each. At normal priority a 2-core machine busy with these four nodes and
-    this process delayed the answers enough to bias K by up to 16 %. Real-time on any core, 1 run in 4
-    stalled the input for 100 ms ("hold"): two real-time processes on one core can pass the kernel's
-    real-time share (95 % of each second) and are then stopped for the rest of it."""
-    return suite_processes.measured_loop_scheduling(name)
-
-
 @pytest.fixture
-def suite(launch, ros_node):
-    from rclpy.parameter_client import AsyncParameterClient
-
-    processes = [launch(name, param_files=_files(name), scheduling=_loop_scheduling(name))
-                 for name in ("limb_driver", "wrench_estimator", "stiffness_controller", "stiffness_estimator")]
-    for p in processes:
-        if p.name in ("limb_driver", "stiffness_controller"):
-            got = suite_processes.scheduling_of(p.popen.pid)
-            if not got.startswith("SCHED_FIFO"):
-                pytest.skip(f"the live estimate needs SCHED_FIFO for {p.name} (root or CAP_SYS_NICE), "
-                            f"which this machine did not grant: {got}")
+def suite(live_estimate_arm, ros_node):
+    """The live-estimate arm (conftest: the 1 kHz loop real-time, one core each; real-time on any core,
+    1 run in 4 stalled the input for 100 ms, "hold": two real-time processes on one core can pass the
+    kernel's real-time share, 95 % of each second, and are then stopped for the rest of it), up."""
+    processes = live_estimate_arm
     messages = Messages(ros_node.node)
     up = ros_node.wait_for(lambda: messages.last("status", lambda m: m.cycles > 500) is not None
                            and messages.last("estimates") is not None, 40.0)
     assert up, ", ".join(f"{p.name} alive={p.alive()}" for p in processes)
-    clients = {name: AsyncParameterClient(ros_node.node, name) for name in ("stiffness_controller", "limb_driver")}
-    for client in clients.values():
-        assert client.wait_for_services(timeout_sec=10.0)
+    clients = ros_node.parameter_clients("stiffness_controller", "limb_driver")
     yield ros_node, messages, clients, processes
-
-
-def _set(ros_node, client, name, value) -> None:
-    from rclpy.parameter import Parameter
-
-    future = client.set_parameters([Parameter(name, value=value)])
-    assert ros_node.wait_for(future.done, 10.0)
-    result = future.result().results[0]
-    assert result.successful, result.reason
 
 
 def test_status_and_estimate_messages_carry_the_controlled_stiffness(suite):
     ros_node, messages, clients, processes = suite
-    _set(ros_node, clients["stiffness_controller"], "cartesian_stiffness", [float(v) for v in K1.ravel()])
+    ros_node.set_parameter(clients["stiffness_controller"], "cartesian_stiffness", [float(v) for v in K1.ravel()])
     set_at = time.time_ns()
 
     # --- arm still at home: status describes K1 at home; the estimator refuses to estimate ---
@@ -153,7 +119,7 @@ def test_status_and_estimate_messages_carry_the_controlled_stiffness(suite):
     assert all(math.isnan(v) for v in still.stiffness)
 
     # --- the operator moves the arm: the estimate becomes K1, with standard errors ---
-    _set(ros_node, clients["limb_driver"], "environment.mode", "operator")
+    ros_node.set_parameter(clients["limb_driver"], "environment.mode", "operator")
     moving_from = time.time_ns() + 700_000_000  # after the operator's 0.5 s fade-in
 
     def moving_estimates(valid_only: bool = True):

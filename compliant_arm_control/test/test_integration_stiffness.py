@@ -18,8 +18,7 @@ import pytest
 
 import suite_processes
 from compliant_arm_analysis.paper_table1 import TABLE1
-from compliant_arm_control.suite_layout import simulated_arm_nodes
-from suite_processes import ROOT
+from suite_processes import node_config_files
 
 TOLERANCE = 0.03  # the paper's 3 %
 # Each wrench step is sized to move the arm by about this much along its own axis (m, m, rad):
@@ -35,11 +34,6 @@ SETTLE_TIMEOUT = 8.0  # [s]
 # -B F with F from the spring-deflection encoder (1751 N/m x 5.08 µm = 9 mN per count), averaged at rest.
 POSE_ATOL = np.array([1.5e-5, 1.5e-5, 3e-5])
 WRENCH_ATOL = np.array([0.02, 0.02, 0.006])
-
-
-def _files(executable: str):
-    spec = next(s for s in simulated_arm_nodes() if s.executable == executable)
-    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
 
 
 def _stamp_ns(header) -> int:
@@ -163,7 +157,7 @@ def arm(launch, ros_node):
     from rclpy.parameter_client import AsyncParameterClient
     from sensor_msgs.msg import JointState
 
-    processes = [launch(name, param_files=_files(name))
+    processes = [launch(name, param_files=node_config_files(name))
                  for name in ("limb_driver", "wrench_estimator", "stiffness_controller")]
     node = ros_node.node
     watcher = ArmWatcher(node)
