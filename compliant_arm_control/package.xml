@@ -14,6 +14,8 @@
   <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>builtin_interfaces</exec_depend>
+  <exec_depend>visualization_msgs</exec_depend>  <!-- arm_markers -->
+  <exec_depend>ament_index_python</exec_depend>  <!-- arm_config: the installed config/arm.yaml -->
   <exec_depend>compliant_arm_msgs</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-scipy</exec_depend>

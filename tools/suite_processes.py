@@ -23,7 +23,7 @@ ROOT = Path(__file__).resolve().parent.parent
 INSTALL = ROOT / "install"
 SHARED_ARM_PARAMS = ROOT / "compliant_arm_control" / "config" / "arm.yaml"
 
-# executable -> package (interfaces.md).
+# executable -> package (the README's table of executables).
 PACKAGE_OF = {
     "limb_driver": "compliant_arm_sim",
     "wrench_estimator": "compliant_arm_control",

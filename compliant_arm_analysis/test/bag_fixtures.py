@@ -12,7 +12,7 @@ from compliant_arm_control.cdr import message_size, parse_schema
 
 BASE_NS = 1_700_000_000_123_456_789
 
-# topic -> type recorded by the suite (interfaces.md, DESIGN.md)
+# topic -> type recorded by the suite (the README's table of topics)
 SUITE_TOPICS = {
     "/limb_states": "sensor_msgs/msg/JointState",
     "/actuator_setpoints": "sensor_msgs/msg/JointState",

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from geometry_msgs.msg import Point
-from std_msgs.msg import ColorRGBA, Header
+from std_msgs.msg import Header
 from visualization_msgs.msg import Marker, MarkerArray
 
 from .arm_drawing import ArmPicture, force_colour, moment_arc, stiffness_ellipse
@@ -47,10 +47,6 @@ class MarkerStyle:
     stiffness_scale: float = 3.0e-5  # ellipse semi-axis per N/m [m/(N/m)]
     text_size: float = 0.018  # [m]
     axis_length: float = 0.06  # end-effector frame axes [m]
-
-
-def _colour(rgb: Sequence[float], alpha: float = 1.0) -> ColorRGBA:
-    return ColorRGBA(r=float(rgb[0]), g=float(rgb[1]), b=float(rgb[2]), a=float(alpha))
 
 
 class MarkerPool:

@@ -32,7 +32,7 @@ def transmission_matrix_from_angles(
 def general_determinant(alphas: Sequence[float], radii: Sequence[float], thetas: Sequence[float]) -> float:
     """|B| of eq 6 in closed form: sum over limbs of a_i sin(alpha_i - theta_i) x sine of the other two.
 
-    Eq 7 as printed pairs a_1 with the theta_3 factor (and so on round the indices); that is the same
+    As printed, eq 7 pairs a_1 with the theta_3 factor (and so on round the indices); that is the same
     number when the radii are equal, as everywhere the paper uses it (eq 12, eq 16–18), but not otherwise.
     Here each radius stays with its own limb, which is what expanding eq 6 gives.
     """
@@ -57,7 +57,7 @@ def optimal_thetas(alphas: Sequence[float]) -> np.ndarray:
 
 
 def reduced_determinant(alphas: Sequence[float], radii: Sequence[float]) -> float:
-    """Eq 7 once eq 8–10 fix the thetas: a_3 sin(a2 - a1) + a_1 sin(a3 - a2) + a_2 sin(a1 - a3).
+    """|B| by eq 7 once eq 8–10 fix the thetas: a_3 sin(a2 - a1) + a_1 sin(a3 - a2) + a_2 sin(a1 - a3).
 
     The paper prints a_1 sin(a2 - a1) + a_2 sin(a3 - a2) + a_3 sin(a1 - a3), inheriting eq 7's index
     slip; identical for equal radii (the case it solves).
@@ -68,7 +68,7 @@ def reduced_determinant(alphas: Sequence[float], radii: Sequence[float]) -> floa
 
 
 def straight_effector_determinant(alphas: Sequence[float]) -> float:
-    """Eq 7 with a_i = 1, theta = (0, 180, 180) deg: a straight end effector, limbs 2 and 3 at one pivot."""
+    """|B| by eq 7 with a_i = 1, theta = (0, 180, 180) deg: a straight end effector, limbs 2 and 3 at one pivot."""
     # Sugar & Kumar 2002, eq 12
     a1, a2, a3 = alphas
     return (
@@ -137,7 +137,7 @@ def geometry_from_design(
 
 
 def equilateral_geometry(side: float = SQUARE_SIDE, limb_length: float = SQUARE_SIDE) -> ArmGeometry:
-    """Eq 11 optimum: moving equilateral triangle of this side, limbs normal to the radii, 120 deg apart."""
+    """The optimum of eq 11: moving equilateral triangle of this side, limbs normal to the radii, 120 deg apart."""
     # Sugar & Kumar 2002, eq 8–11, Fig 6
     thetas = np.radians([90.0, 210.0, 330.0])
     return geometry_from_design(thetas + math.pi / 2, [side / math.sqrt(3.0)] * 3, thetas, limb_length)
@@ -146,7 +146,7 @@ def equilateral_geometry(side: float = SQUARE_SIDE, limb_length: float = SQUARE_
 def straight_effector_geometry(
     side: float = SQUARE_SIDE, limb_length: float = SQUARE_SIDE, alphas_deg: Sequence[float] = (90.0, 45.0, 135.0)
 ) -> ArmGeometry:
-    """Eq 12 optimum with a straight moving link of this length (Fig 7, Fig 5 right).
+    """The optimum of eq 12 with a straight moving link of this length (Fig 7, Fig 5 right).
 
     The default (90, 45, 135) deg reverses limbs 2 and 3 of the paper's (90, 225, 315) deg so every
     ground pivot lies below the link; reversing a limb only flips the sign of its column of B.

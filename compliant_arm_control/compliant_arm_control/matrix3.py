@@ -48,11 +48,6 @@ def scaled_symmetric(a: Sequence[Sequence[float]], scale: Sequence[float]) -> Ro
     return ((a0 * s0 * s0, x01, x02), (x01, a4 * s1 * s1, x12), (x02, x12, a8 * s2 * s2))
 
 
-def symmetrized(a: Sequence[Sequence[float]]) -> Rows:
-    """(a + a^T) / 2, as 0.5 a + 0.5 a^T (no overflow for entries near the float limit)."""
-    return tuple(tuple(0.5 * a[i][j] + 0.5 * a[j][i] for j in range(3)) for i in range(3))  # type: ignore[return-value]
-
-
 def symmetric_eigenvalues(a: Sequence[Sequence[float]]) -> tuple[tuple[float, float, float], float]:
     """Eigenvalues of a symmetric 3x3 matrix, ascending, and a bound on their rounding error.
 

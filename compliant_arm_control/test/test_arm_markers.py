@@ -28,7 +28,7 @@ DRAWER = ArmDrawer(CONFIG)
 
 
 def square_arm_pivots(x: float, y: float, theta: float) -> tuple[np.ndarray, np.ndarray]:
-    """Ground and moving pivots of limbs 1..3 of the paper-reference square arm at pose X, written out here:
+    """Ground and moving pivots of limbs 1..3 of the default square arm (config/arm.yaml) at pose X, written out here:
     G1 = G2 = (a, 0), G3 = (0, 0); P1 = c + R(θ)(a/2, 0), P2 = P3 = c + R(θ)(-a/2, 0)."""
     half = 0.5 * A * np.array([math.cos(theta), math.sin(theta)])
     p1, p2 = np.array([x, y]) + half, np.array([x, y]) - half

@@ -32,7 +32,7 @@ CONFIG = ArmConfig.default()
 
 
 def paper_eq7(alphas, radii, thetas):
-    """Eq 7 exactly as printed."""
+    """Sugar & Kumar 2002, eq 7 exactly as printed."""
     (a1, a2, a3), (r1, r2, r3), (t1, t2, t3) = alphas, radii, thetas
     return (
         r1 * math.sin(a2 - a1) * math.sin(a3 - t3)

@@ -29,7 +29,7 @@ GENERAL = geometry_from_design(
 
 
 def paper_forward_kinematics(a, l1, l2, l3):
-    """Eqs 1-5 of the paper as printed (all angles positive)."""
+    """Sugar & Kumar 2002, eq 1–5 as printed (all angles positive)."""
     b1 = math.acos((l1**2 + l2**2 - a**2) / (2 * l1 * l2))
     b2 = math.acos((l2**2 + l3**2 - a**2) / (2 * l2 * l3))
     b3 = math.acos((l2**2 + a**2 - l3**2) / (2 * l2 * a))

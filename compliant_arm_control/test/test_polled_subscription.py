@@ -2,15 +2,11 @@
 the newest `depth`, a publisher that restarts is heard again, and the graph sees the subscription."""
 import time
 
-import pytest
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from sensor_msgs.msg import JointState
 
-pytest.importorskip("rclpy")
-
-from rclpy.qos import QoSProfile, ReliabilityPolicy  # noqa: E402
-from sensor_msgs.msg import JointState  # noqa: E402
-
-from compliant_arm_control.joint_state_cdr import decode_joint_state  # noqa: E402
-from compliant_arm_control.ros.polled_subscription import PolledSubscription  # noqa: E402
+from compliant_arm_control.joint_state_cdr import decode_joint_state
+from compliant_arm_control.ros.polled_subscription import PolledSubscription
 
 
 def _qos(depth):

@@ -35,7 +35,7 @@ POSES = [SQUARE.home_pose, np.array([0.2, 0.45, 0.15]), np.array([0.33, 0.55, -0
 
 
 def paper_b_matrix(a, lengths, pose):
-    """Eqs 35-40 as printed, angles taken from the pose."""
+    """Sugar & Kumar 2002, eq 35–40 as printed, angles taken from the pose."""
     (x1, y1), (x2, y2), _ = moving_pivot_positions(SQUARE, pose)
     alpha = [math.atan2(u[1], u[0]) for u in limb_unit_vectors(SQUARE, pose)]
     assert x1 == pytest.approx(lengths[0] * math.cos(alpha[0]) + a)  # eq 39
