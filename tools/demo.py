@@ -100,28 +100,7 @@ def run_demo(args) -> int:
         say("limb_driver publishes limb_states; controller, estimators and recorder are up")
         say("scheduling: " + "; ".join(f"{p.name} {suite_processes.scheduling_of(p.popen.pid)}"
                                        for p in group.processes))
-        ok, reason = demo.set_parameter("limb_driver", "environment.mode", "operator")
-        if not ok:
-            raise RuntimeError(f"limb_driver refused operator mode: {reason}")
-        for experiment in TABLE1:
-            k = experiment.desired
-            ok, reason = demo.set_parameter("stiffness_controller", "cartesian_stiffness",
-                                            [float(v) for v in k.ravel()])
-            if not ok:
-                raise RuntimeError(f"experiment {experiment.number}: K refused: {reason}")
-            say(f"experiment {experiment.number}: K set at runtime "
-                f"(Kxx {k[0, 0]:.0f} N/m, Kyy {k[1, 1]:.0f} N/m, Kθθ {k[2, 2]:.1f} N·m/rad); "
-                f"operator moves the arm for {args.seconds:.0f} s")
-            demo.spin_for(args.seconds)
-            est = demo.estimate
-            if est is not None and est.valid:
-                say(f"  live estimate: Kxx {est.stiffness[0]:.0f}, Kyy {est.stiffness[4]:.0f}, "
-                    f"Kθθ {est.stiffness[8]:.1f} ({est.samples} samples)")
-        too_stiff = np.diag([175.0, 35000.0, 22.6])
-        ok, reason = demo.set_parameter("stiffness_controller", "cartesian_stiffness",
-                                        [float(v) for v in too_stiff.ravel()])
-        say(f"asking for Kyy = 35000 N/m (8x the springs' nominal): "
-            f"{'accepted (unexpected)' if ok else 'refused'}: {reason}")
+        too_stiff_accepted = drive_experiments(demo, args.seconds)
         demo_damping.run_experiment(demo, args.seconds, say)
         demo.set_parameter("limb_driver", "environment.mode", "free")
         say("stopping the recorder (SIGINT) so the bag is closed properly")
@@ -130,7 +109,39 @@ def run_demo(args) -> int:
         if demo is not None:
             demo.close()
         group.stop_all()
-    report = out / "report"
+    return identify_and_report(bag, out / "report", too_stiff_accepted)
+
+
+def drive_experiments(demo: SuiteClient, seconds: float) -> bool:
+    """The operator moves the arm under each Table 1 K (set at run time) for `seconds`, then a K beyond
+    the springs is asked for; returns whether that was (unexpectedly) accepted."""
+    ok, reason = demo.set_parameter("limb_driver", "environment.mode", "operator")
+    if not ok:
+        raise RuntimeError(f"limb_driver refused operator mode: {reason}")
+    for experiment in TABLE1:
+        k = experiment.desired
+        ok, reason = demo.set_parameter("stiffness_controller", "cartesian_stiffness",
+                                        [float(v) for v in k.ravel()])
+        if not ok:
+            raise RuntimeError(f"experiment {experiment.number}: K refused: {reason}")
+        say(f"experiment {experiment.number}: K set at runtime "
+            f"(Kxx {k[0, 0]:.0f} N/m, Kyy {k[1, 1]:.0f} N/m, Kθθ {k[2, 2]:.1f} N·m/rad); "
+            f"operator moves the arm for {seconds:.0f} s")
+        demo.spin_for(seconds)
+        est = demo.estimate
+        if est is not None and est.valid:
+            say(f"  live estimate: Kxx {est.stiffness[0]:.0f}, Kyy {est.stiffness[4]:.0f}, "
+                f"Kθθ {est.stiffness[8]:.1f} ({est.samples} samples)")
+    too_stiff = np.diag([175.0, 35000.0, 22.6])
+    ok, reason = demo.set_parameter("stiffness_controller", "cartesian_stiffness",
+                                    [float(v) for v in too_stiff.ravel()])
+    say(f"asking for Kyy = 35000 N/m (8x the springs' nominal): "
+        f"{'accepted (unexpected)' if ok else 'refused'}: {reason}")
+    return ok
+
+
+def identify_and_report(bag: Path, report: Path, too_stiff_accepted: bool) -> int:
+    """`identify` on the recorded bag, its segments against Table 1; exit code 0 within TOLERANCE."""
     say(f"identify {bag} --json --out {report}")
     result = subprocess.run([str(suite_processes.executable_path("identify")), str(bag), "--json",
                              "--out", str(report)], capture_output=True, text=True)
@@ -147,7 +158,7 @@ def run_demo(args) -> int:
     if figure is not None:
         print(f"step responses with D off and on: {figure}")
     print(f"bag: {bag} (opens in ros2 bag info, Foxglove, PlotJuggler)")
-    if not ok:
+    if not too_stiff_accepted:
         print("refused update shown above: the controller kept the last good K")
     print(f"demo took {time.monotonic() - _T0:.0f} s")
     return 0 if worst <= TOLERANCE else 1

@@ -79,10 +79,18 @@ def test_status_and_estimate_messages_carry_the_controlled_stiffness(suite):
     ros_node, messages, clients, processes = suite
     ros_node.set_parameter(clients["stiffness_controller"], "cartesian_stiffness", [float(v) for v in K1.ravel()])
     set_at = time.time_ns()
+    # arm still at home: status describes K1 at home; the estimator refuses to estimate
+    _assert_status_describes_k1_at_home(ros_node, messages, set_at + 600_000_000)  # after the 0.5 s ramp
+    _assert_estimator_refuses_a_still_arm(ros_node, messages)
+    # the operator moves the arm: the estimate becomes K1, with standard errors
+    ros_node.set_parameter(clients["limb_driver"], "environment.mode", "operator")
+    _assert_estimate_is_k1_under_motion(ros_node, messages, time.time_ns() + 700_000_000)  # after the fade-in
+    moving = messages.last("status")
+    assert moving.dropped_inputs == 0 and moving.fault == "" and not any(moving.stroke_saturated)
+    assert all(p.alive() for p in processes)
 
-    # --- arm still at home: status describes K1 at home; the estimator refuses to estimate ---
-    after_ramp = set_at + 600_000_000  # the 0.5 s stiffness ramp
 
+def _assert_status_describes_k1_at_home(ros_node, messages: Messages, after_ramp: int) -> None:
     def steady_after(t_ns):
         """The first status after t_ns with K1 in force; a stall of the machine (input stale: hold,
         then the ramp again) delays it, and a controller that never gets there fails the wait."""
@@ -111,6 +119,8 @@ def test_status_and_estimate_messages_carry_the_controlled_stiffness(suite):
     # machine slows limb_driver's 1 kHz, never speeds it up
     assert 300.0 < rate < 1050.0, f"controller ran {rate:.0f} cycles/s on 1 kHz limb states"
 
+
+def _assert_estimator_refuses_a_still_arm(ros_node, messages: Messages) -> None:
     # the estimator's first windows may still be filling on a busy machine: wait for one of 50 samples
     assert ros_node.wait_for(lambda: messages.last("estimates", lambda m: m.samples >= 50) is not None, 10.0)
     still = messages.last("estimates", lambda m: m.samples >= 50)
@@ -118,10 +128,8 @@ def test_status_and_estimate_messages_carry_the_controlled_stiffness(suite):
     assert "too little motion" in still.message, still.message
     assert all(math.isnan(v) for v in still.stiffness)
 
-    # --- the operator moves the arm: the estimate becomes K1, with standard errors ---
-    ros_node.set_parameter(clients["limb_driver"], "environment.mode", "operator")
-    moving_from = time.time_ns() + 700_000_000  # after the operator's 0.5 s fade-in
 
+def _assert_estimate_is_k1_under_motion(ros_node, messages: Messages, moving_from: int) -> None:
     def moving_estimates(valid_only: bool = True):
         with messages.lock:
             return [m for m in messages.estimates
@@ -144,9 +152,6 @@ def test_status_and_estimate_messages_carry_the_controlled_stiffness(suite):
         assert all(e > 1e-3 for e in est.excitation) and est.message == ""
     # the errors it claims are small (whether they are right: the test below)
     assert _scaled_error(K1 + np.median([m.stderr for m in estimates], axis=0).reshape(3, 3), K1) < 0.05
-    moving = messages.last("status")
-    assert moving.dropped_inputs == 0 and moving.fault == "" and not any(moving.stroke_saturated)
-    assert all(p.alive() for p in processes)
 
 
 def _ns(msg_or_time) -> int:

@@ -14,9 +14,13 @@ def add_control_services(node: Any, player: Any) -> None:
     semantics). Those without a number to carry are std_srvs/Trigger (rosbag2_interfaces is not part of
     every install); set_rate / get_rate / burst / seek use compliant_arm_msgs types with
     rosbag2_interfaces' fields. ~/set_rate goes through the `rate` parameter, so both agree."""
-    from std_srvs.srv import Trigger
+    _add_trigger_services(node, player)
+    _add_number_services(node, player)
 
-    from compliant_arm_msgs.srv import Burst, GetRate, Seek, SetRate
+
+def _add_trigger_services(node: Any, player: Any) -> None:
+    """~/pause, ~/resume, ~/toggle_paused, ~/is_paused, ~/play_next, ~/stop (std_srvs/Trigger)."""
+    from std_srvs.srv import Trigger
 
     def trigger(name: str, act):
         def callback(_request, response):
@@ -50,6 +54,11 @@ def add_control_services(node: Any, player: Any) -> None:
     trigger("is_paused", lambda: (player.clock.paused, str(player.clock.paused).lower()))
     trigger("play_next", play_next)
     trigger("stop", stop)
+
+
+def _add_number_services(node: Any, player: Any) -> None:
+    """~/set_rate, ~/get_rate, ~/burst, ~/seek (compliant_arm_msgs, rosbag2_interfaces' fields)."""
+    from compliant_arm_msgs.srv import Burst, GetRate, Seek, SetRate
 
     def set_rate(request, response):
         from rclpy.parameter import Parameter
