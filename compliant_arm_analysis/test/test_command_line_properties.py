@@ -18,6 +18,7 @@ from compliant_arm_analysis import identify, recorder_node, stack_stiffness
 from compliant_arm_analysis.ros import player
 from compliant_arm_control import executables, node_cli, param_cli, topic_cli
 from compliant_arm_control.command_line import UsageError, error_line, exit_status, fail, split_ros_args
+from compliant_arm_control.graph_cli import check_ros_args
 from compliant_arm_control.ros import container
 from compliant_arm_control.ros.node_cli import check_node_arguments
 from compliant_arm_sim.executables import describe_limb_driver
@@ -27,10 +28,25 @@ def _node(name: str, describe) -> Callable[[Sequence[str]], object]:
     return lambda argv: check_node_arguments(name, describe, argv)
 
 
+def _graph_tool(prog: str, build_parser) -> Callable[[Sequence[str]], object]:
+    """A ROS command-line tool's parsing stage, its ROS arguments checked as run_command (and param's main)
+    checks them before rclpy.init."""
+    def parse(argv: Sequence[str]) -> object:
+        args = build_parser().parse_args(argv)
+        try:
+            check_ros_args(args.ros_args)
+        except UsageError as exc:
+            raise SystemExit(fail(prog, exc)) from None
+        return args
+    return parse
+
+
 def _player(argv: Sequence[str]) -> object:
     """player's parsing stage as its main runs it (checks after argparse raise UsageError/ValueError)."""
     try:
-        return player.parse_args(argv)
+        args = player.parse_args(argv)
+        check_ros_args(player._ros_args(args.ros_args, args.remaps)[1:])
+        return args
     except (UsageError, ValueError) as exc:
         raise SystemExit(fail("player", exc)) from None
 
@@ -45,9 +61,9 @@ ENTRIES: list[tuple[str, Callable[[Sequence[str]], object]]] = [
                           ("stiffness_estimator", "STIFFNESS_ESTIMATOR_PARAMETERS"))],
     ("arm_markers", _node("arm_markers", executables._describe_markers)),
     ("arm_container", container.node_factories),
-    ("param", lambda argv: param_cli._build_parser().parse_args(argv)),
-    ("topic", lambda argv: topic_cli.build_parser().parse_args(argv)),
-    ("node", lambda argv: node_cli.build_parser().parse_args(argv)),
+    ("param", _graph_tool("param", param_cli._build_parser)),
+    ("topic", _graph_tool("topic", topic_cli.build_parser)),
+    ("node", _graph_tool("node", node_cli.build_parser)),
     ("recorder", recorder_node.parse_args),
     ("player", _player),
     ("identify", lambda argv: identify.build_parser().parse_args(argv)),
@@ -115,6 +131,13 @@ def test_hostile_argv_exits_0_or_2_with_one_error_line(prog, entry, tmp_path, mo
 ])
 def test_the_error_line_is_argparse_form_without_the_usage_block(entry, argv, says):
     assert parse_outcome(entry, argv) == (2, "", says + "\n")
+
+
+def test_bad_ros_arguments_are_one_line_before_ros_starts():
+    assert parse_outcome(ENTRY["topic"], ["list", "--ros-args", "-p"]) == (
+        2, "", "topic: error: invalid --ros-args: Couldn't parse trailing -p flag. No parameter override rule found.\n")
+    assert parse_outcome(ENTRY["node"], ["list", "--ros-args", "foo"]) == (
+        2, "", "node: error: invalid --ros-args: unknown ROS arguments ['foo']\n")
 
 
 def test_a_line_break_in_a_message_is_escaped_not_a_second_line():

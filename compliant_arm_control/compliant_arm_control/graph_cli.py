@@ -33,6 +33,7 @@ def run_command(prog: str, parser: argparse.ArgumentParser, argv: Sequence[str] 
     except SystemExit as stop:  # --help (0) or a usage error (2, already said on one line)
         return exit_status(stop)
     try:
+        check_ros_args(args.ros_args)
         with graph_node(prog, args.ros_args) as node:
             return body(node, args)
     except UsageError as exc:
@@ -41,15 +42,52 @@ def run_command(prog: str, parser: argparse.ArgumentParser, argv: Sequence[str] 
         return 0
 
 
+def check_ros_args(ros_args: Sequence[str]) -> None:
+    """UsageError naming what rcl cannot parse in the ROS arguments, found before ROS starts."""
+    if ros_args:
+        from rclpy.utilities import remove_ros_args
+
+        _refused_as_usage_error(lambda: remove_ros_args(["prog", *ros_args]))
+
+
+def init_ros(prog: str, ros_args: Sequence[str], **init_options: Any) -> None:
+    """rclpy.init(args=[prog, *ros_args], **init_options); UsageError when rcl refuses the arguments
+    (an enclave name, say, is only checked here)."""
+    import rclpy
+
+    _refused_as_usage_error(lambda: rclpy.init(args=[prog, *ros_args], **init_options))
+
+
+def _refused_as_usage_error(parse: Callable[[], Any]) -> None:
+    """Run `parse`; rcl's refusal of ROS arguments becomes one UsageError, and the line rcl logs on
+    stderr before raising is held back (shown only when the arguments pass)."""
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+
+    from .ros.spin import _HeldStderr, _rcl_reason  # the nodes' start-up reads ROS arguments the same way
+
+    failure = None
+    with _HeldStderr() as held:
+        try:
+            parse()
+        except _rclpy.UnknownROSArgsError as exc:
+            held.discard()
+            failure = f"unknown ROS arguments {exc}"
+        except _rclpy.RCLError as exc:
+            held.discard()
+            failure = _rcl_reason(str(exc)).removeprefix("Failed to parse ROS arguments: ")
+    if failure is not None:
+        raise UsageError(f"invalid --ros-args: {failure}")
+
+
 @contextmanager
 def graph_node(prog: str, ros_args: Sequence[str] = ()):
     """A hidden rclpy node in its own context; SIGINT / SIGTERM raise KeyboardInterrupt."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
-    previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
     context = rclpy.Context()
-    rclpy.init(args=[prog, *ros_args], context=context, signal_handler_options=SignalHandlerOptions.NO)
+    init_ros(prog, ros_args, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
     node = rclpy.create_node(f"{NODE_NAME_PREFIX}_{prog}_{os.getpid()}", context=context,
                              start_parameter_services=False)
     try:

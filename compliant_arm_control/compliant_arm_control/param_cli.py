@@ -16,6 +16,7 @@ import sys
 import yaml
 
 from .command_line import OneLineParser, UsageError, fail, finite_number
+from .graph_cli import check_ros_args, init_ros
 
 PARAMETER_TYPE_NAMES = {
     1: "bool", 2: "integer", 3: "double", 4: "string", 5: "byte array",
@@ -143,7 +144,7 @@ def run(args) -> int:
     import rclpy
     from rclpy.parameter_client import AsyncParameterClient
 
-    rclpy.init(args=["param", *args.ros_args])
+    init_ros("param", args.ros_args)
     node = rclpy.create_node("param_cli", start_parameter_services=False)
     try:
         client = AsyncParameterClient(node, args.node)
@@ -162,7 +163,10 @@ def run(args) -> int:
 def main(argv: list[str] | None = None) -> int:
     args = _build_parser().parse_args(argv)
     try:
+        check_ros_args(args.ros_args)
         return run(args)
+    except UsageError as exc:  # ROS arguments rcl refuses (run's own errors name the node)
+        return fail("param", exc)
     except KeyboardInterrupt:
         return 0  # Ctrl-C ends the command cleanly, as every executable of the suite
 

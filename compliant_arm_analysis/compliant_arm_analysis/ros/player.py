@@ -28,6 +28,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from compliant_arm_control.command_line import OneLineParser, UsageError, exit_status, fail, finite_number
+from compliant_arm_control.graph_cli import check_ros_args, init_ros
 
 from ..playback_schedule import check_regex, parse_remaps, playback_window, until_timestamp_ns
 from ..player_source import BagSource
@@ -91,6 +92,7 @@ def _ros_args(ros: Sequence[str], remaps: dict[str, str]) -> list[str]:
 
 def _setup(argv: list[str]) -> tuple[argparse.Namespace, BagSource]:
     args = parse_args(argv)
+    check_ros_args(_ros_args(args.ros_args, args.remaps)[1:])
     return args, BagSource(args.bag_path)
 
 
@@ -132,7 +134,10 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     from .player_controls import Terminal, add_clock_publisher, add_control_services, add_rate_parameter
 
-    rclpy.init(args=_ros_args(args.ros_args, args.remaps), signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        init_ros("player", _ros_args(args.ros_args, args.remaps)[1:], signal_handler_options=SignalHandlerOptions.NO)
+    except UsageError as exc:  # what only rcl's init checks (an enclave name)
+        return fail("player", exc)
     node = rclpy.create_node(NODE_NAME)
     player = _make_player(node, source, args)
     previous = {s: signal.signal(s, lambda *_: player.stop()) for s in (signal.SIGINT, signal.SIGTERM)}
