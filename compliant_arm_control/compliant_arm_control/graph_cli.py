@@ -8,6 +8,7 @@ import argparse
 import os
 import signal
 import sys
+import tempfile
 import time
 from collections.abc import Callable, Sequence
 from contextlib import contextmanager
@@ -59,24 +60,31 @@ def init_ros(prog: str, ros_args: Sequence[str], **init_options: Any) -> None:
 
 
 def _refused_as_usage_error(parse: Callable[[], Any]) -> None:
-    """Run `parse`; rcl's refusal of ROS arguments becomes one UsageError, and the line rcl logs on
-    stderr before raising is held back (shown only when the arguments pass)."""
+    """Run `parse`; rcl's refusal of ROS arguments becomes one UsageError, and what rcl logs on stderr
+    (file descriptor 2) meanwhile is dropped then, else passed on to sys.stderr."""
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 
-    from .ros.spin import _HeldStderr, _rcl_reason  # the nodes' start-up reads ROS arguments the same way
+    from .ros.spin import _rcl_reason  # the nodes' start-up words rcl's refusals the same way
 
     failure = None
-    with _HeldStderr() as held:
+    with tempfile.TemporaryFile() as held:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        os.dup2(held.fileno(), 2)
         try:
             parse()
         except _rclpy.UnknownROSArgsError as exc:
-            held.discard()
             failure = f"unknown ROS arguments {exc}"
         except _rclpy.RCLError as exc:
-            held.discard()
             failure = _rcl_reason(str(exc)).removeprefix("Failed to parse ROS arguments: ")
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        held.seek(0)
+        logged = held.read().decode(errors="replace")
     if failure is not None:
         raise UsageError(f"invalid --ros-args: {failure}")
+    sys.stderr.write(logged)
 
 
 @contextmanager
