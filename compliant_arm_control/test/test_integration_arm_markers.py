@@ -78,35 +78,14 @@ def test_markers_follow_the_limb_states_at_30_hz_and_vanish_when_they_stop(launc
     with lock:
         window = [m for _, m in arrays]
 
-    def stamp_of(msg):
-        return msg.markers[0].header.stamp.sec * 1_000_000_000 + msg.markers[0].header.stamp.nanosec
-
     # the test node may lag behind the 1 kHz stream on a loaded machine: let it catch up
-    ros_node.wait_for(lambda: all(stamp_of(m) in states for m in window), 10.0)
+    ros_node.wait_for(lambda: all(_stamp_of(m) in states for m in window), 10.0)
     with lock:
         received = dict(states)
     rate = len(window) / 3.0
     # publish_rate 30 Hz; a loaded machine delays the timer, never speeds it up
     assert 15.0 <= rate <= 36.0, f"{rate:.1f} MarkerArrays/s, expected about 30"
-    checked, grid = 0, min(received)
-    for msg in window:
-        assert all(m.header.frame_id == "arm_base" and m.action == Marker.ADD
-                   for m in msg.markers if m.ns in ("limbs", "springs", "moving_link"))
-        stamp = stamp_of(msg)
-        if stamp not in received:
-            # the test's own 1 kHz subscriber missed that sample (it does, even on a quiet machine): the
-            # stamp must still be one of limb_driver's, on its 1 ms grid within the states received
-            assert (stamp - grid) % 1_000_000 == 0 and grid <= stamp <= max(received), stamp
-            continue
-        ground, moving = square_arm_pivots(received[stamp])
-        limbs = {m.id: m for m in msg.markers if m.ns == "limbs"}
-        springs = {m.id: m for m in msg.markers if m.ns == "springs"}
-        for i in range(3):
-            start, end = limbs[i].points[0], springs[i].points[-1]
-            assert math.hypot(start.x - ground[i][0], start.y - ground[i][1]) < 1e-6
-            assert math.hypot(end.x - moving[i][0], end.y - moving[i][1]) < 1e-6
-        checked += 1
-    assert checked >= 10, f"only {checked} of {len(window)} markers had their limb state received by the test"
+    _assert_limbs_join_the_pivots_of_the_received_states(window, received)
 
     # the arm disappears: limb_states stop, one DELETEALL follows within input_timeout (0.5 s) + a tick
     with lock:
@@ -122,6 +101,36 @@ def test_markers_follow_the_limb_states_at_30_hz_and_vanish_when_they_stop(launc
     assert markers_proc.alive()
     markers_proc.popen.send_signal(2)  # Ctrl-C
     assert markers_proc.popen.wait(10) == 0
+
+
+def _stamp_of(msg) -> int:
+    return msg.markers[0].header.stamp.sec * 1_000_000_000 + msg.markers[0].header.stamp.nanosec
+
+
+def _assert_limbs_join_the_pivots_of_the_received_states(window, received: dict) -> None:
+    """Each MarkerArray's limbs start at the ground pivots and its springs end at the moving pivots of
+    the limb state its stamp names (solved here); at least 10 of them checked."""
+    from visualization_msgs.msg import Marker
+
+    checked, grid = 0, min(received)
+    for msg in window:
+        assert all(m.header.frame_id == "arm_base" and m.action == Marker.ADD
+                   for m in msg.markers if m.ns in ("limbs", "springs", "moving_link"))
+        stamp = _stamp_of(msg)
+        if stamp not in received:
+            # the test's own 1 kHz subscriber missed that sample (it does, even on a quiet machine): the
+            # stamp must still be one of limb_driver's, on its 1 ms grid within the states received
+            assert (stamp - grid) % 1_000_000 == 0 and grid <= stamp <= max(received), stamp
+            continue
+        ground, moving = square_arm_pivots(received[stamp])
+        limbs = {m.id: m for m in msg.markers if m.ns == "limbs"}
+        springs = {m.id: m for m in msg.markers if m.ns == "springs"}
+        for i in range(3):
+            start, end = limbs[i].points[0], springs[i].points[-1]
+            assert math.hypot(start.x - ground[i][0], start.y - ground[i][1]) < 1e-6
+            assert math.hypot(end.x - moving[i][0], end.y - moving[i][1]) < 1e-6
+        checked += 1
+    assert checked >= 10, f"only {checked} of {len(window)} markers had their limb state received by the test"
 
 
 def test_hostile_inputs_leave_the_node_running_and_drawing(launch, ros_node):
