@@ -34,12 +34,14 @@ class Piece:
 
 
 class Column:
-    """A growable (rows, *shape) array that decoded blocks are copied into once."""
+    """A growable (rows, *shape) array that decoded blocks are copied into once. Made at the size the
+    file's index announces (`capacity`), it never grows: growing copies the column and touches fresh
+    pages, whose zeroing by the kernel was a third of the read's CPU time for an hour-long bag."""
 
     __slots__ = ("data", "rows", "covered")
 
-    def __init__(self, dtype: np.dtype, shape: tuple[int, ...]):
-        self.data = np.empty((1024, *shape), dtype)
+    def __init__(self, dtype: np.dtype, shape: tuple[int, ...], capacity: int = 1024):
+        self.data = np.empty((max(capacity, 1024), *shape), dtype)
         self.rows: list[slice | np.ndarray] = []
         self.covered = 0
 
@@ -73,6 +75,7 @@ class TopicAccumulator:
         self.type_name = type_name
         self.defs = defs
         self.n = 0
+        self.capacity = 0  # rows announced by the files' indexes (expect): the columns' first size
         self.columns: dict[str, Column] = {}
         self.pieces: dict[str, list[Piece]] = {}
         self.layouts: dict[int, list[Layout]] = {}
@@ -80,6 +83,10 @@ class TopicAccumulator:
         self.joint_names: list[str] = []
 
     # -- input
+
+    def expect(self, rows: int) -> None:
+        """`rows` more messages are coming (a file's message index counts them): columns are made that long."""
+        self.capacity = max(self.capacity, self.n) + rows
 
     def add_block(self, block: Block, log_t: np.ndarray, pub_t: np.ndarray) -> None:
         """Decode a block of same-sized messages: by layout where the structure bytes match, else one by one."""
@@ -128,7 +135,7 @@ class TopicAccumulator:
     def _put(self, path: str, rows: np.ndarray, index: slice | np.ndarray, values: np.ndarray) -> None:
         col = self.columns.get(path)
         if col is None:
-            col = self.columns[path] = Column(values.dtype.newbyteorder("="), values.shape[1:])
+            col = self.columns[path] = Column(values.dtype.newbyteorder("="), values.shape[1:], self.capacity)
         if not len(values):
             return
         if col.fits(values):
@@ -161,7 +168,7 @@ class TopicAccumulator:
         if list(names) == self.joint_names and values.dtype.kind == "f":
             col = self.columns.get("#joint." + path)
             if col is None:
-                col = self.columns["#joint." + path] = Column(np.dtype(np.float64), (len(names),))
+                col = self.columns["#joint." + path] = Column(np.dtype(np.float64), (len(names),), self.capacity)
             if col.data.shape[1] == len(names):
                 col.put(index, values)
                 return

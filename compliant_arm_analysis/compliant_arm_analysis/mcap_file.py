@@ -6,8 +6,9 @@ from __future__ import annotations
 import mmap
 import struct
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from concurrent.futures import Future
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -60,20 +61,26 @@ class McapFileReader(SummaryReading, RecordScanning):
         self.salvaged_schemas: set[int] = set()  # read from a damaged summary: replaced by any other copy
         self.salvaged_channels: set[int] = set()
 
-    def read(self) -> None:
+    @contextmanager
+    def mapped(self) -> Iterator[tuple[mmap.mmap, int]]:
+        """(the file mapped read-only, its size), once its leading magic bytes are checked."""
         with open(self.path, "rb") as fh:
             size = fh.seek(0, 2)
             if size == 0:
                 raise BagError(f"{self.path}: file is empty, not an MCAP bag")
             with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
                 self._check_magic(mm, size)
-                refs = self._read_summary(mm, size)
-                if refs is None:  # no summary, a damaged one, or one without chunk indexes
-                    self._linear_scan(mm, size)
-                else:
-                    self.from_summary = True
-                    self._run_chunks(mm, refs)
-                self._warn_orphans()
+                yield mm, size
+
+    def read(self) -> None:
+        with self.mapped() as (mm, size):
+            refs = self._read_summary(mm, size)
+            if refs is None:  # no summary, a damaged one, or one without chunk indexes
+                self._linear_scan(mm, size)
+            else:
+                self.from_summary = True
+                self._run_chunks(mm, refs)
+            self._warn_orphans()
 
     def _check_magic(self, mm: mmap.mmap, size: int) -> None:
         if mm[:8] == MAGIC:
@@ -93,8 +100,26 @@ class McapFileReader(SummaryReading, RecordScanning):
             return not (self.from_summary and ref.indexes is not None
                         and not any(self._wanted_channel(c) for c in ref.indexes))
 
+        self._announce_rows(refs)
         for ref, job in decompressed_in_order(self.path, mm, refs, needed):
             self._process_chunk(ref, job)
+
+    def _announce_rows(self, refs: list[ChunkRef]) -> None:
+        """Tell each target how many messages the chunks' message indexes list for it, so its columns are
+        made at their final length (a chunk without an index is not counted: its columns grow)."""
+        counts: dict[int, int] = {}
+        for ref in refs:
+            for cid, entries in (ref.indexes or {}).items():
+                if self._wanted_channel(cid):
+                    counts[cid] = counts.get(cid, 0) + len(entries)
+        totals: dict[int, tuple[object, int]] = {}
+        for cid, n in counts.items():
+            target = self.targets[cid]
+            totals[id(target)] = (target, totals.get(id(target), (target, 0))[1] + n)
+        for target, n in totals.values():
+            expect = getattr(target, "expect", None)
+            if expect is not None:
+                expect(n)
 
     def _relative_time(self, t: int | None) -> float:
         if t is None or self.first_time is None:

@@ -145,13 +145,8 @@ class RawFileReader(McapFileReader):
     def survey_file(self) -> None:
         """Channels, message counts and time span: from the summary when it is usable (chunk and message
         indexes), else by reading every record (a file cut off mid-write)."""
-        with open(self.path, "rb") as fh:
-            size = fh.seek(0, 2)
-            if size == 0:
-                raise BagError(f"{self.path}: file is empty, not an MCAP bag")
-            with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
-                self._check_magic(mm, size)
-                refs = self._read_summary(mm, size)
+        with self.mapped() as (mm, size):
+            refs = self._read_summary(mm, size)
         if refs is None:
             self.read()
             return
