@@ -193,3 +193,47 @@ class BatchForwardKinematics:
             return str(exc)
         return "no assembly on the home pose's branch"
 
+
+
+def wrench_and_velocity(geometry: ArmGeometry, poses: np.ndarray, forces: np.ndarray, rates: np.ndarray | None
+                        ) -> tuple[np.ndarray, np.ndarray | None]:
+    """W = -B(X) F and dX/dt = B^-T dl/dt (None without rates) for a block of samples (N, 3).
+
+    The same formulas as limb_directions, W = -B F and a cofactor solve of B^T, written limb by limb on
+    contiguous (N,) columns: no (N, 3) temporaries, gathers or strided reductions (a third of the time).
+    B^-T by cofactors: its columns are cross products of B^T's rows over the determinant (non-finite
+    where B is singular)."""
+    # Sugar & Kumar 2002, eq 6 (B), eq 41 (W = -B F at rest), eq 42–44 (J = B^-T)
+    x = np.ascontiguousarray(np.asarray(poses, float).T)
+    f = np.ascontiguousarray(np.asarray(forces, float).T)
+    c, s = np.cos(x[2]), np.sin(x[2])
+    ux, uy, mo = [], [], []  # row i of B^T: (u_x, u_y, (p_i - c) x u_i) of limb i
+    for (bx, by), (gx, gy) in zip(geometry.moving_pivots, geometry.ground_pivots, strict=True):
+        arm_x = c * bx - s * by  # moving pivot minus reference point
+        arm_y = s * bx + c * by
+        dx = x[0] + arm_x - gx
+        dy = x[1] + arm_y - gy
+        length = np.hypot(dx, dy)
+        dx /= length
+        dy /= length
+        ux.append(dx)
+        uy.append(dy)
+        mo.append(arm_x * dy - arm_y * dx)
+    w = np.empty((len(c), 3))
+    for col, rows in enumerate((ux, uy, mo)):
+        w[:, col] = -(rows[0] * f[0] + rows[1] * f[1] + rows[2] * f[2])
+    if rates is None:
+        return w, None
+    r = np.ascontiguousarray(np.asarray(rates, float).T)
+    v = np.zeros((len(c), 3))
+    det = None
+    for i in range(3):  # cofactor vector of row i: row i+1 x row i+2
+        j, k = (i + 1) % 3, (i + 2) % 3
+        cof = (uy[j] * mo[k] - mo[j] * uy[k], mo[j] * ux[k] - ux[j] * mo[k], ux[j] * uy[k] - uy[j] * ux[k])
+        if det is None:
+            det = ux[0] * cof[0] + uy[0] * cof[1] + mo[0] * cof[2]
+        for col in range(3):
+            v[:, col] += cof[col] * r[i]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        v /= det[:, None]
+    return w, v

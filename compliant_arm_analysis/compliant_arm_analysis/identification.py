@@ -33,7 +33,12 @@ import numpy as np
 
 from compliant_arm_control.arm_config import ArmGeometry
 
-from .batch_kinematics import BatchForwardKinematics, limb_directions, transmission_matrices  # noqa: F401 - recording imports it from here
+from .batch_kinematics import (  # noqa: F401 - recording imports transmission_matrices from here
+    BatchForwardKinematics,
+    limb_directions,
+    transmission_matrices,
+    wrench_and_velocity,
+)
 from .stiffness_least_squares import (
     Covariances,
     Moments,
@@ -118,6 +123,8 @@ def _as_samples(name: str, a: np.ndarray | None, n: int | None = None) -> np.nda
         raise IdentificationError(f"{name} must have shape (N, 3), got {x.shape}")
     if n is not None and len(x) != n:
         raise IdentificationError(f"{name} has {len(x)} samples, poses have {n}")
+    if np.isfinite(np.add.reduce(x, axis=None)):  # one pass: a NaN or inf anywhere makes the sum non-finite
+        return x
     bad = ~np.isfinite(x).all(axis=1)
     if bad.any():
         raise IdentificationError(f"{name} has {int(bad.sum())} non-finite samples (first at index "
@@ -288,25 +295,6 @@ def identify_stiffness(poses: np.ndarray, wrenches: np.ndarray, velocities: np.n
     return Identification(symmetric=symmetric, full=full)
 
 
-def _solve_transposed(ux: np.ndarray, uy: np.ndarray, moment: np.ndarray, rhs: np.ndarray) -> np.ndarray:
-    """x with B^T x = rhs for many B given by their columns (limb_directions: row i of B^T is
-    (ux_i, uy_i, moment_i)), by cofactors: B^-T's columns are cross products of B^T's rows over its
-    determinant (a tenth of a batched LAPACK solve's time; non-finite where B is singular)."""
-    nxt, after = [1, 2, 0], [2, 0, 1]  # row i's cofactor vector is row i+1 x row i+2
-    cx = uy[:, nxt] * moment[:, after] - moment[:, nxt] * uy[:, after]
-    cy = moment[:, nxt] * ux[:, after] - ux[:, nxt] * moment[:, after]
-    cz = ux[:, nxt] * uy[:, after] - uy[:, nxt] * ux[:, after]
-    det = ux[:, 0] * cx[:, 0] + uy[:, 0] * cy[:, 0] + moment[:, 0] * cz[:, 0]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return np.column_stack([np.einsum("ni,ni->n", c, rhs) for c in (cx, cy, cz)]) / det[:, None]
-
-
-def _external_wrench(ux: np.ndarray, uy: np.ndarray, moment: np.ndarray, forces: np.ndarray) -> np.ndarray:
-    """W = -B F for many B given by their columns (limb_directions)."""
-    # Sugar & Kumar 2002, eq 41
-    return -np.column_stack([np.einsum("ni,ni->n", row, forces) for row in (ux, uy, moment)])
-
-
 def _chunks(n: int, size: int) -> Iterator[slice]:
     for s in range(0, n, size):
         yield slice(s, min(s + size, n))
@@ -346,12 +334,12 @@ def cartesian_samples(geometry: ArmGeometry, lengths: np.ndarray, forces: np.nda
         raise IdentificationError(f"lengths and forces must both be (N, 3), got {lens.shape} and {f.shape}")
     fk = BatchForwardKinematics(geometry)
     n = len(lens)
-    poses = np.full((n, 3), np.nan)
-    wrenches = np.full((n, 3), np.nan)
+    poses = np.empty((n, 3))  # every block writes its rows: NaN where a sample has no assembly
+    wrenches = np.empty((n, 3))
     valid = np.isfinite(lens).all(axis=1) & np.isfinite(f).all(axis=1)
     first_error = None if valid.all() else "non-finite limb length or force"
     rates = None if length_rates is None else np.asarray(length_rates, float)
-    velocities = None if rates is None or rates.shape != lens.shape else np.full((n, 3), np.nan)
+    velocities = None if rates is None or rates.shape != lens.shape else np.empty((n, 3))
 
     def block(sl: slice, previous: np.ndarray | None) -> tuple[np.ndarray | None, str | None]:
         """One block into the output arrays (disjoint rows: blocks may run on two threads)."""
@@ -360,12 +348,15 @@ def cartesian_samples(geometry: ArmGeometry, lengths: np.ndarray, forces: np.nda
         ok = valid[sl] & chunk_valid
         valid[sl] = ok
         every = bool(ok.all())
+        if not every:
+            for out in (poses, wrenches) if velocities is None else (poses, wrenches, velocities):
+                out[sl][~ok] = np.nan
         rows = sl if every else np.flatnonzero(ok) + sl.start  # a slice when all are valid: no gathers
         poses[rows] = chunk_poses if every else chunk_poses[ok]
-        directions = limb_directions(geometry, poses[rows])
-        wrenches[rows] = _external_wrench(*directions, f[rows])
-        if velocities is not None and ok.any():
-            velocities[rows] = _solve_transposed(*directions, rates[rows])
+        w, v = wrench_and_velocity(geometry, poses[rows], f[rows], None if velocities is None else rates[rows])
+        wrenches[rows] = w
+        if v is not None:
+            velocities[rows] = v
         return (chunk_poses[-1] if len(chunk_poses) and chunk_valid[-1] else None), error
 
     blocks = list(_chunks(n, _FK_CHUNK))  # blocks that stay in cache

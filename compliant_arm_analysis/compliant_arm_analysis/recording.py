@@ -79,7 +79,11 @@ def _joint_columns(data: Any, topic: str, field: str) -> np.ndarray:
     missing = [n for n in LIMB_NAMES if n not in names]
     if missing:
         raise IdentifyError(f"{topic} has no joint {', '.join(missing)} (joints: {', '.join(names) or 'none'})")
-    return np.asarray(data[field], float)[:, [names.index(n) for n in LIMB_NAMES]]
+    columns = [names.index(n) for n in LIMB_NAMES]
+    values = np.asarray(data[field], float)
+    if columns == list(range(values.shape[1])):  # the usual order: no copy of an hour's columns
+        return values
+    return values[:, columns]
 
 
 def _parameter_value(value: Any) -> Sequence[float] | None:
@@ -182,9 +186,11 @@ def identify_recording(rec: Recording, config: Any, *, settle_time: float = DEFA
     keep = np.zeros(len(rec.t), bool)
     for s in segments:
         keep |= s.mask(rec.t)
-    idx = np.flatnonzero(keep)[::max(1, decimate)]
-    t, lengths, forces = rec.t[idx], rec.lengths[idx], rec.forces[idx]
-    cart = cartesian_samples(config.geometry, lengths, forces, rec.rates[idx],
+    if decimate > 1:
+        keep = np.flatnonzero(keep)[::decimate]
+    t, lengths, forces, rates = (np.compress(keep, a, axis=0) if keep.dtype == bool else a[keep]
+                                 for a in (rec.t, rec.lengths, rec.forces, rec.rates))
+    cart = cartesian_samples(config.geometry, lengths, forces, rates,
                              progress=(lambda d, n: progress("kinematics", d, n)) if progress else None)
     results = []
     ordered = len(t) < 2 or bool(np.all(np.diff(t) >= 0))

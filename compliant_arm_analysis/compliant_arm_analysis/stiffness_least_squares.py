@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-CHUNK = 16384  # samples per block of pass 2: its temporaries stay in cache (65536: a fifth slower)
+CHUNK = 4096  # samples per block of pass 2: its temporaries (all fits' scores) stay in the 1 MB L2 cache
 MAX_BATCHES = 200_000  # stored score batches for the long-run covariance
 PASS_THREADS = 2  # halves of a pass run at once
 MIN_PARALLEL = 4 * CHUNK  # shorter passes run on the calling thread (a thread costs more than it saves)
@@ -172,42 +172,74 @@ class _LagSums:
     """One part's lag-0 and lag-1 sums of the scores, its residual squares, and its end rows (the lag-1
     products across the parts' boundaries are added when the parts are joined)."""
 
-    def __init__(self, p: int):
-        self.gg0 = np.zeros(p)
-        self.gg1 = np.zeros(p)
-        self.squares = np.zeros(3)
+    def __init__(self, width: int, rows: int):
+        self.gg0 = np.zeros(width)
+        self.gg1 = np.zeros(width)
+        self.squares = np.zeros(rows)
         self.first: np.ndarray | None = None
         self.last: np.ndarray | None = None
 
 
-class _ScoreSums:
-    """Pass-2 accumulators of one fit: lag-0 and lag-1 sums of the scores, and their batch sums.
+class _FitColumns:
+    """Where one fit's numbers sit in the score walk's shared arrays, and how its scores are formed.
 
     The scores of the full model are the products q = z (x) a column for column, in another order: they
-    are summed as q and reordered once at the end (no copy of q per block)."""
+    are summed as q and reordered once at the end (`pick`); the symmetric model's are q @ stacked."""
 
-    def __init__(self, fit: Solution, batch: int, batches: int, parts: int):
-        self.fit = fit
+    def __init__(self, fit: Solution, index: int, at: int):
         p = fit.layout.size
-        self.a_scale = fit.weights**2
+        self.fit = fit
         self.stacked = fit.selections.reshape(-1, p)  # (3 nz, P): g = q @ stacked
         one_each = np.isin(self.stacked, (0.0, 1.0)).all() and (self.stacked.sum(axis=0) == 1).all()
         self.pick = np.argmax(self.stacked, axis=0) if one_each else None  # g = q[:, pick]
         width = self.stacked.shape[0] if self.pick is not None else p  # the columns summed: q's or g's
-        self.parts = [_LagSums(width) for _ in range(parts)]
-        self.sums = np.zeros((batches, width))  # disjoint rows per part
+        self.cols = slice(at, at + width)  # in the summed arrays
+        self.rows = slice(3 * index, 3 * index + 3)  # its residual columns (wrench rows)
+
+
+class _ScoreWalk:
+    """Pass-2 accumulators of all fits at once: lag-0 and lag-1 sums of the scores, and their batch sums.
+
+    All fits' residuals come from one product z @ [R_1 R_2 ...], their products q = z (x) a from one
+    broadcast multiply, and the sums run over one array holding every fit's summed columns side by side
+    (the symmetric fit's scores written into it by one product each): a handful of numpy calls per block
+    whatever the number of fits."""
+
+    def __init__(self, fits: Sequence[Solution], batch: int, batches: int, parts: int):
+        self.columns, at = [], 0
+        for i, fit in enumerate(fits):
+            self.columns.append(_FitColumns(fit, i, at))
+            at = self.columns[-1].cols.stop
+        self.width = at
+        self.row_params = np.hstack([f.row_params for f in fits])  # (nz, 3 F)
+        self.a_scale = np.concatenate([f.weights**2 for f in fits])  # (3 F,)
+        self.parts = [_LagSums(at, 3 * len(fits)) for _ in range(parts)]
+        self.sums = np.zeros((batches, at))  # disjoint rows per part
         self.batch = batch
+
+    def _scores(self, z: np.ndarray, w: np.ndarray, acc: _LagSums) -> np.ndarray:
+        """(n, width): every fit's summed score columns of the block; residual squares added to `acc`."""
+        n, nz, fits = len(z), z.shape[1], len(self.columns)
+        e = np.tile(w, fits) - z @ self.row_params
+        acc.squares += np.einsum("nr,nr->r", e, e)
+        e *= self.a_scale
+        q = np.empty((n, 3 * fits, nz))
+        np.multiply(e[:, :, None], z[:, None, :], out=q)  # fit f, row r, column i at (3 f + r, i)
+        q = q.reshape(n, 3 * fits * nz)
+        if all(c.pick is not None for c in self.columns):
+            return q
+        g = np.empty((n, self.width))
+        for f, c in enumerate(self.columns):
+            own = q[:, 3 * nz * f:3 * nz * (f + 1)]
+            if c.pick is not None:
+                g[:, c.cols] = own
+            else:
+                np.matmul(own, c.stacked, out=g[:, c.cols])
+        return g
 
     def add(self, z: np.ndarray, w: np.ndarray, first_batch: int, part: int) -> None:
         acc = self.parts[part]
-        e = w - z @ self.fit.row_params
-        acc.squares += np.einsum("nr,nr->r", e, e)
-        a = e * self.a_scale
-        nz = z.shape[1]
-        q = np.empty((len(z), 3 * nz))
-        for r in range(3):
-            np.multiply(z, a[:, r:r + 1], out=q[:, r * nz:(r + 1) * nz])
-        g = q if self.pick is not None else q @ self.stacked  # the scores (n, P), or q to reorder later
+        g = self._scores(z, w, acc)
         acc.gg0 += np.einsum("np,np->p", g, g)
         if acc.last is not None:
             acc.gg1 += acc.last * g[0]
@@ -225,33 +257,43 @@ class _ScoreSums:
         if m < len(g):
             self.sums[first_batch + k] = g[m:].sum(axis=0)
 
-    def _joined(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-        """gg0, gg1, residual squares and batch sums over all parts, in the parameters' order."""
+    def _joined(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """gg0, gg1 and residual squares over all parts (all fits' columns)."""
         gg0 = sum(a.gg0 for a in self.parts)
         gg1 = sum(a.gg1 for a in self.parts)
         for before, after in zip(self.parts[:-1], self.parts[1:], strict=True):
             if before.last is not None and after.first is not None:
                 gg1 = gg1 + before.last * after.first
-        squares = sum(a.squares for a in self.parts)
-        if self.pick is None:
-            return gg0, gg1, squares, self.sums
-        return gg0[self.pick], gg1[self.pick], squares, self.sums[:, self.pick]
+        return gg0, gg1, sum(a.squares for a in self.parts)
 
-    def covariances(self, moments: Moments) -> Covariances:
-        fit, n = self.fit, moments.n
+    def covariances(self, moments: Moments) -> list[Covariances]:
+        gg0, gg1, squares = self._joined()
+        out = []
+        for c in self.columns:
+            pick = slice(None) if c.pick is None else c.pick
+            out.append(self._covariance(c.fit, moments.n, gg0[c.cols][pick], gg1[c.cols][pick], squares[c.rows],
+                                        self.sums[:, c.cols], pick))
+        return out
+
+    def _covariance(self, fit: Solution, n: int, gg0: np.ndarray, gg1: np.ndarray, squares: np.ndarray,
+                    sums: np.ndarray, pick: slice | np.ndarray) -> Covariances:
+        """One fit's covariances; `sums` are its batch sums in the summed columns' order, `pick` the
+        parameters' order of those columns."""
         p = fit.layout.size
-        gg0, gg1, squares, sums = self._joined()
+        a_scale = fit.weights**2
         dof = max(3 * n - p, 1)
-        cov_iid = fit.h_inv * float(squares @ self.a_scale) / dof
+        cov_iid = fit.h_inv * float(squares @ a_scale) / dof
         rho = np.divide(gg1, gg0, out=np.zeros(p), where=gg0 > 0)
         lag = bartlett_bandwidth(rho, n)
-        # Bartlett long-run covariance = overlapping batch means of window lag+1 (in whole stored batches).
+        # Bartlett long-run covariance = overlapping batch means of window lag+1 (in whole stored batches):
+        # moving sums m_t = c_(t+window) - c_t of the cumulative batch sums c (c_0 = 0, so m_0 = c_window).
         batch = self.batch
-        window = max(1, int(round((lag + 1) / batch)))
-        c = np.vstack([np.zeros((1, p)), np.cumsum(sums, axis=0)])
+        window = min(max(1, int(round((lag + 1) / batch))), len(sums))
+        c = np.cumsum(sums, axis=0)
         moving = c[window:] - c[:-window]
+        head = c[window - 1]
         span = window * batch
-        s = moving.T @ moving / span * batch * n / max(n - span + batch, 1)
+        s = (np.outer(head, head) + moving.T @ moving)[pick][:, pick] / span * batch * n / max(n - span + batch, 1)
         cov_hac = fit.h_inv @ s @ fit.h_inv * n / max(n - p, 1)
         return Covariances(cov_hac, cov_iid, np.sqrt(squares / n), lag)
 
@@ -263,17 +305,15 @@ def covariances(moments: Moments, fits: Sequence[Solution]) -> list[Covariances]
     chunk = (CHUNK // batch + 1) * batch  # whole batches per block
     batches = -(-n // batch)
     parts = _parts(n, chunk)
-    sums = [_ScoreSums(fit, batch, batches, len(parts)) for fit in fits]
+    scores = _ScoreWalk(fits, batch, batches, len(parts))
 
     def walk(part: int, lo: int, hi: int) -> None:
         for start in range(lo, hi, chunk):
             block = moments.u[start:min(start + chunk, hi)]
-            z, w = block[:, :nz], block[:, nz:]
-            for s in sums:
-                s.add(z, w, start // batch, part)
+            scores.add(block[:, :nz], block[:, nz:], start // batch, part)
 
     _in_parts(n, chunk, walk)
-    return [s.covariances(moments) for s in sums]
+    return scores.covariances(moments)
 
 
 def row_weights(moments: Moments, damping: bool, wrench_spread: float) -> np.ndarray:
