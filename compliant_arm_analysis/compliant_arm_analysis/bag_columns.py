@@ -33,6 +33,17 @@ class Piece:
     cols: np.ndarray | None = None
 
 
+@dataclass
+class FastBlock:
+    """A block a worker thread copied into the columns (TopicAccumulator.fast_extract), waiting for the
+    bookkeeping that makes it count (commit_fast, in file order on the reading thread)."""
+
+    layout: Layout
+    first_row: int
+    written: list[tuple[Column, np.ndarray]]  # (column, the array it held when written)
+    joint_names: tuple[str, ...]
+
+
 class Column:
     """A growable (rows, *shape) array that decoded blocks are copied into once. Made at the size the
     file's index announces (`capacity`), it never grows: growing copies the column and touches fresh
@@ -124,6 +135,67 @@ class TopicAccumulator:
             todo = todo[~ok]
         for i in todo:
             self._add_decoded(int(rows[i]), data[i].tobytes())
+
+    def fast_extract(self, block: Block, log_t: np.ndarray, pub_t: np.ndarray, first_row: int) -> FastBlock | None:
+        """On a worker thread: copy a block into the columns at rows first_row… when add_block would take
+        the plain path (the size's first layout matches every message, every field has its column, long
+        enough); None otherwise (add_block then decodes the block on the reading thread)."""
+        candidates = self.layouts.get(block.size)
+        if not candidates:
+            return None
+        layout = candidates[0]
+        if not (block.bytes2d()[:, layout.structure_index] == layout.structure_bytes).all():
+            return None
+        writes = self._fast_writes(layout, block, log_t, pub_t, first_row + block.m)
+        if writes is None:
+            return None
+        index = slice(first_row, first_row + block.m)
+        written = []
+        for col, values in writes:
+            data = col.data
+            data[index] = values
+            written.append((col, data))
+        return FastBlock(layout, first_row, written, tuple(self.joint_names))
+
+    def _fast_writes(self, layout: Layout, block: Block, log_t: np.ndarray, pub_t: np.ndarray, end: int
+                     ) -> list[tuple[Column, np.ndarray]] | None:
+        """(column, values) of every field of the block as add_block would put them, or None if one would
+        not go straight into an existing column (a piece, a new column, a column that must grow)."""
+        names = layout.constants.get("name") if self.type_name == JOINT_STATE else None
+        pairs = [("#log", log_t), ("#pub", pub_t)]
+        for leaf in layout.numeric:
+            values = block.leaf(leaf.offset, leaf.dtype, leaf.count)
+            if names is not None and leaf.path in JOINT_ARRAYS:
+                if not len(names) or values.shape[1] != len(names):
+                    continue  # an empty (or malformed) array: nothing stored, NaN in the result
+                if list(names) != self.joint_names:
+                    return None
+                pairs.append(("#joint." + leaf.path, values))
+            else:
+                pairs.append((leaf.path, values))
+        out = []
+        for path, values in pairs:
+            col = self.columns.get(path)
+            if col is None or not col.fits(values) or len(col.data) < end:
+                return None
+            out.append((col, values))
+        return out
+
+    def commit_fast(self, fast: FastBlock, m: int) -> bool:
+        """Count a block fast_extract copied, if nothing changed since (the rows are still the next ones,
+        the joint names and the columns' arrays the same); False: decode it with add_block instead."""
+        if fast.first_row != self.n or fast.joint_names != tuple(self.joint_names) \
+                or any(col.data is not data for col, data in fast.written):
+            return False
+        rows = np.arange(self.n, self.n + m)
+        index = slice(self.n, self.n + m)
+        self.n += m
+        for col, _ in fast.written:
+            col.rows.append(index)
+            col.covered += m
+        for path, value in fast.layout.constants.items():
+            self.pieces.setdefault(path, []).append(Piece(rows, "c", value))
+        return True
 
     def add_empty_layout(self) -> None:
         """Register the fields of an empty topic (zero rows) from a default message."""
@@ -304,12 +376,35 @@ def _assemble(n: int, pieces: list[Piece]) -> Any:
     return out
 
 
-def add_channel_messages(acc: TopicAccumulator, buf: np.ndarray, offs: np.ndarray, h: np.ndarray) -> None:
-    """Hand one chunk's messages of one channel to its accumulator, grouped by byte length."""
+def _message_lengths(topic: str, buf: np.ndarray, offs: np.ndarray, h: np.ndarray) -> np.ndarray:
     lengths = h["len"].astype(np.int64) - 22
-    log_t, pub_t = h["log"], h["pub"]
     if (lengths < 0).any() or (offs + MESSAGE_HEADER_SIZE + lengths > buf.size).any():
-        raise BagError(f"topic {acc.topic}: a message record length is inconsistent with its chunk")
+        raise BagError(f"topic {topic}: a message record length is inconsistent with its chunk")
+    return lengths
+
+
+def prepare_channel_messages(acc: TopicAccumulator, buf: np.ndarray, offs: np.ndarray, h: np.ndarray,
+                             first_row: int) -> FastBlock | None:
+    """On a worker thread: one chunk's messages of one channel into the columns at rows first_row…, when
+    they are one block on add_block's plain path (else None, and add_channel_messages decodes them)."""
+    try:
+        lengths = _message_lengths(acc.topic, buf, offs, h)
+    except BagError:
+        return None  # named by add_channel_messages on the reading thread
+    first = int(lengths[0])
+    if not (lengths == first).all():
+        return None
+    return acc.fast_extract(byte_rows(buf, offs + MESSAGE_HEADER_SIZE, first), h["log"], h["pub"], first_row)
+
+
+def add_channel_messages(acc: TopicAccumulator, buf: np.ndarray, offs: np.ndarray, h: np.ndarray,
+                         fast: FastBlock | None = None) -> None:
+    """Hand one chunk's messages of one channel to its accumulator, grouped by byte length (`fast`: what
+    prepare_channel_messages already copied, counted if still valid)."""
+    if fast is not None and acc.commit_fast(fast, len(offs)):
+        return
+    lengths = _message_lengths(acc.topic, buf, offs, h)
+    log_t, pub_t = h["log"], h["pub"]
     first = int(lengths[0])
     if (lengths == first).all():
         acc.add_block(byte_rows(buf, offs + MESSAGE_HEADER_SIZE, first), log_t, pub_t)

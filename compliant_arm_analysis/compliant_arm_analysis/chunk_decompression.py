@@ -8,6 +8,7 @@ from collections import deque
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
+from typing import Any
 
 from .mcap_records import ChunkRef
 
@@ -15,17 +16,32 @@ DECOMPRESS_THREADS = 2
 CHUNKS_AHEAD = 4  # decompressed chunks held in memory ahead of decoding
 
 
-def decompressed_in_order(path: Path, mm: mmap.mmap, refs: Sequence[ChunkRef], needed: Callable[[ChunkRef], bool]
+def decompressed_in_order(path: Path, mm: mmap.mmap, refs: Sequence[ChunkRef], needed: Callable[[ChunkRef], bool],
+                          prepare: Callable[[ChunkRef, bytes], Any] | None = None
                           ) -> Iterator[tuple[ChunkRef, Future | None]]:
-    """(chunk, future of decompress_chunk or None when not needed) in file order, decompressing ahead."""
+    """(chunk, future or None when not needed) in file order, decompressing ahead. The future gives
+    (uncompressed records or None, what is wrong, prepare(chunk, records) or None): `prepare` runs on the
+    worker thread too, so decoding work that is safe there is done on both cores."""
     pending: deque[tuple[ChunkRef, Future | None]] = deque()
     with ThreadPoolExecutor(max_workers=DECOMPRESS_THREADS) as pool:
         for ref in refs:
-            pending.append((ref, pool.submit(decompress_chunk, path, mm, ref) if needed(ref) else None))
+            pending.append((ref, pool.submit(_decompress_and_prepare, path, mm, ref, prepare) if needed(ref) else None))
             if len(pending) > CHUNKS_AHEAD:
                 yield pending.popleft()
         while pending:
             yield pending.popleft()
+
+
+def _decompress_and_prepare(path: Path, mm: mmap.mmap, ref: ChunkRef, prepare: Callable[[ChunkRef, bytes], Any] | None
+                            ) -> tuple[bytes | None, str, Any]:
+    raw, problem = decompress_chunk(path, mm, ref)
+    prepared = None
+    if raw is not None and prepare is not None:
+        try:
+            prepared = prepare(ref, raw)
+        except Exception:  # noqa: BLE001 - the reading thread decodes the chunk again and names what is wrong
+            prepared = None
+    return raw, problem, prepared
 
 
 def decompress_chunk(path: Path, mm: mmap.mmap, ref: ChunkRef) -> tuple[bytes | None, str]:

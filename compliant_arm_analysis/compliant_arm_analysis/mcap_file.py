@@ -15,7 +15,7 @@ import numpy as np
 
 from compliant_arm_control.cdr import CdrError, normalize_type_name, parse_schema
 
-from .bag_columns import TopicAccumulator, add_channel_messages
+from .bag_columns import TopicAccumulator, add_channel_messages, prepare_channel_messages
 from .bag_errors import BagError, BagWarning
 from .bag_topics import topic_matches
 from .chunk_decompression import decompressed_in_order
@@ -100,26 +100,55 @@ class McapFileReader(SummaryReading, RecordScanning):
             return not (self.from_summary and ref.indexes is not None
                         and not any(self._wanted_channel(c) for c in ref.indexes))
 
-        self._announce_rows(refs)
-        for ref, job in decompressed_in_order(self.path, mm, refs, needed):
+        first_rows = self._announce_rows(refs)
+
+        def prepare(ref: ChunkRef, raw: bytes) -> dict[int, tuple] | None:
+            return self._prepare_chunk(ref, raw, first_rows.get(ref.offset, {}))
+
+        for ref, job in decompressed_in_order(self.path, mm, refs, needed, prepare if self.from_summary else None):
             self._process_chunk(ref, job)
 
-    def _announce_rows(self, refs: list[ChunkRef]) -> None:
+    def _announce_rows(self, refs: list[ChunkRef]) -> dict[int, dict[int, int]]:
         """Tell each target how many messages the chunks' message indexes list for it, so its columns are
-        made at their final length (a chunk without an index is not counted: its columns grow)."""
-        counts: dict[int, int] = {}
+        made at their final length (a chunk without an index is not counted: its columns grow). Returns
+        the row each chunk's (by offset) messages of each wanted channel will start at if every chunk
+        before it is read (a worker thread may copy them there: see _prepare_chunk)."""
+        next_row: dict[int, int] = {}  # id(target) -> the next row
+        first_rows: dict[int, dict[int, int]] = {}
+        targets: dict[int, object] = {}
         for ref in refs:
             for cid, entries in (ref.indexes or {}).items():
-                if self._wanted_channel(cid):
-                    counts[cid] = counts.get(cid, 0) + len(entries)
-        totals: dict[int, tuple[object, int]] = {}
-        for cid, n in counts.items():
-            target = self.targets[cid]
-            totals[id(target)] = (target, totals.get(id(target), (target, 0))[1] + n)
-        for target, n in totals.values():
+                if not (self._wanted_channel(cid) and len(entries)):
+                    continue
+                target = self.targets[cid]
+                key = id(target)
+                targets[key] = target
+                at = next_row.get(key, getattr(target, "n", 0))
+                first_rows.setdefault(ref.offset, {})[cid] = at
+                next_row[key] = at + len(entries)
+        for key, target in targets.items():
             expect = getattr(target, "expect", None)
             if expect is not None:
-                expect(n)
+                expect(next_row[key] - getattr(target, "n", 0))
+        return first_rows
+
+    def _prepare_chunk(self, ref: ChunkRef, raw: bytes, first_rows: dict[int, int]) -> dict[int, tuple] | None:
+        """On a worker thread (summary path: the channels are all known, nothing here changes the reader):
+        the chunk's indexed message headers, and its messages copied into their columns where that is
+        the plain case; channel -> (offsets, headers, FastBlock or None). None: the chunk's records must
+        be walked (the reading thread does it)."""
+        buf = np.frombuffer(raw, np.uint8)
+        headers = self._indexed_headers(raw, buf, ref)
+        if headers is None:
+            return None
+        out = {}
+        for cid, (offs, h) in headers.items():
+            acc = self.targets.get(cid)
+            fast = None
+            if cid in first_rows and isinstance(acc, TopicAccumulator):
+                fast = prepare_channel_messages(acc, buf, offs, h, first_rows[cid])
+            out[cid] = (offs, h, fast)
+        return out
 
     def _relative_time(self, t: int | None) -> float:
         if t is None or self.first_time is None:
@@ -235,13 +264,17 @@ class McapFileReader(SummaryReading, RecordScanning):
             self._note_time(ref.start_time, ref.end_time)
             self.chunks_read += 1
             return
-        raw, problem = job.result()
+        raw, problem, prepared = job.result()
         if raw is None:
             self._warn(f"{self.path}: chunk at byte {ref.offset} is corrupt ({problem}); skipped, losing "
                        f"t = {self._relative_time(ref.start_time):.3f} … {self._relative_time(ref.end_time):.3f} s")
             return
         self.chunks_read += 1
         buf = np.frombuffer(raw, np.uint8)
+        if prepared is not None:
+            self._note_time(ref.start_time, ref.end_time)
+            self._add_prepared(buf, prepared)
+            return
         headers = self._indexed_headers(raw, buf, ref)
         if headers is None:  # no usable message index: walk the records
             offsets = self._scan_records(raw, 0, len(raw), collect=True)
@@ -250,10 +283,14 @@ class McapFileReader(SummaryReading, RecordScanning):
                     self.orphans[cid] = self.orphans.get(cid, 0) + len(o)
             headers = {cid: (o, message_headers(buf, o)) for cid, o in offsets.items() if self._wanted_channel(cid)}
         self._note_time(ref.start_time, ref.end_time)
-        for cid, (offs, h) in headers.items():
+        self._add_prepared(buf, {cid: (offs, h, None) for cid, (offs, h) in headers.items()})
+
+    def _add_prepared(self, buf: np.ndarray, prepared: dict[int, tuple]) -> None:
+        """Each channel's messages of a chunk to its target, in the chunk index's channel order."""
+        for cid, (offs, h, fast) in prepared.items():
             acc = self.targets.get(cid)
             if acc is not None:
-                add_channel_messages(acc, buf, offs, h)
+                add_channel_messages(acc, buf, offs, h, fast)
             elif cid not in self.channels:
                 self.orphans[cid] = self.orphans.get(cid, 0) + len(offs)
 
