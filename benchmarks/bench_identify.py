@@ -4,10 +4,14 @@
 The bag is synthetic, written with Ros2BagWriter in this run (not kept): the arm moved along x, y and θ
 (sines of 0.3, 0.5, 0.7 Hz about home) for three equal segments with the Table 1 stiffnesses, commanded
 through /parameter_events; lengths from the inverse kinematics on the encoder grid, forces
-F = -B^-1 K ΔX plus noise. Timed: the `identify BAG --json` executable (a fresh process), and in this
-process its stages: reading, kinematics (batched forward kinematics) and the fits. Times are CPU
-seconds (wall time too for the executable): on a shared, loaded machine wall time mostly measures
-the wait for a core, so the load average is printed beside it. Baselines measured in the same run: the
+F = -B^-1 K ΔX plus noise. Timed: the `identify BAG --json` executable (a fresh process: interpreter
+start, imports, reading, fits, the JSON printed), and in this process its stages: reading, kinematics
+(batched forward kinematics) and the fits (CPU seconds).
+Page cache: the bag is written, then os.sync() (no writeback competes with the reads), then one untimed
+run of the executable; the timed figure is the median of --runs runs after it, with the file in the page
+cache — the case of a user who runs identify on a bag again, or right after recording it. A bag read
+from disk for the first time adds the time the disk takes to read its size (printed). On a shared machine wall
+time also measures the wait for a core, so the load average is printed beside it. Baselines measured in the same run: the
 per-sample forward-kinematics loop the kinematics stage used to be (ForwardKinematics.solve, on
 --baseline-samples samples, scaled to the bag) and mcap_ros2 decoding of the same bag's limb states.
 Targets (issue: identify a 1-hour bag): end to end under 5 s wall on two cores, and at least 25 times
@@ -115,6 +119,16 @@ def make_bag(path: Path, seconds: float) -> int:
     return n
 
 
+def time_executable_warm(bag: Path, runs: int) -> tuple[float, float, dict, list[float]]:
+    """(median wall s, CPU s of that run, JSON, every run's wall s) of `runs` timed runs after one untimed
+    run that brings the bag into the page cache (see the module docstring)."""
+    os.sync()
+    time_executable(bag)
+    timed = sorted((time_executable(bag) for _ in range(runs)), key=lambda r: r[0])
+    wall, cpu, doc = timed[len(timed) // 2]
+    return wall, cpu, doc, [r[0] for r in timed]
+
+
 def time_executable(bag: Path) -> tuple[float, float, dict]:
     """(wall s, CPU s, JSON) of the installed `identify BAG --json` in a fresh process."""
     import resource
@@ -183,6 +197,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     parser.add_argument("--seconds", type=float, default=3600.0, help="recorded time of the bag [3600]")
     parser.add_argument("--baseline-samples", type=int, default=200_000,
                         help="samples the per-sample baselines are timed on [200000]")
+    parser.add_argument("--runs", type=int, default=3, help="timed runs of the executable; the median is reported [3]")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as tmp:
         bag = Path(tmp) / "one_hour"
@@ -191,7 +206,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         size = sum(f.stat().st_size for f in bag.iterdir()) / 1e6
         print(f"bag: {n:,} limb states ({args.seconds / 3600:.2f} h at 1 kHz), {size:.0f} MB, "
               f"written in {time.perf_counter() - t:.0f} s")
-        wall, cpu, doc = time_executable(bag)
+        wall, cpu, doc, walls = time_executable_warm(bag, max(1, args.runs))
         st = stages(bag)
         m = min(args.baseline_samples, n)
         loop = per_sample_fk(st["lengths"][:m])
@@ -202,6 +217,7 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     loop_total = loop * n
     result = {
         "identify_wall_s": wall,
+        "identify_wall_runs_s": walls,
         "identify_cpu_s": cpu,
         "samples_per_cpu_s": n / cpu,
         "read_cpu_s": st["read"],
@@ -212,8 +228,10 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
         "fk_speedup": loop / batched,
         "mcap_ros2_decode_cpu_s": n / mcap_rate,
     }
-    print(f"identify BAG --json: {cpu:.1f} s CPU, {wall:.1f} s wall ({n / cpu / 1e6:.2f} M samples per CPU s), "
-          f"{len(doc['segments'])} segments, worst |ΔK|/sqrt(K_ii K_jj) {100 * worst:.2f} %")
+    print(f"identify BAG --json (bag in the page cache, median of {len(walls)} runs after an untimed one): "
+          f"{cpu:.1f} s CPU, {wall:.1f} s wall ({n / cpu / 1e6:.2f} M samples per CPU s; runs "
+          f"{', '.join(f'{w:.2f}' for w in walls)} s), {len(doc['segments'])} segments, worst |ΔK|/sqrt(K_ii K_jj) "
+          f"{100 * worst:.2f} %")
     print(f"  stages in this process (CPU): read {st['read']:.1f} s, kinematics {st['kinematics']:.1f} s, "
           f"fits {st['fits']:.1f} s")
     print(f"baseline per-sample FK loop: {loop * 1e6:.2f} us/sample (timed on {m:,}) -> {loop_total:.0f} s "
