@@ -5,7 +5,9 @@ read_bag. Decoding uses the schema text stored in the bag, so no message package
 installed. Messages that share one byte layout (same length, same strings and array lengths — the
 usual case for fixed-rate topics) are decoded as one numpy block straight from the decompressed
 chunk; others one by one (cdr.decode_message). Chunks are located through the summary when the file
-has one, else by walking the records (a file cut off mid-write), and decompressed on worker threads.
+has one, else by walking the records (a file cut off mid-write), and decompressed on worker threads;
+on the summary path the workers also copy the common case (one layout) into the columns, which are
+made at the length the message indexes announce.
 
 The reader in modules with one job each: bag_folder (which files), mcap_records (record parsing),
 mcap_summary / mcap_scan (finding the chunks: summary or record walk, damage), chunk_decompression,
