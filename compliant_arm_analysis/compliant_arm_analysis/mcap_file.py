@@ -6,15 +6,16 @@ from __future__ import annotations
 import mmap
 import struct
 import warnings
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from concurrent.futures import Future
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
 
 from compliant_arm_control.cdr import CdrError, normalize_type_name, parse_schema
 
-from .bag_columns import TopicAccumulator, add_channel_messages
+from .bag_columns import TopicAccumulator, add_channel_messages, prepare_channel_messages
 from .bag_errors import BagError, BagWarning
 from .bag_topics import topic_matches
 from .chunk_decompression import decompressed_in_order
@@ -60,20 +61,26 @@ class McapFileReader(SummaryReading, RecordScanning):
         self.salvaged_schemas: set[int] = set()  # read from a damaged summary: replaced by any other copy
         self.salvaged_channels: set[int] = set()
 
-    def read(self) -> None:
+    @contextmanager
+    def mapped(self) -> Iterator[tuple[mmap.mmap, int]]:
+        """(the file mapped read-only, its size), once its leading magic bytes are checked."""
         with open(self.path, "rb") as fh:
             size = fh.seek(0, 2)
             if size == 0:
                 raise BagError(f"{self.path}: file is empty, not an MCAP bag")
             with mmap.mmap(fh.fileno(), 0, access=mmap.ACCESS_READ) as mm:
                 self._check_magic(mm, size)
-                refs = self._read_summary(mm, size)
-                if refs is None:  # no summary, a damaged one, or one without chunk indexes
-                    self._linear_scan(mm, size)
-                else:
-                    self.from_summary = True
-                    self._run_chunks(mm, refs)
-                self._warn_orphans()
+                yield mm, size
+
+    def read(self) -> None:
+        with self.mapped() as (mm, size):
+            refs = self._read_summary(mm, size)
+            if refs is None:  # no summary, a damaged one, or one without chunk indexes
+                self._linear_scan(mm, size)
+            else:
+                self.from_summary = True
+                self._run_chunks(mm, refs)
+            self._warn_orphans()
 
     def _check_magic(self, mm: mmap.mmap, size: int) -> None:
         if mm[:8] == MAGIC:
@@ -93,8 +100,55 @@ class McapFileReader(SummaryReading, RecordScanning):
             return not (self.from_summary and ref.indexes is not None
                         and not any(self._wanted_channel(c) for c in ref.indexes))
 
-        for ref, job in decompressed_in_order(self.path, mm, refs, needed):
+        first_rows = self._announce_rows(refs)
+
+        def prepare(ref: ChunkRef, raw: bytes) -> dict[int, tuple] | None:
+            return self._prepare_chunk(ref, raw, first_rows.get(ref.offset, {}))
+
+        for ref, job in decompressed_in_order(self.path, mm, refs, needed, prepare if self.from_summary else None):
             self._process_chunk(ref, job)
+
+    def _announce_rows(self, refs: list[ChunkRef]) -> dict[int, dict[int, int]]:
+        """Tell each target how many messages the chunks' message indexes list for it, so its columns are
+        made at their final length (a chunk without an index is not counted: its columns grow). Returns
+        the row each chunk's (by offset) messages of each wanted channel will start at if every chunk
+        before it is read (a worker thread may copy them there: see _prepare_chunk)."""
+        next_row: dict[int, int] = {}  # id(target) -> the next row
+        first_rows: dict[int, dict[int, int]] = {}
+        targets: dict[int, object] = {}
+        for ref in refs:
+            for cid, entries in (ref.indexes or {}).items():
+                if not (self._wanted_channel(cid) and len(entries)):
+                    continue
+                target = self.targets[cid]
+                key = id(target)
+                targets[key] = target
+                at = next_row.get(key, getattr(target, "n", 0))
+                first_rows.setdefault(ref.offset, {})[cid] = at
+                next_row[key] = at + len(entries)
+        for key, target in targets.items():
+            expect = getattr(target, "expect", None)
+            if expect is not None:
+                expect(next_row[key] - getattr(target, "n", 0))
+        return first_rows
+
+    def _prepare_chunk(self, ref: ChunkRef, raw: bytes, first_rows: dict[int, int]) -> dict[int, tuple] | None:
+        """On a worker thread (summary path: the channels are all known, nothing here changes the reader):
+        the chunk's indexed message headers, and its messages copied into their columns where that is
+        the plain case; channel -> (offsets, headers, FastBlock or None). None: the chunk's records must
+        be walked (the reading thread does it)."""
+        buf = np.frombuffer(raw, np.uint8)
+        headers = self._indexed_headers(raw, buf, ref)
+        if headers is None:
+            return None
+        out = {}
+        for cid, (offs, h) in headers.items():
+            acc = self.targets.get(cid)
+            fast = None
+            if cid in first_rows and isinstance(acc, TopicAccumulator):
+                fast = prepare_channel_messages(acc, buf, offs, h, first_rows[cid])
+            out[cid] = (offs, h, fast)
+        return out
 
     def _relative_time(self, t: int | None) -> float:
         if t is None or self.first_time is None:
@@ -210,13 +264,17 @@ class McapFileReader(SummaryReading, RecordScanning):
             self._note_time(ref.start_time, ref.end_time)
             self.chunks_read += 1
             return
-        raw, problem = job.result()
+        raw, problem, prepared = job.result()
         if raw is None:
             self._warn(f"{self.path}: chunk at byte {ref.offset} is corrupt ({problem}); skipped, losing "
                        f"t = {self._relative_time(ref.start_time):.3f} … {self._relative_time(ref.end_time):.3f} s")
             return
         self.chunks_read += 1
         buf = np.frombuffer(raw, np.uint8)
+        if prepared is not None:
+            self._note_time(ref.start_time, ref.end_time)
+            self._add_prepared(buf, prepared)
+            return
         headers = self._indexed_headers(raw, buf, ref)
         if headers is None:  # no usable message index: walk the records
             offsets = self._scan_records(raw, 0, len(raw), collect=True)
@@ -225,10 +283,14 @@ class McapFileReader(SummaryReading, RecordScanning):
                     self.orphans[cid] = self.orphans.get(cid, 0) + len(o)
             headers = {cid: (o, message_headers(buf, o)) for cid, o in offsets.items() if self._wanted_channel(cid)}
         self._note_time(ref.start_time, ref.end_time)
-        for cid, (offs, h) in headers.items():
+        self._add_prepared(buf, {cid: (offs, h, None) for cid, (offs, h) in headers.items()})
+
+    def _add_prepared(self, buf: np.ndarray, prepared: dict[int, tuple]) -> None:
+        """Each channel's messages of a chunk to its target, in the chunk index's channel order."""
+        for cid, (offs, h, fast) in prepared.items():
             acc = self.targets.get(cid)
             if acc is not None:
-                add_channel_messages(acc, buf, offs, h)
+                add_channel_messages(acc, buf, offs, h, fast)
             elif cid not in self.channels:
                 self.orphans[cid] = self.orphans.get(cid, 0) + len(offs)
 
