@@ -15,8 +15,10 @@ SUITE_TYPES = sorted(set(fx.SUITE_TOPICS.values()))
 
 
 def _needs(type_name: str) -> None:
-    if type_name.startswith("compliant_arm_msgs/") and not fx.have_suite_msgs():
-        pytest.skip("compliant_arm_msgs is not built")
+    # The round trip of the suite's own types needs their generated Python classes: a missing build is
+    # a failure that says so, never a silent skip.
+    assert not type_name.startswith("compliant_arm_msgs/") or fx.have_suite_msgs(), \
+        "compliant_arm_msgs is not built (run `make setup`, then source install/setup.bash)"
 
 
 def _write(path: Path, topic_types: dict[str, str], count: int, **kwargs) -> dict[str, list]:

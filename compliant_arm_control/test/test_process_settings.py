@@ -47,8 +47,11 @@ def test_the_executables_modules_do_not_load_numpy_before_the_settings():
 
 
 def test_one_blas_thread_after_the_settings_and_the_users_choice_kept():
-    if os.cpu_count() == 1 or _run(_BLAS_THREADS) in ("1", "unknown"):
-        pytest.skip("numpy's BLAS uses one thread here anyway, or cannot be asked")
+    # The setting is only observable where BLAS would otherwise use several threads: say so if not.
+    blas_threads = _run(_BLAS_THREADS)
+    assert (os.cpu_count() or 1) > 1 and blas_threads not in ("1", "unknown"), (
+        f"this test needs a machine where numpy's BLAS uses several threads by default "
+        f"(cpu_count {os.cpu_count()}, BLAS threads {blas_threads})")
     settings = "from compliant_arm_control.process_settings import use_one_blas_thread\nuse_one_blas_thread()\n"
     assert _run(settings + _BLAS_THREADS) == "1"
     assert _run(settings + "import os\nprint(os.environ['OPENBLAS_NUM_THREADS'])", OPENBLAS_NUM_THREADS="2") == "2"
