@@ -191,7 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frequency-response", metavar="LIMB", choices=["1", "2", "3", "auto"],
                    help="analyse a sine sweep on limb LIMB (1-3 or auto) instead of identifying K")
     p.add_argument("--k-des", type=number(above=0.0), metavar="N_PER_M",
-                   help="desired limb stiffness (> 0) for the eq 30/31 model of a sweep (default: from the bag)")
+                   help="desired limb stiffness (> 0) for the servo model of a sweep (Sugar & Kumar 2002, eq 30, eq 31) (default: from the bag)")
     p.add_argument("--no-html", action="store_true", help="with --out, write report.md only")
     p.add_argument("--progress", action="store_true", help="show progress on stderr even when it is not a terminal")
     return p

@@ -18,7 +18,7 @@ from collections import deque
 import numpy as np
 from scipy.optimize import curve_fit, minimize
 
-# ---- the square arm of the paper reference (Sugar & Kumar 2002 limb constants), by hand --------------
+# ---- a square arm with the limb constants of Sugar & Kumar 2002, written out by hand -----------------
 A_SIDE = 0.508  # [m]
 GROUND = np.array([[A_SIDE, 0.0], [A_SIDE, 0.0], [0.0, 0.0]])  # G1, G1, G3 in arm_base
 MOVING = np.array([[A_SIDE / 2, 0.0], [-A_SIDE / 2, 0.0], [-A_SIDE / 2, 0.0]])  # P1, P2, P2 in the EE frame
