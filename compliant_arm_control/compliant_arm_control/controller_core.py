@@ -191,12 +191,13 @@ class StiffnessControllerCore(StreamedTargets):
             self._cond_pose = self._pose
         return self._cond
 
-    def _validate(self, candidate: Mapping[str, Any], changes: Mapping[str, Any]) -> UpdateResult:
-        """The verdict of _check_update alone (the streamed targets validate with it)."""
-        return self._check_update(candidate, changes)[0]
+    def _validate(self, candidate: Mapping[str, Any], changes: Mapping[str, Any],
+                  terms: HomeTerms | None = None) -> UpdateResult:
+        """The verdict of _check_update alone (the streamed targets validate with it, their terms computed)."""
+        return self._check_update(candidate, changes, terms)[0]
 
     def _check_update(
-        self, candidate: Mapping[str, Any], changes: Mapping[str, Any]
+        self, candidate: Mapping[str, Any], changes: Mapping[str, Any], terms: HomeTerms | None = None
     ) -> tuple[UpdateResult, HomeTerms | None]:
         """Check a candidate parameter set; `changes` names what differs from the current one.
 
@@ -208,12 +209,11 @@ class StiffnessControllerCore(StreamedTargets):
             reason = check_value(_SPECS[name], value)
             if reason:
                 return UpdateResult(False, reason), None
-        terms = None
         if "home_pose" in changes:
             reason = self._home_checker.check(candidate["home_pose"])
             if reason:
                 return UpdateResult(False, reason), None
-        if "home_pose" in changes or "preload_wrench" in changes:
+        if terms is None and ("home_pose" in changes or "preload_wrench" in changes):
             terms = self._home_checker.terms(candidate["home_pose"], candidate["preload_wrench"])
         if "joint_stiffness" in changes:
             for i, (k, k_act) in enumerate(zip(candidate["joint_stiffness"], self._k_act, strict=True)):
@@ -255,7 +255,7 @@ class StiffnessControllerCore(StreamedTargets):
             preload=preload,
             symmetry_tolerance=float(candidate["symmetry_tolerance"]),
             max_condition=math.inf,
-            kinematics=self._fk,
+            kinematics=self._home_checker.kinematics,
         )
         if not check.ok:
             return UpdateResult(False, check.reason)

@@ -14,9 +14,16 @@ from typing import Any
 
 import numpy as np
 
-from . import safety, target_streams
+from . import matrix3, safety, target_streams
 from .kinematics import KinematicsError, inverse_3x3
 from .transmission import condition_number
+from .update_checks import HomeTerms
+
+
+def _preload(B: Sequence[Sequence[float]], wrench: Sequence[float]) -> tuple[float, float, float]:
+    """f_des = B^-1 w (Sugar & Kumar 2002, eq 41 inverted)."""
+    inv = inverse_3x3(B)
+    return tuple(row[0] * wrench[0] + row[1] * wrench[1] + row[2] * wrench[2] for row in inv)  # type: ignore[return-value]
 
 
 @dataclass
@@ -33,6 +40,7 @@ class StreamedTargets:
     # provided by StiffnessControllerCore
     params: dict[str, Any]
     _fk: Any
+    _home_checker: Any  # update_checks.HomePoseChecker
     _d: tuple[float, ...]
     _k_act: tuple[float, ...]
     _stroke: tuple[float, float]
@@ -49,6 +57,7 @@ class StreamedTargets:
         self._wrench = target_streams.RateLimitedTarget(self.params["preload_wrench"], self.params["max_wrench_rate"])
         self._streams_moving = False
         self.streams = {name: target_streams.StreamCounters() for name in target_streams.STREAMS}
+        self._damping.share_kinematics(self._home_checker.kinematics)  # lengths and B at a target, computed once
 
     def _streams_follow_parameters(self, changes: Mapping[str, Any]) -> None:
         """A set home_pose / preload_wrench replaces the streamed target (the parameter's blend applies)."""
@@ -75,8 +84,7 @@ class StreamedTargets:
 
     def _preload_at(self, pose: Sequence[float], wrench: Sequence[float]) -> tuple[float, float, float]:
         """Limb preload f_des = B^-1 w with B at the equilibrium pose (Sugar & Kumar 2002, eq 41 inverted)."""
-        inv = inverse_3x3(self._fk.transmission_rows(*pose))
-        return tuple(row[0] * wrench[0] + row[1] * wrench[1] + row[2] * wrench[2] for row in inv)  # type: ignore[return-value]
+        return _preload(self._fk.transmission_rows(*pose), wrench)
 
     def request_target_pose(
         self, frame_id: str, position: Sequence[float], orientation: Sequence[float], stamp_ns: int
@@ -123,24 +131,27 @@ class StreamedTargets:
         their stroke, B there is not near-singular, and the parameters' own validation (_validate, as for
         home_pose / preload_wrench) accepts it. The plain-float geometric checks come first: they are
         cheap, and they keep absurd poses away from the numpy path."""
+        kinematics = self._home_checker.kinematics  # (remembers lengths and B at pose for the checks below)
         try:
-            lengths = self._fk.lengths(*pose)
-            B = self._fk.transmission_rows(*pose)
-            preload = self._preload_at(pose, wrench) if self.params["mode"] == "force" else (0.0, 0.0, 0.0)
+            lengths = kinematics.lengths(*pose)
+            B = kinematics.transmission_rows(*pose)
+            preload = _preload(B, wrench) if self.params["mode"] == "force" else (0.0, 0.0, 0.0)
         except (KinematicsError, ZeroDivisionError, OverflowError) as exc:
             raise target_streams.StreamRefused("unreachable", f"pose {list(pose)} is not a pose of this arm: {exc}") from exc
         reason = target_streams.stroke_reason(lengths, self._d, preload, self._k_act, self._stroke)
         if reason:
             raise target_streams.StreamRefused("stroke", f"pose {list(pose)}, wrench {list(wrench)}: {reason}")
-        cond = condition_number(np.array(B))
         limit = float(self.params["max_condition_number"])
-        if safety.is_near_singular(cond, limit):
-            raise target_streams.StreamRefused(
-                "near_singular", f"pose {list(pose)} is near-singular: cond(B) = {cond:.4g} > max_condition_number {limit:.4g}"
-            )
+        if not matrix3.condition_within(B, limit):  # not certainly within (closed form): the SVD decides, words it
+            cond = condition_number(np.array(B))
+            if safety.is_near_singular(cond, limit):
+                raise target_streams.StreamRefused(
+                    "near_singular",
+                    f"pose {list(pose)} is near-singular: cond(B) = {cond:.4g} > max_condition_number {limit:.4g}",
+                )
         candidate = dict(self.params, home_pose=list(pose), preload_wrench=list(wrench))
         try:
-            result = self._validate(candidate, changes)
+            result = self._validate(candidate, changes, HomeTerms(lengths, preload))  # (preload: force mode's only)
         except (ValueError, ArithmeticError) as exc:  # numpy's LinAlgError is a ValueError
             raise target_streams.StreamRefused("invalid", f"could not be validated: {exc}") from exc
         if not result.successful:

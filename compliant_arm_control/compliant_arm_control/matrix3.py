@@ -50,7 +50,9 @@ def scaled_symmetric(a: Sequence[Sequence[float]], scale: Sequence[float]) -> Ro
 
 def symmetrized(a: Sequence[Sequence[float]]) -> Rows:
     """(a + a^T) / 2, as 0.5 a + 0.5 a^T (no overflow for entries near the float limit)."""
-    return tuple(tuple(0.5 * a[i][j] + 0.5 * a[j][i] for j in range(3)) for i in range(3))  # type: ignore[return-value]
+    (a0, a1, a2), (a3, a4, a5), (a6, a7, a8) = a
+    x01, x02, x12 = 0.5 * a1 + 0.5 * a3, 0.5 * a2 + 0.5 * a6, 0.5 * a5 + 0.5 * a7
+    return ((0.5 * a0 + 0.5 * a0, x01, x02), (x01, 0.5 * a4 + 0.5 * a4, x12), (x02, x12, 0.5 * a8 + 0.5 * a8))
 
 
 def symmetric_eigenvalues(a: Sequence[Sequence[float]]) -> tuple[tuple[float, float, float], float]:
@@ -83,3 +85,22 @@ def symmetric_eigenvalues(a: Sequence[Sequence[float]]) -> tuple[tuple[float, fl
     low, middle, high = sorted((low, 3.0 * q - high - low, high))  # the middle one can round past the others
     bound = (1e-12 * (abs(q) + p) + 1e-7 * math.sqrt((abs(q) + p) * p)) * size
     return (low * size, middle * size, high * size), bound
+
+
+def condition_within(a: Sequence[Sequence[float]], limit: float) -> bool | None:
+    """Whether the 2-norm condition number of a is at most `limit`: True or False when certain (a relative
+    margin of 1e-9 on cond^2, far above rounding), None when too close to call or a is not finite (ask
+    numpy's SVD, transmission.condition_number). From the eigenvalues of a^T a, the squared singular values."""
+    if not all(math.isfinite(v) for row in a for v in row):
+        return None
+    if limit == math.inf:
+        return True
+    (low, _, high), error = symmetric_eigenvalues(matmul(transpose(a), a))
+    if not math.isfinite(error):
+        return None
+    squared = limit * limit
+    if low - error > 0.0 and high + error <= squared * (low - error) * (1.0 - 1e-9):
+        return True
+    if high - error > squared * (low + error) * (1.0 + 1e-9):
+        return False
+    return None

@@ -7,6 +7,7 @@ K = B diag(K_act) B^T, and a joint stiffness k (Delta F = -k Delta l) gives K = 
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -182,11 +183,8 @@ def check_stiffness_request(
     refusal, or decides an eigenvalue too close to its limit to call in closed form.
     """
     # Sugar & Kumar 2002, eq 34 and eq 47
-    rows, reason = _stiffness_rows(K, symmetry_tolerance)
+    rows, reason = _checked_stiffness(K, symmetry_tolerance)
     if rows is None:
-        return StiffnessCheck(False, reason)
-    reason = _definiteness_reason(rows)
-    if reason:
         return StiffnessCheck(False, reason)
     geometry, limbs = config.geometry, config.limbs
     x = _as_pose(geometry, pose)
@@ -214,6 +212,31 @@ def check_stiffness_request(
         notes.append(message)
     reason = stroke.reason()
     return StiffnessCheck(not reason, reason, k_array, tuple(notes))
+
+
+def _checked_stiffness(K: Any, symmetry_tolerance: float) -> tuple[Rows3 | None, str]:
+    """K's own checks (_stiffness_rows, then _definiteness_reason): the symmetric rows, or None and why.
+
+    They depend on K and the tolerance alone, so a K of plain floats (or a float array) is checked once
+    per value (a stream of targets re-checks the K in force with every message)."""
+    if isinstance(K, np.ndarray) and K.dtype == np.float64 and K.size == 9 and K.shape in ((9,), (3, 3)):
+        return _checked_plain_stiffness(tuple(K.ravel().tolist()), K.shape, symmetry_tolerance)
+    if isinstance(K, (list, tuple)) and len(K) == 9 and all(type(v) is float for v in K):
+        return _checked_plain_stiffness(tuple(K), (9,), symmetry_tolerance)
+    return _uncached_stiffness_checks(K, symmetry_tolerance)
+
+
+@functools.lru_cache(maxsize=16)
+def _checked_plain_stiffness(K: tuple[float, ...], shape: tuple[int, ...], symmetry_tolerance: float):
+    return _uncached_stiffness_checks(np.reshape(K, shape) if shape != (9,) else list(K), symmetry_tolerance)
+
+
+def _uncached_stiffness_checks(K: Any, symmetry_tolerance: float) -> tuple[Rows3 | None, str]:
+    rows, reason = _stiffness_rows(K, symmetry_tolerance)
+    if rows is None:
+        return None, reason
+    reason = _definiteness_reason(rows)
+    return (None, reason) if reason else (rows, "")
 
 
 def _stiffness_rows(K: Any, symmetry_tolerance: float) -> tuple[Rows3 | None, str]:
@@ -330,7 +353,8 @@ def _actuators_at_rest(geometry, limbs, x_o, kinematics, preload, kact) -> tuple
     d = [float(v) for v in limbs.free_length]
     r0 = [l_o[i] - d[i] for i in range(3)]
     if preload is not None:
-        f = _vector(preload, "preload").tolist()
+        f = list(preload) if len(preload) == 3 and all(type(v) is float for v in preload) else _vector(
+            preload, "preload").tolist()
         r0 = [r0[i] + f[i] / kact[i] for i in range(3)]
     return tuple(r0)
 

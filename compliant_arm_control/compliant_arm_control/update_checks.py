@@ -19,7 +19,7 @@ import numpy as np
 
 from .arm_config import ArmConfig
 from .kinematics import ForwardKinematics, KinematicsError
-from .transmission import condition_number, singular_motion
+from .transmission import singular_motion
 
 # A pose is the one forward kinematics finds when they agree to this [m, m, rad].
 ASSEMBLY_TOLERANCE = 1e-6
@@ -42,11 +42,43 @@ def _det3(rows: Sequence[Sequence[float]]) -> float:
     return a * (e * i - f * h) + b * (f * g - d * i) + c * (d * h - e * g)
 
 
+class RecentPoseKinematics:
+    """A ForwardKinematics whose limb lengths and B are remembered for the last two poses asked: a streamed
+    target asks for both at its pose in four checks, and for B at the arm's pose between them."""
+
+    def __init__(self, fk: ForwardKinematics) -> None:
+        self.fk = fk
+        self._lengths: dict[tuple[float, float, float], tuple[float, float, float]] = {}
+        self._rows: dict[tuple[float, float, float], tuple[tuple[float, float, float], ...]] = {}
+
+    def __call__(self, *args, **kwargs):
+        return self.fk(*args, **kwargs)
+
+    def solve(self, l1: float, l2: float, l3: float):
+        return self.fk.solve(l1, l2, l3)
+
+    def lengths(self, x: float, y: float, theta: float) -> tuple[float, float, float]:
+        return _recall(self._lengths, (x, y, theta), self.fk.lengths)
+
+    def transmission_rows(self, x: float, y: float, theta: float) -> tuple[tuple[float, float, float], ...]:
+        return _recall(self._rows, (x, y, theta), self.fk.transmission_rows)
+
+
+def _recall(memo: dict, pose: tuple[float, float, float], compute):
+    value = memo.get(pose)
+    if value is None:
+        value = compute(*pose)  # (an exception is not remembered)
+        if len(memo) >= 2:
+            del memo[next(iter(memo))]
+        memo[pose] = value
+    return value
+
+
 class HomePoseChecker:
     """Validates requested home poses of one arm against the limits the control loop works within."""
 
     def __init__(self, config: ArmConfig, fk: ForwardKinematics, min_determinant: float) -> None:
-        self._fk = fk
+        self.kinematics = self._fk = RecentPoseKinematics(fk)  # shared by the update path's other checks
         limbs = config.limbs
         self._d = tuple(float(v) for v in limbs.free_length)
         self._stroke = (float(limbs.stroke_min), float(limbs.stroke_max))
@@ -86,7 +118,8 @@ class HomePoseChecker:
             return f"limb {short + 1} would have zero length there, so its direction is undefined"
         rows = self._fk.transmission_rows(x, y, theta)  # Sugar & Kumar 2002, eq 6
         det = abs(_det3(rows))
-        if det < self._min_det or not math.isfinite(condition_number(np.array(rows))):
+        # (with |det B| >= the limit and B finite, cond(B) is finite: no SVD on the way to an acceptance)
+        if not det >= self._min_det or not all(math.isfinite(v) for row in rows for v in row):
             _, why = singular_motion(np.array(rows))
             return (f"it is a singular pose (|det B| = {det:.3g} m, below the {self._min_det:.3g} m at which the "
                     f"loop drops limb states as singular; {self._default_det:.3g} m at the default home): {why}")
@@ -133,6 +166,8 @@ def plain_value(value: Any) -> Any:
 
 def _plain_number(v: Any) -> Any:
     """float(v) for a real number (not a bool), v itself otherwise (also when it overflows a float)."""
+    if type(v) is float:  # the common case, before the abstract-class checks
+        return v
     if isinstance(v, Real) and not isinstance(v, (bool, np.bool_)):
         try:
             return float(v)

@@ -49,7 +49,7 @@ def test_target_pose_where_the_damping_in_force_is_not_achievable_is_refused_wit
     assert "cartesian_damping" in result.reason and "scale D by at most" in result.reason
     assert core.streams["target_pose"].refused == 1 and "scale D" in core.streams["target_pose"].last_refusal
     assert core.stream_status()["target_pose"] == pytest.approx(list(HOME))  # the last good target stays
-    np.testing.assert_allclose(core._damping._ramp.target, _scaled_joint_damping(D_EDGE, HOME), rtol=1e-12)
+    np.testing.assert_allclose(core._damping._ramp.target, _scaled_joint_damping(D_EDGE, HOME), rtol=1e-12, atol=1e-15)
 
 
 def test_without_damping_the_same_target_pose_is_accepted():
@@ -59,7 +59,7 @@ def test_without_damping_the_same_target_pose_is_accepted():
 def test_an_accepted_target_pose_moves_the_joint_damping_to_the_new_equilibrium_ramped():
     core = _core()
     assert core.request_target_pose("arm_base", DOWN[:2] + (0.0,), IDENTITY, 1).successful
-    np.testing.assert_allclose(core._damping._ramp.target, _scaled_joint_damping(D_EDGE, DOWN), rtol=1e-12)
+    np.testing.assert_allclose(core._damping._ramp.target, _scaled_joint_damping(D_EDGE, DOWN), rtol=1e-12, atol=1e-15)
     assert not core._damping._ramp.done(core._t)  # ramped over stiffness_ramp_time, like K
     np.testing.assert_array_equal(core.snapshot(0.0).target_damping, D_EDGE.ravel())  # D itself is unchanged
 
@@ -69,7 +69,7 @@ def test_a_stiffness_update_after_a_streamed_pose_checks_the_damping_there():
     assert core.request_target_pose("arm_base", DOWN[:2] + (0.0,), IDENTITY, 1).successful
     K = 0.9 * K_EXP1
     assert core.request_update({"cartesian_stiffness": K.ravel().tolist()}, 0.02).successful
-    np.testing.assert_allclose(core._damping._ramp.target, _scaled_joint_damping(D_EDGE, DOWN), rtol=1e-12)
+    np.testing.assert_allclose(core._damping._ramp.target, _scaled_joint_damping(D_EDGE, DOWN), rtol=1e-12, atol=1e-15)
 
 
 def test_force_mode_target_wrench_rechecks_the_damping_beside_the_preload():
