@@ -1,4 +1,4 @@
-"""Drive a running compliant arm from a script with ArmClient: stiffness, equilibrium, force, state.
+"""Drive a running compliant arm from a script with ArmClient: stiffness, damping, equilibrium, force, state.
 
 Start an arm first (here the simulated one; on a robot, its nodes), then run this against it:
 
@@ -23,6 +23,9 @@ from compliant_arm_control import ArmClient
 
 # The paper's Table 1, experiment 1 (N/cm, N, N cm/rad there): diag(1.75, 3.50, 2260) -> SI
 SOFT_K = np.diag([175.0, 350.0, 22.6])
+# Cartesian damping beside it (N s/m, N s/m, N m s/rad): half of what the limbs can deliver passively there
+# (docs/damping.md), so the equilibrium can move a few mm and keep it
+SOFT_D = np.diag([5.0, 5.0, 0.5])
 
 
 def fmt(values) -> str:
@@ -47,6 +50,8 @@ def main(argv: list[str] | None = None) -> int:
 
         require(arm.set_stiffness(SOFT_K), "K = diag(175 N/m, 350 N/m, 22.6 N m/rad)")
         print(f"an impossible K (10x the springs) is refused: {arm.set_stiffness(10 * arm.state().target_stiffness)}")
+        require(arm.set_damping(SOFT_D), "D = diag(5 N s/m, 5 N s/m, 0.5 N m s/rad)")
+        print(f"too much damping (6x) is refused: {arm.set_damping(6 * SOFT_D)}")
 
         for corner in ([0.003, 0.0, 0.0], [0.003, 0.003, 0.0], [0.0, 0.003, 0.02], [0.0, 0.0, 0.0]):
             require(arm.move_equilibrium(home + corner, duration=0.5), f"equilibrium to {fmt(home + corner)}")
@@ -63,6 +68,7 @@ def main(argv: list[str] | None = None) -> int:
         require(arm.apply_wrench([0.0, 0.0, 0.0]), "wrench back to zero")
         time.sleep(1.0)
         require(arm.set_mode("cartesian_stiffness"), "cartesian_stiffness mode")
+        require(arm.set_damping(np.zeros((3, 3))), "damping off")
 
         estimate = arm.live_estimate()
         print("live estimate: " + ("none (no stiffness_estimator running)" if estimate is None else

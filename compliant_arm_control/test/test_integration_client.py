@@ -115,3 +115,50 @@ def test_the_example_drives_the_live_suite(launch, ros_domain, tmp_path):
     assert run.returncode == 0, run.stdout + run.stderr
     assert "an impossible K (10x the springs) is refused: limb" in run.stdout
     assert "an unreachable target is refused: " in run.stdout and "stroke" in run.stdout
+    assert "too much damping (6x) is refused: " in run.stdout and "scale D by at most" in run.stdout
+
+
+@pytest.fixture
+def one_arm(launch, ros_domain, tmp_path, monkeypatch):
+    from compliant_arm_control import ArmClient
+
+    monkeypatch.setenv("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    monkeypatch.setenv("ROS_STATIC_PEERS", "")
+    soft = tmp_path / "soft_k.yaml"
+    soft.write_text(yaml.safe_dump({"/**/stiffness_controller": {"ros__parameters": {
+        "cartesian_stiffness": np.ravel(TABLE1[0].desired).tolist()}}}))
+    processes = [launch(name, "--ros-args", "-r", "__ns:=/damped", param_files=_files(name) + (
+        [soft] if name == "stiffness_controller" else [])) for name in ("limb_driver", "stiffness_controller")]
+    client = ArmClient("/damped", domain_id=ros_domain)
+    yield client
+    client.close()
+    assert all(p.alive() for p in processes), "a node died: " + ", ".join(p.name for p in processes if not p.alive())
+
+
+def test_set_damping_applies_d_or_says_why_not_and_keeps_the_last_good_one(one_arm):
+    from compliant_arm_control.damping import check_damping_request
+
+    arm = one_arm
+    arm.wait_until_ready()
+    shape = np.diag([10.0, 10.0, 1.0])
+    limit = check_damping_request(shape, ArmConfig.default(), TABLE1[0].desired, HOME).max_scale  # about 1.05
+    D = 0.5 * limit * shape
+    assert arm.set_damping(D) is None
+    assert wait_until(lambda: np.allclose(arm.state().damping, D), 2.0)
+
+    too_much = arm.set_damping(3.0 * D)
+    assert too_much is not None and "scale D by at most" in too_much and "passively" in too_much
+    asymmetric = D.copy()
+    asymmetric[0, 1] = 1.0
+    assert "symmetric" in arm.set_damping(asymmetric)
+    time.sleep(0.1)
+    assert np.allclose(arm.state().damping, D)  # the refusals changed nothing
+
+    # a damping_ratio in force: set_damping unsets it in the same update, so D is what is applied
+    assert arm._set("cartesian_damping", [0.0] * 9) is None and arm._set("damping_ratio", [0.05] * 3) is None
+    assert wait_until(lambda: not np.allclose(arm.state().damping, 0.0), 2.0)
+    assert arm.set_damping(D) is None
+    assert wait_until(lambda: np.allclose(arm.state().damping, D), 2.0)
+    assert arm.set_damping(np.zeros(9)) is None
+    assert wait_until(lambda: np.allclose(arm.state().damping, 0.0), 2.0)
+    assert arm.state().fault == ""

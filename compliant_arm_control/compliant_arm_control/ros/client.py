@@ -5,13 +5,14 @@
     with ArmClient(namespace="") as arm:          # the arm's namespace, as its nodes were started
         arm.wait_until_ready()
         reason = arm.set_stiffness(K)             # None when accepted, else why not (nothing changed)
+        reason = arm.set_damping(D)               # Cartesian damping D beside K, the same way
         arm.move_equilibrium([0.259, 0.508, 0.0], duration=1.0)
         arm.set_mode("force"); arm.apply_wrench([0.0, -5.0, 0.0])
         print(arm.state().pose, arm.live_estimate())
 
 Each client has its own ROS context, node and executor thread, so several clients (one per arm, each in
 its namespace) work side by side in one script. It talks to the stiffness_controller only through the
-suite's public interface: the parameter services (cartesian_stiffness, mode), the streamed topics
+suite's public interface: the parameter services (cartesian_stiffness, cartesian_damping, mode), the streamed topics
 (target_pose, target_wrench), controller_status (50 Hz) and stiffness_estimate. The pose and wrench of
 state() are computed from controller_status' limb lengths and forces (Sugar & Kumar 2002, eq 1–5 and
 eq 41), so the client never subscribes to a 1 kHz topic.
@@ -48,7 +49,7 @@ class ArmState:
     """What the controller reports (SI, arm_base): the measured pose X and external wrench W on the end
     effector, the stiffness applied and its target (3x3), mode, fault (empty when healthy), the clamps hit
     in the last cycle, the equilibrium X_o and the force-mode wrench in effect, the actuator setpoints,
-    and the status' stamp (s, the controller's clock)."""
+    the status' stamp (s, the controller's clock) and the damping D in force."""
 
     pose: np.ndarray
     wrench: np.ndarray
@@ -63,6 +64,7 @@ class ArmState:
     input_stale: bool
     actuator_setpoints: np.ndarray
     stamp: float
+    damping: np.ndarray  # the Cartesian damping D in force (3x3, SI; the ramp's target)
 
 
 @dataclass
@@ -155,11 +157,28 @@ class ArmClient:
         result = future.result().results[0]
         return None if result.successful else result.reason
 
+    def _set_together(self, values: dict) -> str | None:
+        """Set `values` (name -> value) in one atomic update: all applied, or none and the reason."""
+        future = self._params.set_parameters_atomically([Parameter(n, value=v) for n, v in values.items()])
+        if not self._wait(future.done, 10.0):
+            return f"no answer from {CONTROLLER}'s parameter service in 10 s"
+        result = future.result().result
+        return None if result.successful else result.reason
+
     def set_stiffness(self, K) -> str | None:
         """Cartesian stiffness K (3x3 or 9 row-major, SI) through the cartesian_stiffness parameter;
         None when accepted, else the controller's reason (the stiffness in force is unchanged)."""
         values = [float(v) for v in np.ravel(np.asarray(K, dtype=float))]
         return self._set("cartesian_stiffness", values)
+
+    def set_damping(self, D) -> str | None:
+        """Cartesian damping D (3x3 or 9 row-major, SI: N s/m, N s/rad, N m s/rad) beside K through the
+        cartesian_damping parameter, ramped in like K; None when accepted, else the controller's reason
+        (e.g. more than the limbs can deliver passively, with the largest scale of D that would pass; the
+        damping in force is unchanged). A damping_ratio in force is unset in the same update, so D is what
+        is asked for; zeros turn the damping off."""
+        values = [float(v) for v in np.ravel(np.asarray(D, dtype=float))]
+        return self._set_together({"cartesian_damping": values, "damping_ratio": [-1.0, -1.0, -1.0]})
 
     def set_mode(self, mode: str) -> str | None:
         """cartesian_stiffness, force, single_limb or passive; None when accepted, else why not."""
@@ -242,6 +261,7 @@ class ArmClient:
             equilibrium_pose=np.array(s.equilibrium_pose), preload_wrench=np.array(s.preload_wrench),
             input_stale=bool(s.input_stale), actuator_setpoints=np.array(s.actuator_setpoints),
             stamp=s.header.stamp.sec + 1e-9 * s.header.stamp.nanosec,
+            damping=np.reshape(s.target_damping, (3, 3)),
         )
 
     def live_estimate(self) -> LiveEstimate | None:
