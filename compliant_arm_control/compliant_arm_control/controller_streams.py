@@ -90,39 +90,36 @@ class StreamedTargets:
         self, frame_id: str, position: Sequence[float], orientation: Sequence[float], stamp_ns: int
     ) -> StreamResult:
         """A target_pose message: validated like home_pose, then the equilibrium heads for it."""
-        counters = self.streams["target_pose"]
-        try:
-            target_streams.check_frame(frame_id)
-            pose = target_streams.planar_pose(position, orientation)
-            counters.check_stamp(stamp_ns)
-            if pose != self._equilibrium.target:  # a steady stream repeats the target in force: validated already
-                self._check_equilibrium(pose, self._wrench.target, {"home_pose": list(pose)})
-        except target_streams.StreamRefused as exc:
-            counters.refuse(str(exc))
-            return StreamResult(False, str(exc))
-        counters.accept(stamp_ns)
-        self._damping.accept(self._t, self._ramp_time)  # issue 18: c = B^-1 D B^-T there, ramped (if checked)
-        self._equilibrium.retarget(pose)
-        self._streams_moving = self._equilibrium.moving or self._wrench.moving
-        return StreamResult(True)
+        return self._request_target(
+            "target_pose", self._equilibrium, frame_id, stamp_ns, lambda: target_streams.planar_pose(position, orientation),
+            lambda pose: self._check_equilibrium(pose, self._wrench.target, {"home_pose": list(pose)}))
 
     def request_target_wrench(
         self, frame_id: str, force: Sequence[float], torque: Sequence[float], stamp_ns: int
     ) -> StreamResult:
         """A target_wrench message: validated like preload_wrench at the equilibrium target, then ramped to."""
-        counters = self.streams["target_wrench"]
+        return self._request_target(
+            "target_wrench", self._wrench, frame_id, stamp_ns, lambda: target_streams.planar_wrench(force, torque),
+            lambda wrench: self._check_equilibrium(self._equilibrium.target, wrench, {"preload_wrench": list(wrench)}))
+
+    def _request_target(self, topic: str, ramp: target_streams.RateLimitedTarget, frame_id: str, stamp_ns: int,
+                        parse, check) -> StreamResult:
+        """One streamed target: frame, value (`parse()`), stamp order, then `check(value)` unless the value is
+        the target in force already (a steady stream repeats it: validated already); counted either way.
+        Accepted, `ramp` heads for it and the damping in force follows to the new equilibrium (issue 18)."""
+        counters = self.streams[topic]
         try:
             target_streams.check_frame(frame_id)
-            wrench = target_streams.planar_wrench(force, torque)
+            value = parse()
             counters.check_stamp(stamp_ns)
-            if wrench != self._wrench.target:
-                self._check_equilibrium(self._equilibrium.target, wrench, {"preload_wrench": list(wrench)})
+            if value != ramp.target:
+                check(value)
         except target_streams.StreamRefused as exc:
             counters.refuse(str(exc))
             return StreamResult(False, str(exc))
         counters.accept(stamp_ns)
-        self._damping.accept(self._t, self._ramp_time)  # issue 18: c = B^-1 D B^-T there, ramped (if checked)
-        self._wrench.retarget(wrench)
+        self._damping.accept(self._t, self._ramp_time)  # c = B^-1 D B^-T at the new equilibrium, ramped (if checked)
+        ramp.retarget(value)
         self._streams_moving = self._equilibrium.moving or self._wrench.moving
         return StreamResult(True)
 

@@ -20,7 +20,7 @@ import numpy as np
 
 from .arm_config import ArmConfig, LimbParameters
 from .kinematics import inverse_kinematics
-from .refusal_advice import scale_advice
+from .refusal_advice import first_asymmetry, matrix_values, scale_advice
 from .stiffness import AXES, DEFAULT_ENVELOPE, DEFAULT_SYMMETRY_TOLERANCE, joint_stiffness
 from .transmission import force_transmission_matrix
 from .velocity_filter import DEFAULT_CUTOFF_HZ, LowPassDifferentiator
@@ -252,27 +252,21 @@ def _fmt(values: Sequence[float]) -> str:
 
 def _check_values(D: Any, symmetry_tolerance: float) -> tuple[np.ndarray | None, str]:
     """D as a symmetric 3x3 array, or the reason it is not one (finite, symmetric, PSD)."""
-    try:
-        values = np.asarray(D, dtype=float)
-    except (TypeError, ValueError):
-        values = None
-    if values is None or values.size != 9 or values.shape not in ((9,), (3, 3)):
-        shape = "not numeric" if values is None else f"shape {values.shape}"
-        return None, f"D must be 9 numbers (row-major 3x3, SI) or a 3x3 matrix; got {shape}"
-    D = values.reshape(3, 3)
+    D, reason = matrix_values(D, "D")
+    if D is None:
+        return None, reason
     for i, j in zip(*np.nonzero(~np.isfinite(D)), strict=True):
         return None, f"D[{i}][{j}] = {D[i, j]} is not finite; give a finite damping"
     for i, j in zip(*np.nonzero(np.abs(D) > MAX_DAMPING), strict=True):
         return None, (f"D[{i}][{j}] = {D[i, j]:.4g} is beyond any damping a limb can deliver (|D_ij| <= {MAX_DAMPING:g} "
                       "SI is checked; the passive limit is tens of N s/m)")
-    for i in range(3):
-        for j in range(i + 1, 3):
-            scale = max(math.sqrt(abs(D[i, i] * D[j, j])), abs(D[i, j]), abs(D[j, i]), 1e-12)
-            if abs(D[i, j] - D[j, i]) > symmetry_tolerance * scale:
-                return None, (
-                    f"D[{i}][{j}]={D[i, j]:.6g} differs from D[{j}][{i}]={D[j, i]:.6g}; a damping matrix must be "
-                    f"symmetric, give equal {AXES[i]}-{AXES[j]} coupling terms"
-                )
+    asymmetry = first_asymmetry(D.tolist(), symmetry_tolerance)
+    if asymmetry is not None:
+        i, j, _ = asymmetry
+        return None, (
+            f"D[{i}][{j}]={D[i, j]:.6g} differs from D[{j}][{i}]={D[j, i]:.6g}; a damping matrix must be "
+            f"symmetric, give equal {AXES[i]}-{AXES[j]} coupling terms"
+        )
     given = D
     D = 0.5 * D + 0.5 * D.T
     size = float(np.abs(D).max())

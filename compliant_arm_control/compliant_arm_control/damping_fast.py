@@ -35,6 +35,7 @@ from .damping import (
     _frequency_terms,
 )
 from .kinematics import ForwardKinematics, KinematicsError, inverse_3x3
+from .refusal_advice import first_asymmetry
 from .velocity_filter import DEFAULT_CUTOFF_HZ
 
 Rows = matrix3.Rows
@@ -203,12 +204,10 @@ def _damping_rows(D: tuple[float, ...], symmetry_tolerance: float) -> Rows | Non
     d = [float(v) for v in D]
     if not all(abs(v) <= MAX_DAMPING for v in d):  # also refuses NaN
         return None
-    for i, j in ((0, 1), (0, 2), (1, 2)):
-        dij, dji = d[3 * i + j], d[3 * j + i]
-        scale = max(math.sqrt(abs(d[4 * i] * d[4 * j])), abs(dij), abs(dji), 1e-12)
-        if abs(dij - dji) > symmetry_tolerance * scale:
-            return None
-    rows = matrix3.symmetrized(((d[0], d[1], d[2]), (d[3], d[4], d[5]), (d[6], d[7], d[8])))
+    given = ((d[0], d[1], d[2]), (d[3], d[4], d[5]), (d[6], d[7], d[8]))
+    if first_asymmetry(given, symmetry_tolerance) is not None:
+        return None
+    rows = matrix3.symmetrized(given)
     top = max(rows[0][0], rows[1][1], rows[2][2])  # <= the largest eigenvalue
     if not any(v for row in rows for v in row):
         return rows

@@ -18,7 +18,7 @@ import numpy as np
 from . import matrix3
 from .arm_config import ArmConfig
 from .kinematics import ForwardKinematics, KinematicsError, inverse_kinematics
-from .refusal_advice import first_of_equals, passing_scale, scale_advice
+from .refusal_advice import first_asymmetry, first_of_equals, matrix_values, passing_scale, scale_advice
 from .transmission import (
     DEFAULT_MAX_CONDITION,
     SingularityError,
@@ -241,28 +241,22 @@ def _uncached_stiffness_checks(K: Any, symmetry_tolerance: float) -> tuple[Rows3
 
 def _stiffness_rows(K: Any, symmetry_tolerance: float) -> tuple[Rows3 | None, str]:
     """K as three rows of plain floats, or None and why not: 9 finite numbers, symmetric, diagonal > 0."""
-    try:
-        values = np.asarray(K, dtype=float)
-    except (TypeError, ValueError):
-        values = None
-    if values is None or values.size != 9 or values.shape not in ((9,), (3, 3)):
-        shape = "not numeric" if values is None else f"shape {values.shape}"
-        return None, f"K must be 9 numbers (row-major 3x3, SI) or a 3x3 matrix; got {shape}"
-    rows = values.reshape(3, 3).tolist()
+    values, reason = matrix_values(K, "K")
+    if values is None:
+        return None, reason
+    rows = values.tolist()
     for i in range(3):
         for j in range(3):
             if not math.isfinite(rows[i][j]):
                 return None, f"K[{i}][{j}] = {rows[i][j]} is not finite; give a finite stiffness"
-    for i in range(3):
-        for j in range(i + 1, 3):
-            kij, kji = rows[i][j], rows[j][i]
-            scale = max(math.sqrt(abs(rows[i][i] * rows[j][j])), abs(kij), abs(kji), 1e-12)
-            if abs(kij - kji) > symmetry_tolerance * scale:
-                return None, (
-                    f"K[{i}][{j}]={kij:.6g} differs from K[{j}][{i}]={kji:.6g} by more than "
-                    f"{symmetry_tolerance:.3g} x {scale:.4g}; a stiffness matrix must be symmetric, give equal "
-                    f"{AXES[i]}-{AXES[j]} coupling terms"
-                )
+    asymmetry = first_asymmetry(rows, symmetry_tolerance)
+    if asymmetry is not None:
+        i, j, scale = asymmetry
+        return None, (
+            f"K[{i}][{j}]={rows[i][j]:.6g} differs from K[{j}][{i}]={rows[j][i]:.6g} by more than "
+            f"{symmetry_tolerance:.3g} x {scale:.4g}; a stiffness matrix must be symmetric, give equal "
+            f"{AXES[i]}-{AXES[j]} coupling terms"
+        )
     for i in range(3):
         if rows[i][i] <= 0.0:
             return None, f"K[{i}][{i}] = {rows[i][i]:.6g} must be > 0: the arm must resist motion along {AXES[i]}"

@@ -148,9 +148,13 @@ class HomePoseChecker:
         return None
 
 
-def plain_value(value: Any) -> Any:
-    """A parameter value as plain Python: numeric sequences (list, tuple, array.array, ndarray) -> list
-    of float; anything else is returned as it is for check_value to name (never raises)."""
+def plain_value(value: Any, *, keep_integers: bool = False) -> Any:
+    """A parameter value as plain Python: numeric sequences (list, tuple, array.array, ndarray) -> list, each
+    real number in it a float; anything else is returned as it is for check_value to name (never raises).
+
+    The controller core's checks and arithmetic want floats (the default). keep_integers=True keeps the ints
+    (and bools) of a sequence as they came, as rclpy typed them: what a start-up type check and its refusal
+    must show (ros.parameters: "write each value with a decimal point")."""
     if isinstance(value, (str, bytes, bytearray, bool, int, float)) or value is None:
         return value
     if isinstance(value, Real) and not isinstance(value, np.bool_):  # a numpy scalar
@@ -160,15 +164,16 @@ def plain_value(value: Any) -> Any:
             items = list(value)
         except TypeError:  # a 0-d array
             return value
-        return [_plain_number(v) for v in items]
+        return [_plain_number(v, keep_integers) for v in items]
     return value
 
 
-def _plain_number(v: Any) -> Any:
-    """float(v) for a real number (not a bool), v itself otherwise (also when it overflows a float)."""
+def _plain_number(v: Any, keep_integers: bool) -> Any:
+    """float(v) for a real number (not a bool; not an int with keep_integers), v itself otherwise (also
+    when it overflows a float)."""
     if type(v) is float:  # the common case, before the abstract-class checks
         return v
-    if isinstance(v, Real) and not isinstance(v, (bool, np.bool_)):
+    if isinstance(v, Real) and not isinstance(v, (bool, np.bool_)) and not (keep_integers and isinstance(v, int)):
         try:
             return float(v)
         except OverflowError:

@@ -19,6 +19,7 @@ from ..arm_config import ArmConfig
 from ..arm_parameters import arm_parameter_specs
 from ..controller_parameters import FROM_ARM, ParameterSpec, check_value
 from ..parameter_help import accepted_values
+from ..update_checks import plain_value
 
 _TYPES = {
     "double": ParameterType.PARAMETER_DOUBLE,
@@ -53,7 +54,7 @@ def declare_parameters(
             given = overrides[spec.name].value if spec.name in overrides else None
             wrong_type = isinstance(exc, InvalidParameterTypeException)
             raise ParameterOverrideError(_override_refusal(spec, given, wrong_type, str(exc))) from None
-        values[spec.name] = _plain(param.value)
+        values[spec.name] = plain_value(param.value, keep_integers=True)  # (a type refusal shows the ints)
         if spec.name in overrides:
             reason = check_value(spec, values[spec.name])
             if reason:
@@ -83,7 +84,7 @@ def _descriptor(spec: ParameterSpec) -> ParameterDescriptor:
 def _override_refusal(spec: ParameterSpec, given: Any, wrong_type: bool, rclpy_reason: str) -> str:
     if given is None:
         return f"parameter {spec.name} refused ({rclpy_reason}). Accepted: {accepted_values(spec)}."
-    plain = _plain(given)
+    plain = plain_value(given, keep_integers=True)
     if wrong_type:
         return f"parameter {spec.name} = {_shown(plain)} refused: {_type_reason(spec, plain)}"
     reason = check_value(spec, plain) or rclpy_reason
@@ -105,13 +106,6 @@ def _shown(value: Any) -> str:
     if isinstance(value, float) and not math.isfinite(value):
         return str(value)
     return repr(value) if isinstance(value, str) else str(value)
-
-
-def _plain(value: Any) -> Any:
-    """Parameter values as plain Python (arrays -> list)."""
-    if isinstance(value, (str, bool, int, float)) or value is None:
-        return value
-    return [v if isinstance(v, (bool, int, str)) else float(v) for v in value]
 
 
 def declare_arm_config(node: Any) -> ArmConfig:
