@@ -7,7 +7,9 @@ limb-state samples: this is how long it holds the 1 kHz loop up. target_pose / t
 request_target_* (the parameters' validation plus the stroke and singularity checks); stiffness_command:
 the core's request_update of a new K, which the node's parameter callback runs (the rclpy parameter
 machinery around it adds about a third, measured by bench_control_latency --stream). The baseline is one
-control cycle (core.step) at a pose off home.
+control cycle (core.step) at a pose off home. Every streamed value is new (a pose along a circle, a wrench
+and a K that vary), so no cache of the checks flatters the figure; then the same with a Cartesian damping D
+in force, which each target re-checks where the arm will hold (docs/damping.md).
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ from compliant_arm_control.controller_core import StiffnessControllerCore, defau
 from compliant_arm_control.kinematics import inverse_kinematics
 
 CALLS = 400
+# Within what the limbs deliver passively at 0.8 x the motors-still K (about a quarter of the limit there)
+DAMPING = np.diag([2.0, 2.0, 0.05])
 REPEATS = 5
 
 
@@ -36,40 +40,56 @@ def _best_per_call(run) -> float:
     return best / CALLS * 1e6
 
 
+def _core(config, K0, damping):
+    extra = {"cartesian_damping": np.ravel(DAMPING).tolist()} if damping else {}
+    return StiffnessControllerCore(config, {"cartesian_stiffness": K0.tolist(), "mode": "force", **extra})
+
+
 def main(argv: list[str] | None = None) -> None:
     config = ArmConfig.default()
     home = [float(v) for v in config.geometry.home_pose]
     K0 = np.array(default_parameters(config)["cartesian_stiffness"]) * 0.8
-    core = StiffnessControllerCore(config, {"cartesian_stiffness": K0.tolist(), "mode": "force"})
     lengths = [float(v) for v in inverse_kinematics(config.geometry, [home[0] + 1e-4, home[1], 0.0])]
-    clock = iter(range(10**9))
     stamps = iter(range(1, 10**9))  # streamed stamps only go forward
+    for damping in (False, True):
+        core = _core(config, K0, damping)
+        clock = iter(range(10**9))
 
-    def cycle(i):
-        t = next(clock) * 1e-3
-        core.step(lengths, (0.0, 0.0, 0.0), int(t * 1e9), t)
+        def cycle(i, core=core, clock=clock):
+            t = next(clock) * 1e-3
+            core.step(lengths, (0.0, 0.0, 0.0), int(t * 1e9), t)
 
-    def target_pose(i):
-        core.request_target_pose("arm_base", (home[0] + 1e-3 * (i % 2), home[1], 0.0), (0.0, 0.0, 0.0, 1.0), next(stamps))
+        def angle(i):
+            return 2.0 * math.pi * (next(stamps) % 7919) / 7919.0  # a new value every message
 
-    def target_wrench(i):
-        core.request_target_wrench("arm_base", (1.0 * (i % 2), 0.0, 0.0), (0.0, 0.0, 0.0), next(stamps))
+        def target_pose(i, core=core):
+            a = angle(i)
+            core.request_target_pose("arm_base", (home[0] + 2e-3 * math.sin(a), home[1] + 1e-3 * math.cos(a), 0.0),
+                                     (0.0, 0.0, 0.005 * math.sin(a), 1.0), next(stamps))
 
-    def stiffness(i):
-        core.request_update({"cartesian_stiffness": (K0 * (1.0 - 0.1 * (i % 2))).tolist()}, 0.0)
+        def target_wrench(i, core=core):
+            a = angle(i)
+            core.request_target_wrench("arm_base", (math.sin(a), 0.5 * math.cos(a), 0.0), (0.0, 0.0, 0.02 * math.sin(a)),
+                                       next(stamps))
 
-    def steady_pose(i):  # a steady stream: the target in force, repeated
+        def stiffness(i, core=core):
+            core.request_update({"cartesian_stiffness": (K0 * (1.0 - 0.1 * abs(math.sin(angle(i))))).tolist()}, 0.0)
+
+        def steady_pose(i, core=core):  # a steady stream: the target in force, repeated
+            core.request_target_pose("arm_base", (home[0], home[1], 0.0), (0.0, 0.0, 0.0, 1.0), next(stamps))
+
+        print("with D = " + str(np.diag(DAMPING).tolist()) + " (SI) in force" if damping else "without damping")
+        base = _best_per_call(cycle)
+        print(f"  one control cycle (core.step)   {base:7.1f} us")
+        for name, run in (("target_pose", target_pose), ("target_wrench", target_wrench),
+                          ("stiffness_command", stiffness)):
+            cost = _best_per_call(run)
+            print(f"  one {name:21s} message  {cost:7.1f} us  ({cost / base:.1f} control cycles)")
         core.request_target_pose("arm_base", (home[0], home[1], 0.0), (0.0, 0.0, 0.0, 1.0), next(stamps))
-
-    base = _best_per_call(cycle)
-    print(f"one control cycle (core.step)   {base:7.1f} us")
-    core.request_target_pose("arm_base", (home[0], home[1], 0.0), (0.0, 0.0, 0.0, 1.0), next(stamps))
-    for name, run in (("target_pose", target_pose), ("target_wrench", target_wrench), ("stiffness_command", stiffness),
-                      ("repeated target_pose", steady_pose)):
-        cost = _best_per_call(run)
-        print(f"one {name:21s} message  {cost:7.1f} us  ({cost / base:.1f} control cycles)")
-    refused = sum(c.refused for c in core.streams.values())
-    assert refused == 0, f"{refused} benchmark messages were refused: {[c.last_refusal for c in core.streams.values()]}"
+        cost = _best_per_call(steady_pose)
+        print(f"  one {'repeated target_pose':21s} message  {cost:7.1f} us  ({cost / base:.1f} control cycles)")
+        refused = sum(c.refused for c in core.streams.values())
+        assert refused == 0, f"{refused} benchmark messages were refused: {[c.last_refusal for c in core.streams.values()]}"
 
 
 if __name__ == "__main__":

@@ -195,7 +195,7 @@ class FastDampingCheck:
         return True
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=1)  # the last value: a stream repeats the one in force
 def _damping_rows(D: tuple[float, ...], symmetry_tolerance: float) -> Rows | None:
     """Symmetrised D when check_damping_request's value checks certainly pass it (finite, within
     MAX_DAMPING, symmetric, positive semi-definite), else None."""

@@ -226,7 +226,7 @@ def _checked_stiffness(K: Any, symmetry_tolerance: float) -> tuple[Rows3 | None,
     return _uncached_stiffness_checks(K, symmetry_tolerance)
 
 
-@functools.lru_cache(maxsize=16)
+@functools.lru_cache(maxsize=1)  # the last value: a stream repeats the one in force
 def _checked_plain_stiffness(K: tuple[float, ...], shape: tuple[int, ...], symmetry_tolerance: float):
     return _uncached_stiffness_checks(np.reshape(K, shape) if shape != (9,) else list(K), symmetry_tolerance)
 
