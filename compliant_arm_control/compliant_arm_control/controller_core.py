@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from . import safety, stiffness
+from . import matrix3, safety, stiffness
 from .arm_config import ArmConfig
 from .controller_parameters import (
     FROM_ARM,
@@ -191,6 +191,14 @@ class StiffnessControllerCore(StreamedTargets):
             self._cond_pose = self._pose
         return self._cond
 
+    def _condition_certainly_within(self, limit: float) -> bool:
+        """cond(B) at the measured pose certainly within `limit` (closed form; the SVD of
+        current_condition_number only when it may not be: a moving arm is at a new pose every cycle)."""
+        try:
+            return bool(matrix3.condition_within(self._home_checker.kinematics.transmission_rows(*self._pose), limit))
+        except (KinematicsError, ZeroDivisionError):
+            return False
+
     def _validate(self, candidate: Mapping[str, Any], changes: Mapping[str, Any],
                   terms: HomeTerms | None = None) -> UpdateResult:
         """The verdict of _check_update alone (the streamed targets validate with it, their terms computed)."""
@@ -259,9 +267,9 @@ class StiffnessControllerCore(StreamedTargets):
         )
         if not check.ok:
             return UpdateResult(False, check.reason)
-        if self.params:  # not at construction: compare with the stiffness in force
+        limit = float(candidate["max_condition_number"])
+        if self.params and not self._condition_certainly_within(limit):  # (else: compare with the K in force)
             cond = self.current_condition_number()
-            limit = float(candidate["max_condition_number"])
             if safety.is_near_singular(cond, limit) and safety.raises_stiffness(K, self._ramp.target):
                 return UpdateResult(
                     False,

@@ -298,6 +298,8 @@ def _not_passive_note(k: Rows3, kact: Sequence[float]) -> str:
 
 def _as_pose(geometry, pose) -> Any:
     """pose (default home) as a tuple of 3 floats, or as the array it is when it is not 3 values."""
+    if isinstance(pose, (tuple, list)) and len(pose) == 3 and all(type(v) is float for v in pose):
+        return tuple(pose)  # (the update path's case, without numpy)
     x = np.asarray(geometry.home_pose if pose is None else pose, dtype=float)
     return tuple(x.tolist()) if x.shape == (3,) else x
 
@@ -331,6 +333,9 @@ def _transmission(geometry, pose, kinematics: ForwardKinematics | None) -> Rows3
 
 
 def _envelope(envelope: Sequence[float]) -> tuple[float, float, float]:
+    if isinstance(envelope, (tuple, list)) and len(envelope) == 3 and all(
+            type(v) is float and math.isfinite(v) and v >= 0.0 for v in envelope):
+        return tuple(envelope)  # type: ignore[return-value]
     env = np.asarray(envelope, dtype=float)
     if env.shape != (3,) or not all(math.isfinite(v) and v >= 0.0 for v in env.tolist()):
         raise ValueError(f"envelope must be 3 non-negative numbers (m, m, rad), got {envelope!r}")
