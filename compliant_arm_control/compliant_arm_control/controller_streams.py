@@ -19,6 +19,8 @@ from .kinematics import KinematicsError, inverse_3x3
 from .transmission import condition_number
 from .update_checks import HomeTerms
 
+_NO_PRELOAD = (0.0, 0.0, 0.0)
+
 
 def _preload(B: Sequence[Sequence[float]], wrench: Sequence[float]) -> tuple[float, float, float]:
     """f_des = B^-1 w (Sugar & Kumar 2002, eq 41 inverted)."""
@@ -47,6 +49,7 @@ class StreamedTargets:
     _home_lengths: tuple[float, ...]
     _joint_preload: tuple[float, ...]
     _damping: Any  # damping_channel.DampingChannel (issue 18)
+    _mode: str
     _t: float
     _ramp_time: float
     # and _validate(candidate, changes) -> UpdateResult, the parameters' validation
@@ -65,7 +68,7 @@ class StreamedTargets:
             self._equilibrium.reset(self.params["home_pose"])
         if "preload_wrench" in changes:
             self._wrench.reset(self.params["preload_wrench"])
-        if "home_pose" in changes or "preload_wrench" in changes:  # l_o, f_des of the values now in effect
+        if "home_pose" in changes or "preload_wrench" in changes or "mode" in changes:  # l_o, f_des now in effect
             self._home_lengths = self._fk.lengths(*self._equilibrium.value)
             self._joint_preload = self._preload_at(self._equilibrium.value, self._wrench.value)
         if "max_target_speed" in changes:
@@ -79,7 +82,8 @@ class StreamedTargets:
         pose = self._equilibrium.advance(now)
         wrench = self._wrench.advance(now)
         self._home_lengths = self._fk.lengths(*pose)
-        self._joint_preload = self._preload_at(pose, wrench)
+        # f_des only matters in force mode, and is zero for a zero wrench (a target_pose stream in K mode)
+        self._joint_preload = self._preload_at(pose, wrench) if self._mode == "force" or any(wrench) else _NO_PRELOAD
         self._streams_moving = self._equilibrium.moving or self._wrench.moving
 
     def _preload_at(self, pose: Sequence[float], wrench: Sequence[float]) -> tuple[float, float, float]:
