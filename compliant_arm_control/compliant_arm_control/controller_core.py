@@ -194,6 +194,8 @@ class StiffnessControllerCore(StreamedTargets):
     def _condition_certainly_within(self, limit: float) -> bool:
         """cond(B) at the measured pose certainly within `limit` (closed form; the SVD of
         current_condition_number only when it may not be: a moving arm is at a new pose every cycle)."""
+        if self._cond_pose == self._pose:  # computed at this pose already
+            return not safety.is_near_singular(self._cond, limit)
         try:
             return bool(matrix3.condition_within(self._home_checker.kinematics.transmission_rows(*self._pose), limit))
         except (KinematicsError, ZeroDivisionError):
