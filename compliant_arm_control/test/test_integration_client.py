@@ -121,7 +121,7 @@ def one_arm(launch, ros_domain, tmp_path, monkeypatch):
     soft = tmp_path / "soft_k.yaml"
     soft.write_text(yaml.safe_dump({"/**/stiffness_controller": {"ros__parameters": {
         "cartesian_stiffness": np.ravel(TABLE1[0].desired).tolist()}}}))
-    processes = [launch(name, "--ros-args", "-r", "__ns:=/damped", param_files=_files(name) + (
+    processes = [launch(name, "--ros-args", "-r", "__ns:=/damped", param_files=node_config_files(name) + (
         [soft] if name == "stiffness_controller" else [])) for name in ("limb_driver", "stiffness_controller")]
     client = ArmClient("/damped", domain_id=ros_domain)
     yield client
