@@ -215,27 +215,23 @@ def check_stiffness_request(
 
 
 def _checked_stiffness(K: Any, symmetry_tolerance: float) -> tuple[Rows3 | None, str]:
-    """K's own checks (_stiffness_rows, then _definiteness_reason): the symmetric rows, or None and why.
-
-    They depend on K and the tolerance alone, so a K of plain floats (or a float array) is checked once
-    per value (a stream of targets re-checks the K in force with every message)."""
-    if isinstance(K, np.ndarray) and K.dtype == np.float64 and K.size == 9 and K.shape in ((9,), (3, 3)):
-        return _checked_plain_stiffness(tuple(K.ravel().tolist()), K.shape, symmetry_tolerance)
+    """K's own checks (_stiffness_rows, _definiteness_reason): its symmetric rows, or None and why; cached for
+    the last K of plain floats (they depend on K alone, and a stream re-checks the K in force per message)."""
+    if isinstance(K, np.ndarray) and K.dtype == np.float64 and K.shape in ((9,), (3, 3)):
+        K = K.ravel().tolist()
     if isinstance(K, (list, tuple)) and len(K) == 9 and all(type(v) is float for v in K):
-        return _checked_plain_stiffness(tuple(K), (9,), symmetry_tolerance)
-    return _uncached_stiffness_checks(K, symmetry_tolerance)
+        return _checked_plain_stiffness(tuple(K), symmetry_tolerance)
+    return _own_checks(K, symmetry_tolerance)
 
 
 @functools.lru_cache(maxsize=1)  # the last value: a stream repeats the one in force
-def _checked_plain_stiffness(K: tuple[float, ...], shape: tuple[int, ...], symmetry_tolerance: float):
-    return _uncached_stiffness_checks(np.reshape(K, shape) if shape != (9,) else list(K), symmetry_tolerance)
+def _checked_plain_stiffness(K: tuple[float, ...], symmetry_tolerance: float) -> tuple[Rows3 | None, str]:
+    return _own_checks(list(K), symmetry_tolerance)
 
 
-def _uncached_stiffness_checks(K: Any, symmetry_tolerance: float) -> tuple[Rows3 | None, str]:
+def _own_checks(K: Any, symmetry_tolerance: float) -> tuple[Rows3 | None, str]:
     rows, reason = _stiffness_rows(K, symmetry_tolerance)
-    if rows is None:
-        return None, reason
-    reason = _definiteness_reason(rows)
+    reason = reason or _definiteness_reason(rows)
     return (None, reason) if reason else (rows, "")
 
 
