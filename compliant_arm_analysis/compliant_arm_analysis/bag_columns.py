@@ -35,12 +35,13 @@ class Piece:
 
 @dataclass
 class FastBlock:
-    """A block a worker thread copied into the columns (TopicAccumulator.fast_extract), waiting for the
-    bookkeeping that makes it count (commit_fast, in file order on the reading thread)."""
+    """A block a worker thread decoded into arrays of its own (TopicAccumulator.fast_extract), waiting to
+    be copied into the columns (commit_fast, in file order on the reading thread). The worker never
+    writes a column: which rows a chunk's messages get is known only once every chunk before it is read
+    (a lost chunk, or one its index did not count, moves them)."""
 
     layout: Layout
-    first_row: int
-    written: list[tuple[Column, np.ndarray]]  # (column, the array it held when written)
+    values: list[tuple[Column, np.ndarray]]  # (column, the block's values for it, contiguous)
     joint_names: tuple[str, ...]
 
 
@@ -136,31 +137,26 @@ class TopicAccumulator:
         for i in todo:
             self._add_decoded(int(rows[i]), data[i].tobytes())
 
-    def fast_extract(self, block: Block, log_t: np.ndarray, pub_t: np.ndarray, first_row: int) -> FastBlock | None:
-        """On a worker thread: copy a block into the columns at rows first_row… when add_block would take
-        the plain path (the size's first layout matches every message, every field has its column, long
-        enough); None otherwise (add_block then decodes the block on the reading thread)."""
+    def fast_extract(self, block: Block, log_t: np.ndarray, pub_t: np.ndarray) -> FastBlock | None:
+        """On a worker thread: decode a block into contiguous arrays when add_block would take the plain
+        path (the size's first layout matches every message, every field has its column); None otherwise
+        (add_block then decodes the block on the reading thread). Reads the accumulator, writes nothing."""
         candidates = self.layouts.get(block.size)
         if not candidates:
             return None
         layout = candidates[0]
         if not (block.bytes2d()[:, layout.structure_index] == layout.structure_bytes).all():
             return None
-        writes = self._fast_writes(layout, block, log_t, pub_t, first_row + block.m)
-        if writes is None:
+        pairs = self._fast_values(layout, block, log_t, pub_t)
+        if pairs is None:
             return None
-        index = slice(first_row, first_row + block.m)
-        written = []
-        for col, values in writes:
-            data = col.data
-            data[index] = values
-            written.append((col, data))
-        return FastBlock(layout, first_row, written, tuple(self.joint_names))
+        return FastBlock(layout, [(col, np.ascontiguousarray(values)) for col, values in pairs],
+                         tuple(self.joint_names))
 
-    def _fast_writes(self, layout: Layout, block: Block, log_t: np.ndarray, pub_t: np.ndarray, end: int
+    def _fast_values(self, layout: Layout, block: Block, log_t: np.ndarray, pub_t: np.ndarray
                      ) -> list[tuple[Column, np.ndarray]] | None:
         """(column, values) of every field of the block as add_block would put them, or None if one would
-        not go straight into an existing column (a piece, a new column, a column that must grow)."""
+        not go straight into an existing column (a piece, a new column)."""
         names = layout.constants.get("name") if self.type_name == JOINT_STATE else None
         pairs = [("#log", log_t), ("#pub", pub_t)]
         for leaf in layout.numeric:
@@ -176,23 +172,21 @@ class TopicAccumulator:
         out = []
         for path, values in pairs:
             col = self.columns.get(path)
-            if col is None or not col.fits(values) or len(col.data) < end:
+            if col is None or not col.fits(values):
                 return None
             out.append((col, values))
         return out
 
     def commit_fast(self, fast: FastBlock, m: int) -> bool:
-        """Count a block fast_extract copied, if nothing changed since (the rows are still the next ones,
-        the joint names and the columns' arrays the same); False: decode it with add_block instead."""
-        if fast.first_row != self.n or fast.joint_names != tuple(self.joint_names) \
-                or any(col.data is not data for col, data in fast.written):
+        """Copy a block fast_extract decoded into the next rows, if the joint names are still the ones it
+        was decoded against; False: decode it with add_block instead."""
+        if fast.joint_names != tuple(self.joint_names):
             return False
         rows = np.arange(self.n, self.n + m)
         index = slice(self.n, self.n + m)
         self.n += m
-        for col, _ in fast.written:
-            col.rows.append(index)
-            col.covered += m
+        for col, values in fast.values:
+            col.put(index, values)
         for path, value in fast.layout.constants.items():
             self.pieces.setdefault(path, []).append(Piece(rows, "c", value))
         return True
@@ -383,10 +377,10 @@ def _message_lengths(topic: str, buf: np.ndarray, offs: np.ndarray, h: np.ndarra
     return lengths
 
 
-def prepare_channel_messages(acc: TopicAccumulator, buf: np.ndarray, offs: np.ndarray, h: np.ndarray,
-                             first_row: int) -> FastBlock | None:
-    """On a worker thread: one chunk's messages of one channel into the columns at rows first_row…, when
-    they are one block on add_block's plain path (else None, and add_channel_messages decodes them)."""
+def prepare_channel_messages(acc: TopicAccumulator, buf: np.ndarray, offs: np.ndarray, h: np.ndarray
+                             ) -> FastBlock | None:
+    """On a worker thread: one chunk's messages of one channel decoded, when they are one block on
+    add_block's plain path (else None, and add_channel_messages decodes them)."""
     try:
         lengths = _message_lengths(acc.topic, buf, offs, h)
     except BagError:
@@ -394,13 +388,13 @@ def prepare_channel_messages(acc: TopicAccumulator, buf: np.ndarray, offs: np.nd
     first = int(lengths[0])
     if not (lengths == first).all():
         return None
-    return acc.fast_extract(byte_rows(buf, offs + MESSAGE_HEADER_SIZE, first), h["log"], h["pub"], first_row)
+    return acc.fast_extract(byte_rows(buf, offs + MESSAGE_HEADER_SIZE, first), h["log"], h["pub"])
 
 
 def add_channel_messages(acc: TopicAccumulator, buf: np.ndarray, offs: np.ndarray, h: np.ndarray,
                          fast: FastBlock | None = None) -> None:
     """Hand one chunk's messages of one channel to its accumulator, grouped by byte length (`fast`: what
-    prepare_channel_messages already copied, counted if still valid)."""
+    prepare_channel_messages already decoded, copied in if still valid)."""
     if fast is not None and acc.commit_fast(fast, len(offs)):
         return
     lengths = _message_lengths(acc.topic, buf, offs, h)

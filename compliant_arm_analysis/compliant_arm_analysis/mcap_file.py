@@ -100,21 +100,20 @@ class McapFileReader(SummaryReading, RecordScanning):
             return not (self.from_summary and ref.indexes is not None
                         and not any(self._wanted_channel(c) for c in ref.indexes))
 
-        first_rows = self._announce_rows(refs)
+        announced = self._announce_rows(refs)
 
         def prepare(ref: ChunkRef, raw: bytes) -> dict[int, tuple] | None:
-            return self._prepare_chunk(ref, raw, first_rows.get(ref.offset, {}))
+            return self._prepare_chunk(ref, raw, announced.get(ref.offset, set()))
 
         for ref, job in decompressed_in_order(self.path, mm, refs, needed, prepare if self.from_summary else None):
             self._process_chunk(ref, job)
 
-    def _announce_rows(self, refs: list[ChunkRef]) -> dict[int, dict[int, int]]:
+    def _announce_rows(self, refs: list[ChunkRef]) -> dict[int, set[int]]:
         """Tell each target how many messages the chunks' message indexes list for it, so its columns are
         made at their final length (a chunk without an index is not counted: its columns grow). Returns
-        the row each chunk's (by offset) messages of each wanted channel will start at if every chunk
-        before it is read (a worker thread may copy them there: see _prepare_chunk)."""
+        each chunk's (by offset) wanted channels that its index lists messages of."""
         next_row: dict[int, int] = {}  # id(target) -> the next row
-        first_rows: dict[int, dict[int, int]] = {}
+        announced: dict[int, set[int]] = {}
         targets: dict[int, object] = {}
         for ref in refs:
             for cid, entries in (ref.indexes or {}).items():
@@ -124,19 +123,19 @@ class McapFileReader(SummaryReading, RecordScanning):
                 key = id(target)
                 targets[key] = target
                 at = next_row.get(key, getattr(target, "n", 0))
-                first_rows.setdefault(ref.offset, {})[cid] = at
+                announced.setdefault(ref.offset, set()).add(cid)
                 next_row[key] = at + len(entries)
         for key, target in targets.items():
             expect = getattr(target, "expect", None)
             if expect is not None:
                 expect(next_row[key] - getattr(target, "n", 0))
-        return first_rows
+        return announced
 
-    def _prepare_chunk(self, ref: ChunkRef, raw: bytes, first_rows: dict[int, int]) -> dict[int, tuple] | None:
+    def _prepare_chunk(self, ref: ChunkRef, raw: bytes, announced: set[int]) -> dict[int, tuple] | None:
         """On a worker thread (summary path: the channels are all known, nothing here changes the reader):
-        the chunk's indexed message headers, and its messages copied into their columns where that is
-        the plain case; channel -> (offsets, headers, FastBlock or None). None: the chunk's records must
-        be walked (the reading thread does it)."""
+        the chunk's indexed message headers, and its messages decoded into arrays of their own where that
+        is the plain case; channel -> (offsets, headers, FastBlock or None). None: the chunk's records
+        must be walked (the reading thread does it)."""
         buf = np.frombuffer(raw, np.uint8)
         headers = self._indexed_headers(raw, buf, ref)
         if headers is None:
@@ -145,8 +144,8 @@ class McapFileReader(SummaryReading, RecordScanning):
         for cid, (offs, h) in headers.items():
             acc = self.targets.get(cid)
             fast = None
-            if cid in first_rows and isinstance(acc, TopicAccumulator):
-                fast = prepare_channel_messages(acc, buf, offs, h, first_rows[cid])
+            if cid in announced and isinstance(acc, TopicAccumulator):
+                fast = prepare_channel_messages(acc, buf, offs, h)
             out[cid] = (offs, h, fast)
         return out
 

@@ -1,9 +1,11 @@
 """Chunks decoded on the decompression threads (the summary path's plain case: one layout, columns made at
 the length the message indexes announce) give the same arrays as the reading thread, also when a corrupt
-chunk shifts every later row, when the joints change order after the first chunks, and when a second
-file continues the same topic."""
+chunk shifts every later row back, when a chunk its index does not count shifts them on while slow workers
+are still decoding, when the joints change order after the first chunks, and when a second file continues
+the same topic."""
 from __future__ import annotations
 
+import time
 import warnings
 from pathlib import Path
 
@@ -13,7 +15,7 @@ from mcap.reader import make_reader
 from sensor_msgs.msg import JointState
 
 import bag_fixtures as fx  # shared test data; this folder is on pytest's pythonpath
-from compliant_arm_analysis import bag_columns
+from compliant_arm_analysis import bag_columns, chunk_decompression
 from compliant_arm_analysis.bag_reader import BagWarning, read_bag
 from compliant_arm_analysis.bag_writer import Ros2BagWriter
 
@@ -92,8 +94,35 @@ def test_a_corrupt_chunk_shifts_the_later_rows_and_loses_only_its_own(tmp_path, 
     lost = np.setdiff1d(np.arange(COUNT), index)
     assert 0 < len(lost) < COUNT // 10 and np.all(np.diff(lost) == 1)  # one run: the corrupt chunk's
     np.testing.assert_array_equal(data.position, _expected_position(index))
-    assert committed["refused"] >= 1  # blocks decoded ahead at the rows the lost chunk would have pushed
+    assert committed["committed"] > 10  # the chunks after the lost one still took the worker path
     np.testing.assert_array_equal(data.effort, 0.5 * data.position)
+
+
+def test_a_chunk_its_index_does_not_count_moves_the_rows_on_while_slow_workers_decode(tmp_path, committed,
+                                                                                    monkeypatch):
+    """The chunk's messages are read by walking its records, so every later chunk's rows are further on
+    than its index said; workers slowed down are still decoding those later chunks when the reading
+    thread has filled the rows they would have been given. (Workers once wrote straight into the
+    columns at the announced rows: under load they overwrote messages already in place.)"""
+    path = _write(tmp_path / "uncounted.mcap", 0, COUNT)
+    with open(path, "rb") as f:
+        chunks = sorted(make_reader(f).get_summary().chunk_indexes, key=lambda c: c.chunk_start_offset)
+    uncounted = chunks[len(chunks) // 3]
+    raw = bytearray(path.read_bytes())
+    start = min(uncounted.message_index_offsets.values())
+    raw[start:start + uncounted.message_index_length] = b"\xff" * uncounted.message_index_length
+    path.write_bytes(bytes(raw))
+    decompress = chunk_decompression.decompress_chunk
+
+    def slow(*args):
+        time.sleep(0.01)
+        return decompress(*args)
+
+    monkeypatch.setattr(chunk_decompression, "decompress_chunk", slow)
+    data, _ = _read(path)
+    assert committed["committed"] > 10
+    np.testing.assert_array_equal(data.position, _expected_position(np.arange(COUNT)))
+    np.testing.assert_array_equal(data.log_time, fx.BASE_NS + np.arange(COUNT) * 1_000_000)
 
 
 def test_joints_that_change_order_later_are_still_columns_by_name(tmp_path, committed):
