@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from . import safety, stiffness
+from . import matrix3, safety, stiffness
 from .arm_config import ArmConfig
 from .controller_parameters import (
     FROM_ARM,
@@ -191,12 +191,23 @@ class StiffnessControllerCore(StreamedTargets):
             self._cond_pose = self._pose
         return self._cond
 
-    def _validate(self, candidate: Mapping[str, Any], changes: Mapping[str, Any]) -> UpdateResult:
-        """The verdict of _check_update alone (the streamed targets validate with it)."""
-        return self._check_update(candidate, changes)[0]
+    def _condition_certainly_within(self, limit: float) -> bool:
+        """cond(B) at the measured pose certainly within `limit` (closed form; the SVD of
+        current_condition_number only when it may not be: a moving arm is at a new pose every cycle)."""
+        if self._cond_pose == self._pose:  # computed at this pose already
+            return not safety.is_near_singular(self._cond, limit)
+        try:
+            return bool(matrix3.condition_within(self._home_checker.kinematics.transmission_rows(*self._pose), limit))
+        except (KinematicsError, ZeroDivisionError):
+            return False
+
+    def _validate(self, candidate: Mapping[str, Any], changes: Mapping[str, Any],
+                  terms: HomeTerms | None = None) -> UpdateResult:
+        """The verdict of _check_update alone (the streamed targets validate with it, their terms computed)."""
+        return self._check_update(candidate, changes, terms)[0]
 
     def _check_update(
-        self, candidate: Mapping[str, Any], changes: Mapping[str, Any]
+        self, candidate: Mapping[str, Any], changes: Mapping[str, Any], terms: HomeTerms | None = None
     ) -> tuple[UpdateResult, HomeTerms | None]:
         """Check a candidate parameter set; `changes` names what differs from the current one.
 
@@ -208,12 +219,11 @@ class StiffnessControllerCore(StreamedTargets):
             reason = check_value(_SPECS[name], value)
             if reason:
                 return UpdateResult(False, reason), None
-        terms = None
         if "home_pose" in changes:
             reason = self._home_checker.check(candidate["home_pose"])
             if reason:
                 return UpdateResult(False, reason), None
-        if "home_pose" in changes or "preload_wrench" in changes:
+        if terms is None and ("home_pose" in changes or "preload_wrench" in changes):
             terms = self._home_checker.terms(candidate["home_pose"], candidate["preload_wrench"])
         if "joint_stiffness" in changes:
             for i, (k, k_act) in enumerate(zip(candidate["joint_stiffness"], self._k_act, strict=True)):
@@ -255,13 +265,13 @@ class StiffnessControllerCore(StreamedTargets):
             preload=preload,
             symmetry_tolerance=float(candidate["symmetry_tolerance"]),
             max_condition=math.inf,
-            kinematics=self._fk,
+            kinematics=self._home_checker.kinematics,
         )
         if not check.ok:
             return UpdateResult(False, check.reason)
-        if self.params:  # not at construction: compare with the stiffness in force
+        limit = float(candidate["max_condition_number"])
+        if self.params and not self._condition_certainly_within(limit):  # (else: compare with the K in force)
             cond = self.current_condition_number()
-            limit = float(candidate["max_condition_number"])
             if safety.is_near_singular(cond, limit) and safety.raises_stiffness(K, self._ramp.target):
                 return UpdateResult(
                     False,

@@ -14,9 +14,18 @@ from typing import Any
 
 import numpy as np
 
-from . import safety, target_streams
+from . import matrix3, safety, target_streams
 from .kinematics import KinematicsError, inverse_3x3
 from .transmission import condition_number
+from .update_checks import HomeTerms
+
+_NO_PRELOAD = (0.0, 0.0, 0.0)
+
+
+def _preload(B: Sequence[Sequence[float]], wrench: Sequence[float]) -> tuple[float, float, float]:
+    """f_des = B^-1 w (Sugar & Kumar 2002, eq 41 inverted)."""
+    inv = inverse_3x3(B)
+    return tuple(row[0] * wrench[0] + row[1] * wrench[1] + row[2] * wrench[2] for row in inv)  # type: ignore[return-value]
 
 
 @dataclass
@@ -33,12 +42,14 @@ class StreamedTargets:
     # provided by StiffnessControllerCore
     params: dict[str, Any]
     _fk: Any
+    _home_checker: Any  # update_checks.HomePoseChecker
     _d: tuple[float, ...]
     _k_act: tuple[float, ...]
     _stroke: tuple[float, float]
     _home_lengths: tuple[float, ...]
     _joint_preload: tuple[float, ...]
     _damping: Any  # damping_channel.DampingChannel (issue 18)
+    _mode: str
     _t: float
     _ramp_time: float
     # and _validate(candidate, changes) -> UpdateResult, the parameters' validation
@@ -49,6 +60,7 @@ class StreamedTargets:
         self._wrench = target_streams.RateLimitedTarget(self.params["preload_wrench"], self.params["max_wrench_rate"])
         self._streams_moving = False
         self.streams = {name: target_streams.StreamCounters() for name in target_streams.STREAMS}
+        self._damping.share_kinematics(self._home_checker.kinematics)  # lengths and B at a target, computed once
 
     def _streams_follow_parameters(self, changes: Mapping[str, Any]) -> None:
         """A set home_pose / preload_wrench replaces the streamed target (the parameter's blend applies)."""
@@ -56,7 +68,7 @@ class StreamedTargets:
             self._equilibrium.reset(self.params["home_pose"])
         if "preload_wrench" in changes:
             self._wrench.reset(self.params["preload_wrench"])
-        if "home_pose" in changes or "preload_wrench" in changes:  # l_o, f_des of the values now in effect
+        if "home_pose" in changes or "preload_wrench" in changes or "mode" in changes:  # l_o, f_des now in effect
             self._home_lengths = self._fk.lengths(*self._equilibrium.value)
             self._joint_preload = self._preload_at(self._equilibrium.value, self._wrench.value)
         if "max_target_speed" in changes:
@@ -70,51 +82,48 @@ class StreamedTargets:
         pose = self._equilibrium.advance(now)
         wrench = self._wrench.advance(now)
         self._home_lengths = self._fk.lengths(*pose)
-        self._joint_preload = self._preload_at(pose, wrench)
+        # f_des only matters in force mode, and is zero for a zero wrench (a target_pose stream in K mode)
+        self._joint_preload = self._preload_at(pose, wrench) if self._mode == "force" or any(wrench) else _NO_PRELOAD
         self._streams_moving = self._equilibrium.moving or self._wrench.moving
 
     def _preload_at(self, pose: Sequence[float], wrench: Sequence[float]) -> tuple[float, float, float]:
         """Limb preload f_des = B^-1 w with B at the equilibrium pose (Sugar & Kumar 2002, eq 41 inverted)."""
-        inv = inverse_3x3(self._fk.transmission_rows(*pose))
-        return tuple(row[0] * wrench[0] + row[1] * wrench[1] + row[2] * wrench[2] for row in inv)  # type: ignore[return-value]
+        return _preload(self._fk.transmission_rows(*pose), wrench)
 
     def request_target_pose(
         self, frame_id: str, position: Sequence[float], orientation: Sequence[float], stamp_ns: int
     ) -> StreamResult:
         """A target_pose message: validated like home_pose, then the equilibrium heads for it."""
-        counters = self.streams["target_pose"]
-        try:
-            target_streams.check_frame(frame_id)
-            pose = target_streams.planar_pose(position, orientation)
-            counters.check_stamp(stamp_ns)
-            if pose != self._equilibrium.target:  # a steady stream repeats the target in force: validated already
-                self._check_equilibrium(pose, self._wrench.target, {"home_pose": list(pose)})
-        except target_streams.StreamRefused as exc:
-            counters.refuse(str(exc))
-            return StreamResult(False, str(exc))
-        counters.accept(stamp_ns)
-        self._damping.accept(self._t, self._ramp_time)  # issue 18: c = B^-1 D B^-T there, ramped (if checked)
-        self._equilibrium.retarget(pose)
-        self._streams_moving = self._equilibrium.moving or self._wrench.moving
-        return StreamResult(True)
+        return self._request_target(
+            "target_pose", self._equilibrium, frame_id, stamp_ns, lambda: target_streams.planar_pose(position, orientation),
+            lambda pose: self._check_equilibrium(pose, self._wrench.target, {"home_pose": list(pose)}))
 
     def request_target_wrench(
         self, frame_id: str, force: Sequence[float], torque: Sequence[float], stamp_ns: int
     ) -> StreamResult:
         """A target_wrench message: validated like preload_wrench at the equilibrium target, then ramped to."""
-        counters = self.streams["target_wrench"]
+        return self._request_target(
+            "target_wrench", self._wrench, frame_id, stamp_ns, lambda: target_streams.planar_wrench(force, torque),
+            lambda wrench: self._check_equilibrium(self._equilibrium.target, wrench, {"preload_wrench": list(wrench)}))
+
+    def _request_target(self, topic: str, ramp: target_streams.RateLimitedTarget, frame_id: str, stamp_ns: int,
+                        parse, check) -> StreamResult:
+        """One streamed target: frame, value (`parse()`), stamp order, then `check(value)` unless the value is
+        the target in force already (a steady stream repeats it: validated already); counted either way.
+        Accepted, `ramp` heads for it and the damping in force follows to the new equilibrium (issue 18)."""
+        counters = self.streams[topic]
         try:
             target_streams.check_frame(frame_id)
-            wrench = target_streams.planar_wrench(force, torque)
+            value = parse()
             counters.check_stamp(stamp_ns)
-            if wrench != self._wrench.target:
-                self._check_equilibrium(self._equilibrium.target, wrench, {"preload_wrench": list(wrench)})
+            if value != ramp.target:
+                check(value)
         except target_streams.StreamRefused as exc:
             counters.refuse(str(exc))
             return StreamResult(False, str(exc))
         counters.accept(stamp_ns)
-        self._damping.accept(self._t, self._ramp_time)  # issue 18: c = B^-1 D B^-T there, ramped (if checked)
-        self._wrench.retarget(wrench)
+        self._damping.accept(self._t, self._ramp_time)  # c = B^-1 D B^-T at the new equilibrium, ramped (if checked)
+        ramp.retarget(value)
         self._streams_moving = self._equilibrium.moving or self._wrench.moving
         return StreamResult(True)
 
@@ -123,24 +132,27 @@ class StreamedTargets:
         their stroke, B there is not near-singular, and the parameters' own validation (_validate, as for
         home_pose / preload_wrench) accepts it. The plain-float geometric checks come first: they are
         cheap, and they keep absurd poses away from the numpy path."""
+        kinematics = self._home_checker.kinematics  # (remembers lengths and B at pose for the checks below)
         try:
-            lengths = self._fk.lengths(*pose)
-            B = self._fk.transmission_rows(*pose)
-            preload = self._preload_at(pose, wrench) if self.params["mode"] == "force" else (0.0, 0.0, 0.0)
+            lengths = kinematics.lengths(*pose)
+            B = kinematics.transmission_rows(*pose)
+            preload = _preload(B, wrench) if self.params["mode"] == "force" else (0.0, 0.0, 0.0)
         except (KinematicsError, ZeroDivisionError, OverflowError) as exc:
             raise target_streams.StreamRefused("unreachable", f"pose {list(pose)} is not a pose of this arm: {exc}") from exc
         reason = target_streams.stroke_reason(lengths, self._d, preload, self._k_act, self._stroke)
         if reason:
             raise target_streams.StreamRefused("stroke", f"pose {list(pose)}, wrench {list(wrench)}: {reason}")
-        cond = condition_number(np.array(B))
         limit = float(self.params["max_condition_number"])
-        if safety.is_near_singular(cond, limit):
-            raise target_streams.StreamRefused(
-                "near_singular", f"pose {list(pose)} is near-singular: cond(B) = {cond:.4g} > max_condition_number {limit:.4g}"
-            )
+        if not matrix3.condition_within(B, limit):  # not certainly within (closed form): the SVD decides, words it
+            cond = condition_number(np.array(B))
+            if safety.is_near_singular(cond, limit):
+                raise target_streams.StreamRefused(
+                    "near_singular",
+                    f"pose {list(pose)} is near-singular: cond(B) = {cond:.4g} > max_condition_number {limit:.4g}",
+                )
         candidate = dict(self.params, home_pose=list(pose), preload_wrench=list(wrench))
         try:
-            result = self._validate(candidate, changes)
+            result = self._validate(candidate, changes, HomeTerms(lengths, preload))  # (preload: force mode's only)
         except (ValueError, ArithmeticError) as exc:  # numpy's LinAlgError is a ValueError
             raise target_streams.StreamRefused("invalid", f"could not be validated: {exc}") from exc
         if not result.successful:

@@ -7,6 +7,7 @@ K = B diag(K_act) B^T, and a joint stiffness k (Delta F = -k Delta l) gives K = 
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -17,7 +18,7 @@ import numpy as np
 from . import matrix3
 from .arm_config import ArmConfig
 from .kinematics import ForwardKinematics, KinematicsError, inverse_kinematics
-from .refusal_advice import first_of_equals, passing_scale, scale_advice
+from .refusal_advice import first_asymmetry, first_of_equals, matrix_values, passing_scale, scale_advice
 from .transmission import (
     DEFAULT_MAX_CONDITION,
     SingularityError,
@@ -182,11 +183,8 @@ def check_stiffness_request(
     refusal, or decides an eigenvalue too close to its limit to call in closed form.
     """
     # Sugar & Kumar 2002, eq 34 and eq 47
-    rows, reason = _stiffness_rows(K, symmetry_tolerance)
+    rows, reason = _checked_stiffness(K, symmetry_tolerance)
     if rows is None:
-        return StiffnessCheck(False, reason)
-    reason = _definiteness_reason(rows)
-    if reason:
         return StiffnessCheck(False, reason)
     geometry, limbs = config.geometry, config.limbs
     x = _as_pose(geometry, pose)
@@ -216,30 +214,45 @@ def check_stiffness_request(
     return StiffnessCheck(not reason, reason, k_array, tuple(notes))
 
 
+def _checked_stiffness(K: Any, symmetry_tolerance: float) -> tuple[Rows3 | None, str]:
+    """K's own checks (_stiffness_rows, _definiteness_reason): its symmetric rows, or None and why; cached for
+    the last K of plain floats (they depend on K alone, and a stream re-checks the K in force per message)."""
+    if isinstance(K, np.ndarray) and K.dtype == np.float64 and K.shape in ((9,), (3, 3)):
+        K = K.ravel().tolist()
+    if isinstance(K, (list, tuple)) and len(K) == 9 and all(type(v) is float for v in K):
+        return _checked_plain_stiffness(tuple(K), symmetry_tolerance)
+    return _own_checks(K, symmetry_tolerance)
+
+
+@functools.lru_cache(maxsize=1)  # the last value: a stream repeats the one in force
+def _checked_plain_stiffness(K: tuple[float, ...], symmetry_tolerance: float) -> tuple[Rows3 | None, str]:
+    return _own_checks(list(K), symmetry_tolerance)
+
+
+def _own_checks(K: Any, symmetry_tolerance: float) -> tuple[Rows3 | None, str]:
+    rows, reason = _stiffness_rows(K, symmetry_tolerance)
+    reason = reason or _definiteness_reason(rows)
+    return (None, reason) if reason else (rows, "")
+
+
 def _stiffness_rows(K: Any, symmetry_tolerance: float) -> tuple[Rows3 | None, str]:
     """K as three rows of plain floats, or None and why not: 9 finite numbers, symmetric, diagonal > 0."""
-    try:
-        values = np.asarray(K, dtype=float)
-    except (TypeError, ValueError):
-        values = None
-    if values is None or values.size != 9 or values.shape not in ((9,), (3, 3)):
-        shape = "not numeric" if values is None else f"shape {values.shape}"
-        return None, f"K must be 9 numbers (row-major 3x3, SI) or a 3x3 matrix; got {shape}"
-    rows = values.reshape(3, 3).tolist()
+    values, reason = matrix_values(K, "K")
+    if values is None:
+        return None, reason
+    rows = values.tolist()
     for i in range(3):
         for j in range(3):
             if not math.isfinite(rows[i][j]):
                 return None, f"K[{i}][{j}] = {rows[i][j]} is not finite; give a finite stiffness"
-    for i in range(3):
-        for j in range(i + 1, 3):
-            kij, kji = rows[i][j], rows[j][i]
-            scale = max(math.sqrt(abs(rows[i][i] * rows[j][j])), abs(kij), abs(kji), 1e-12)
-            if abs(kij - kji) > symmetry_tolerance * scale:
-                return None, (
-                    f"K[{i}][{j}]={kij:.6g} differs from K[{j}][{i}]={kji:.6g} by more than "
-                    f"{symmetry_tolerance:.3g} x {scale:.4g}; a stiffness matrix must be symmetric, give equal "
-                    f"{AXES[i]}-{AXES[j]} coupling terms"
-                )
+    asymmetry = first_asymmetry(rows, symmetry_tolerance)
+    if asymmetry is not None:
+        i, j, scale = asymmetry
+        return None, (
+            f"K[{i}][{j}]={rows[i][j]:.6g} differs from K[{j}][{i}]={rows[j][i]:.6g} by more than "
+            f"{symmetry_tolerance:.3g} x {scale:.4g}; a stiffness matrix must be symmetric, give equal "
+            f"{AXES[i]}-{AXES[j]} coupling terms"
+        )
     for i in range(3):
         if rows[i][i] <= 0.0:
             return None, f"K[{i}][{i}] = {rows[i][i]:.6g} must be > 0: the arm must resist motion along {AXES[i]}"
@@ -281,6 +294,8 @@ def _not_passive_note(k: Rows3, kact: Sequence[float]) -> str:
 
 def _as_pose(geometry, pose) -> Any:
     """pose (default home) as a tuple of 3 floats, or as the array it is when it is not 3 values."""
+    if isinstance(pose, (tuple, list)) and len(pose) == 3 and all(type(v) is float for v in pose):
+        return tuple(pose)  # (the update path's case, without numpy)
     x = np.asarray(geometry.home_pose if pose is None else pose, dtype=float)
     return tuple(x.tolist()) if x.shape == (3,) else x
 
@@ -314,6 +329,9 @@ def _transmission(geometry, pose, kinematics: ForwardKinematics | None) -> Rows3
 
 
 def _envelope(envelope: Sequence[float]) -> tuple[float, float, float]:
+    if isinstance(envelope, (tuple, list)) and len(envelope) == 3 and all(
+            type(v) is float and math.isfinite(v) and v >= 0.0 for v in envelope):
+        return tuple(envelope)  # type: ignore[return-value]
     env = np.asarray(envelope, dtype=float)
     if env.shape != (3,) or not all(math.isfinite(v) and v >= 0.0 for v in env.tolist()):
         raise ValueError(f"envelope must be 3 non-negative numbers (m, m, rad), got {envelope!r}")
@@ -330,7 +348,8 @@ def _actuators_at_rest(geometry, limbs, x_o, kinematics, preload, kact) -> tuple
     d = [float(v) for v in limbs.free_length]
     r0 = [l_o[i] - d[i] for i in range(3)]
     if preload is not None:
-        f = _vector(preload, "preload").tolist()
+        f = list(preload) if len(preload) == 3 and all(type(v) is float for v in preload) else _vector(
+            preload, "preload").tolist()
         r0 = [r0[i] + f[i] / kact[i] for i in range(3)]
     return tuple(r0)
 
