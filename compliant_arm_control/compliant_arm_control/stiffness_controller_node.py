@@ -39,6 +39,8 @@ from .safety import (
 )
 
 DIAGNOSTICS_PERIOD = 1.0  # [s] between /diagnostics reports unless the level changes
+# [s] without a cycle after which the status timer validates streamed messages itself
+STREAMS_IDLE_AFTER = 0.02
 
 
 class StiffnessControllerNode(Node):
@@ -56,6 +58,7 @@ class StiffnessControllerNode(Node):
         self._d = tuple(float(v) for v in limbs.free_length)
         self._r_range = plausible_actuator_range(limbs.stroke_min, limbs.stroke_max)
         self._last_drop = ""
+        self._last_cycle = -float("inf")  # monotonic time of the last setpoint published by a cycle
 
         # published raw (JointStateEncoder): half of rclpy's cost of publishing the message
         self._encode_setpoints = JointStateEncoder(LIMB_NAMES, lengths=(3, 0, 0))
@@ -93,6 +96,9 @@ class StiffnessControllerNode(Node):
         if out is None:
             return
         self._setpoint_pub.publish(self._encode_setpoints(msg.stamp_ns, out.setpoints))
+        self._last_cycle = now
+        if self._streams.waiting:  # in the cycle's slack: the setpoint is out, the next state 1 ms away
+            self._streams.handle_waiting()
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         changes = {p.name: p.value for p in parameters if p.name in self._names}
@@ -111,7 +117,8 @@ class StiffnessControllerNode(Node):
     def _on_timer(self) -> None:
         now = time.monotonic()
         self._update_log.flush(now)
-        self._streams.flush()  # streamed messages held back by the per-topic validation rate
+        if now - self._last_cycle >= STREAMS_IDLE_AFTER:  # no cycle runs: validate streamed messages here
+            self._streams.handle_waiting()
         stale = self.core.check_input(now)
         hold = self.core.hold_setpoints() if stale else None
         clock = self.get_clock().now()

@@ -170,12 +170,14 @@ class RateLimitedTarget:
 
 
 class Coalescer:
-    """At most one validation per topic every `interval` seconds: a faster stream is coalesced to its latest
-    message, the ones it replaces are counted as superseded (each validation holds the control thread for
-    a parameter check's time, so a 1 kHz stream must not run one per message).
+    """Streamed messages wait here until the control loop has a moment, at most one validation per topic
+    every `interval` seconds (each holds the control thread for a parameter check's time, so a 1 kHz
+    stream must not run one per message).
 
-    `offer(topic, msg, now)` returns the message to handle now, or None when it is held; `due(now)` returns
-    the held messages whose turn has come (call it from a timer).
+    `offer(topic, msg)` (the subscription callback) only stores the message: a message still waiting is
+    replaced by the newer one and counted as superseded. `take(now)` returns the waiting messages to
+    validate now; the node calls it right after a cycle's setpoint is published, so a validation runs in
+    the cycle's slack and never between a limb state and its answer, and from a timer while no cycle runs.
     """
 
     def __init__(self, topics: Sequence[str], interval: float) -> None:
@@ -184,17 +186,16 @@ class Coalescer:
         self._last = dict.fromkeys(topics, -math.inf)
         self.superseded = dict.fromkeys(topics, 0)
 
-    def offer(self, topic: str, msg, now: float):
+    @property
+    def waiting(self) -> bool:
+        return bool(self._held)
+
+    def offer(self, topic: str, msg) -> None:
         if topic in self._held:
             self.superseded[topic] += 1
-            del self._held[topic]
-        if now - self._last[topic] >= self.interval:
-            self._last[topic] = now
-            return msg
         self._held[topic] = msg
-        return None
 
-    def due(self, now: float) -> list[tuple[str, object]]:
+    def take(self, now: float) -> list[tuple[str, object]]:
         ready = [(t, m) for t, m in self._held.items() if now - self._last[t] >= self.interval]
         for topic, _ in ready:
             del self._held[topic]

@@ -127,16 +127,21 @@ def test_reset_jumps_and_a_first_retarget_does_not_count_idle_time():
     assert target.value == target.target == (0.5, 0.5, 0.5) and not target.moving
 
 
-def test_coalescer_runs_at_most_one_message_per_interval_and_keeps_the_latest():
+def test_coalescer_validates_nothing_in_the_callback_and_at_most_one_message_per_interval():
     c = Coalescer(["a", "b"], 0.01)
-    assert c.offer("a", 1, 0.000) == 1
-    assert c.offer("b", 10, 0.001) == 10  # topics are independent
-    assert c.offer("a", 2, 0.002) is None and c.offer("a", 3, 0.004) is None  # 2 is replaced by 3
-    assert c.due(0.009) == []
-    assert c.due(0.0105) == [("a", 3)] and c.superseded == {"a": 1, "b": 0}
-    assert c.offer("a", 4, 0.015) is None  # 4.5 ms after the last run
-    assert c.offer("a", 5, 0.0206) == 5 and c.superseded["a"] == 2  # its turn: runs, 4 superseded
-    assert c.due(1.0) == []
+    assert c.offer("a", 1) is None and c.waiting  # stored only: the cycle takes it after its setpoint
+    assert c.take(0.000) == [("a", 1)] and not c.waiting
+    c.offer("b", 10)
+    assert c.take(0.001) == [("b", 10)]  # topics are independent
+    c.offer("a", 2)
+    c.offer("a", 3)  # 2 is replaced by 3 before its turn
+    assert c.take(0.009) == [] and c.waiting
+    assert c.take(0.0105) == [("a", 3)] and c.superseded == {"a": 1, "b": 0}
+    c.offer("a", 4)
+    assert c.take(0.015) == []  # 4.5 ms after the last one
+    c.offer("a", 5)
+    assert c.take(0.0206) == [("a", 5)] and c.superseded["a"] == 2  # its turn: 5 runs, 4 superseded
+    assert c.take(1.0) == [] and not c.waiting
 
 
 def test_coalescer_at_1khz_runs_a_tenth_of_the_messages():
@@ -144,6 +149,6 @@ def test_coalescer_at_1khz_runs_a_tenth_of_the_messages():
     ran = 0
     for i in range(1000):
         now = i * 1e-3
-        ran += c.offer("a", i, now) is not None
-        ran += len(c.due(now + 0.5e-3))
-    assert 99 <= ran <= 101 and ran + c.superseded["a"] >= 998
+        c.offer("a", i)
+        ran += len(c.take(now + 0.5e-3))  # one take per control cycle
+    assert 99 <= ran <= 101 and ran + c.superseded["a"] == 1000 - c.waiting

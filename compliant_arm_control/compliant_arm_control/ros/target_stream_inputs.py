@@ -10,8 +10,11 @@ ROS glue of the controller node (the checks and ramps are in controller_streams 
   are left as they are, so a K-only command does not disturb a streamed pose or wrench; its damping, when
   empty, leaves the D in force (9 values set cartesian_damping in the same update).
 Each refusal is counted per topic and its reason kept for controller_status and /diagnostics.
-A topic is validated at most every MIN_INTERVAL: a faster stream is coalesced to its latest message
-(the replaced ones counted as superseded), so no stream rate can take the control thread over.
+A subscription callback only stores its message; the node validates the waiting ones right after a
+cycle's setpoint is published (`handle_waiting`), in the slack before the next limb state, so a stream
+never delays a limb state's answer, and from its timer while no cycle runs. A topic is validated at most
+every MIN_INTERVAL: a faster stream is coalesced to its latest message (the replaced ones counted as
+superseded), so no stream rate can take the control thread over.
 """
 
 from __future__ import annotations
@@ -52,13 +55,16 @@ class TargetStreamInputs:
             node.create_subscription(kind, topic, lambda msg, topic=topic: self._offer(topic, msg), QUEUE_DEPTH)
 
     def _offer(self, topic: str, msg) -> None:
-        msg = self._coalescer.offer(topic, msg, time.monotonic())
-        if msg is not None:
-            self._handlers[topic](msg)
+        self._coalescer.offer(topic, msg)
 
-    def flush(self) -> None:
-        """Handle the held messages whose turn has come (call from a timer)."""
-        for topic, msg in self._coalescer.due(time.monotonic()):
+    @property
+    def waiting(self) -> bool:
+        """A message waits to be validated (cheap: the control cycle asks every time)."""
+        return self._coalescer.waiting
+
+    def handle_waiting(self) -> None:
+        """Validate the waiting messages whose turn has come."""
+        for topic, msg in self._coalescer.take(time.monotonic()):
             self._handlers[topic](msg)
 
     def _on_target_pose(self, msg: PoseStamped) -> None:
