@@ -88,11 +88,32 @@ def verify_pids(procs) -> None:
     say("pids verified: each is the node itself after the bootstrapper's in-place re-exec, no children")
 
 
+# The suite's readers of limb_states (the recorder's node is "recorder"). Fast DDS opens a reader
+# process's shared-memory port in the thread of the first write that goes to it, here limb_driver's
+# publish; opening an existing port runs a health check that sleeps 333 ms (a third of its 1 s
+# timeout) whenever one of the port's idle listeners was verified since its last wake-up. So a process
+# that joins can stall the 1 kHz loop by 333 ms once; the window starts after every one has joined.
+LIMB_STATES_READERS = ("stiffness_controller", "wrench_estimator", "stiffness_estimator", "arm_markers", "recorder")
+JOIN_SETTLE_S = 2.0  # after the last reader is in the graph: the writer has matched it and sent to it
+
+
+def missing_readers(node, readers=LIMB_STATES_READERS) -> list[str]:
+    """The nodes of `readers` that have no limb_states subscription in the ROS graph yet."""
+    subscribed = {info.node_name for info in node.get_subscriptions_info_by_topic("/limb_states")}
+    return [r for r in readers if r not in subscribed]
+
+
 def wait_for_suite(group, monitor: Monitor, params: SuiteClient, procs: dict) -> None:
-    """limb_driver stepping, every pid the node itself, operator mode on."""
+    """limb_driver stepping, every pid the node itself, every reader of limb_states joined, operator mode on."""
     if not suite_processes.wait_until(lambda: float(monitor.driver.get("sim_time", 0.0)) > 0.1, 40.0, 0.1):
         raise RuntimeError("limb_driver reports no simulation steps on /diagnostics within 40 s:\n" + group.report())
     verify_pids([p for _spec, p in procs.values()])
+    if not suite_processes.wait_until(lambda: not missing_readers(params.node), 40.0, 0.1):
+        raise RuntimeError(f"no limb_states subscription from {', '.join(missing_readers(params.node))} "
+                           "within 40 s:\n" + group.report())
+    time.sleep(JOIN_SETTLE_S)
+    say(f"every reader of limb_states joined ({', '.join(LIMB_STATES_READERS)}); limb_driver skipped "
+        f"{round(monitor.driver_totals.total('skipped_time_s') * 1000.0)} steps during the start-up")
     ok, reason = params.set_parameter("limb_driver", "environment.mode", "operator")
     if not ok:
         raise RuntimeError(f"limb_driver refused operator mode: {reason}")
