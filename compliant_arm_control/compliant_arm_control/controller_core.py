@@ -174,7 +174,6 @@ class StiffnessControllerCore(StreamedTargets):
         self._limb_k = tuple(float(v) for v in params["joint_stiffness"])
         self._ramp_time = float(params["stiffness_ramp_time"])
         self._timeout = float(params["input_timeout"])
-        self._max_force = float(params["max_limb_force"])
         if "cartesian_stiffness" in changes:
             self._ramp.retarget(np.reshape(params["cartesian_stiffness"], (3, 3)), self._t, self._ramp_time)
         if law_changed and self._prev is not None:

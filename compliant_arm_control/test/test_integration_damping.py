@@ -6,17 +6,11 @@ import math
 
 import numpy as np
 
-from compliant_arm_control.suite_layout import simulated_arm_nodes
-from suite_processes import ROOT
+from suite_processes import node_config_files
 
 K_EXP1 = [175.0, 0.0, 0.0, 0.0, 350.0, 0.0, 0.0, 0.0, 22.6]  # Table 1 experiment 1, SI
 D_OK = [10.0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 0.0, 1.0]
 D_TOO_MUCH = [30.0, 0.0, 0.0, 0.0, 60.0, 0.0, 0.0, 0.0, 2.0]
-
-
-def _files(executable: str):
-    spec = next(s for s in simulated_arm_nodes() if s.executable == executable)
-    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
 
 
 class Parameters:
@@ -43,8 +37,8 @@ class Parameters:
 
 
 def test_damping_parameters_are_validated_whole_and_refusals_change_nothing(launch, ros_node):
-    launch("limb_driver", param_files=_files("limb_driver"))
-    controller = launch("stiffness_controller", param_files=_files("stiffness_controller"))
+    launch("limb_driver", param_files=node_config_files("limb_driver"))
+    controller = launch("stiffness_controller", param_files=node_config_files("stiffness_controller"))
     params = Parameters(ros_node)
     assert params.get("cartesian_damping") == [0.0] * 9 and params.get("damping_ratio") == [-1.0] * 3
     assert params.set(cartesian_stiffness=K_EXP1) == (True, "")

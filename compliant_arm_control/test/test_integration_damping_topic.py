@@ -16,8 +16,7 @@ from hypothesis import strategies as st
 
 from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.damping import check_damping_request
-from compliant_arm_control.suite_layout import simulated_arm_nodes
-from suite_processes import ROOT
+from suite_processes import node_config_files
 
 CONFIG = ArmConfig.default()
 HOME = np.array(CONFIG.geometry.home_pose, dtype=float)
@@ -27,11 +26,6 @@ D_TOO_MUCH = np.diag([30.0, 60.0, 2.0])  # refused at K_EXP1: not passive (docs/
 K_SOFTER = 0.9 * K_EXP1
 D_EDGE = 0.999 * check_damping_request(D_OK, CONFIG, K_SOFTER, HOME).max_scale * D_OK
 UP = HOME + [0.0, 0.02, 0.0]  # where D_EDGE is beyond the limit (the limb directions turn)
-
-
-def _files(executable: str):
-    spec = next(s for s in simulated_arm_nodes() if s.executable == executable)
-    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
 
 
 class Link:
@@ -94,8 +88,8 @@ class Link:
 
 @pytest.fixture
 def link(launch, ros_node):
-    limb = launch("limb_driver", param_files=_files("limb_driver"))
-    controller = launch("stiffness_controller", param_files=_files("stiffness_controller"),
+    limb = launch("limb_driver", param_files=node_config_files("limb_driver"))
+    controller = launch("stiffness_controller", param_files=node_config_files("stiffness_controller"),
                         params={"cartesian_stiffness": [float(v) for v in K_EXP1.ravel()]})
     link = Link(ros_node)
     link.wait(lambda: link.status is not None and link.status.cycles > 200

@@ -19,8 +19,7 @@ from hypothesis import strategies as st
 from compliant_arm_analysis.paper_table1 import TABLE1
 from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.controller_core import default_parameters
-from compliant_arm_control.suite_layout import simulated_arm_nodes
-from suite_processes import ROOT
+from suite_processes import node_config_files
 
 HOME = np.array([0.254, 0.508, 0.0])
 POSE_TOLERANCE = (0.3e-3, 2e-3)  # [m], [rad] after settling
@@ -30,11 +29,6 @@ SETTLE_TIMEOUT = 8.0  # [s]
 # limit k_ii = K_act at home, and a few micrometres away the controller's re-check of K (which every
 # home_pose, preload or mode change runs) refuses it.
 START_K = 0.8 * np.array(default_parameters(ArmConfig.default())["cartesian_stiffness"])
-
-
-def _files(executable: str):
-    spec = next(s for s in simulated_arm_nodes() if s.executable == executable)
-    return [ROOT / package / "config" / name for package, name in spec.config_files[1:]]
 
 
 def _yaw(q) -> float:
@@ -195,7 +189,7 @@ class ArmProbe:
 def probe(launch, ros_node, request):
     executables = ["limb_driver", "stiffness_controller"] + list(getattr(request, "param", []))
     own = {"stiffness_controller": {"cartesian_stiffness": [float(v) for v in START_K]}}
-    processes = [launch(name, param_files=_files(name), params=own.get(name)) for name in executables]
+    processes = [launch(name, param_files=node_config_files(name), params=own.get(name)) for name in executables]
     probe = ArmProbe(ros_node)
     probe.wait(lambda: probe.status is not None and probe.status.cycles > 200 and len(probe.truth) > 20
                and probe.pose_pub.get_subscription_count() >= 1, 40.0,
