@@ -16,7 +16,8 @@ import numpy as np
 from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.controller_core import StiffnessControllerCore
 from compliant_arm_control.kinematics import forward_kinematics, inverse_kinematics
-from compliant_arm_control.stiffness import StiffnessLaw, actuator_setpoints, joint_stiffness
+from compliant_arm_control.stiffness import actuator_setpoints, joint_stiffness
+from compliant_arm_control.stiffness_law import StiffnessLaw
 from compliant_arm_control.transmission import force_transmission_matrix
 
 CYCLES = 5000

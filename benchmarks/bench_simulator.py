@@ -34,7 +34,8 @@ import numpy as np
 
 from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.kinematics import inverse_kinematics
-from compliant_arm_control.stiffness import StiffnessLaw, passive_stiffness
+from compliant_arm_control.stiffness import passive_stiffness
+from compliant_arm_control.stiffness_law import StiffnessLaw
 from compliant_arm_control.transmission import force_transmission_matrix
 from compliant_arm_sim.batch import run
 from compliant_arm_sim.environment import EnvironmentSettings

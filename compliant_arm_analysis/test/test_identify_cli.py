@@ -19,7 +19,7 @@ from compliant_arm_analysis.paper_table1 import TABLE1, to_paper_units
 from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.cdr import encode_message, parse_schema
 from compliant_arm_control.kinematics import inverse_kinematics
-from compliant_arm_control.stiffness import StiffnessLaw
+from compliant_arm_control.stiffness_law import StiffnessLaw
 from compliant_arm_sim import batch
 from compliant_arm_sim.environment import EnvironmentSettings
 from compliant_arm_sim.sensors import SensorSettings

@@ -2,7 +2,7 @@
 
 No ROS here: the node feeds `step()` with each limb state and `check_input()` from a timer, and passes
 parameter changes to `request_update()`, which validates them as a whole and refuses with a reason.
-The hot path (`step`) uses plain floats: stiffness.StiffnessLaw (forward kinematics, B, k = B^-1 K B^-T
+The hot path (`step`) uses plain floats: stiffness_law.StiffnessLaw (forward kinematics, B, k = B^-1 K B^-T
 of eq 34 and r_des of eq 47), then the bumpless blend and the stroke and speed clamps.
 
 Ramps, blends and the speed clamp are timed by the samples they act on: each accepted limb state
@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from . import matrix3, safety, stiffness
+from . import matrix3, safety, stiffness, stiffness_law
 from .arm_config import ArmConfig
 from .controller_parameters import (
     FROM_ARM,
@@ -117,7 +117,7 @@ class StiffnessControllerCore(StreamedTargets):
         self._d = tuple(float(v) for v in limbs.free_length)
         self._stroke = (limbs.stroke_min, limbs.stroke_max)
         self._max_speed = limbs.max_speed
-        self._stiffness_law = stiffness.StiffnessLaw(config)
+        self._stiffness_law = stiffness_law.StiffnessLaw(config)
         self._fk = self._stiffness_law.fk
         self._home_checker = HomePoseChecker(config, self._fk, self._stiffness_law.min_determinant)
         self._home_tuple = tuple(float(v) for v in config.geometry.home_pose)

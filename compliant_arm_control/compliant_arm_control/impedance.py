@@ -17,7 +17,7 @@ import numpy as np
 
 from .arm_config import ArmConfig
 from .damping import joint_damping
-from .stiffness import StiffnessLaw
+from .stiffness_law import StiffnessLaw
 from .transmission import force_transmission_matrix
 from .velocity_filter import DEFAULT_CUTOFF_HZ, LowPassDifferentiator
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from . import safety, stiffness
+from . import safety, stiffness_law
 from .arm_config import ArmConfig
 from .kinematics import KinematicsError
 
@@ -13,7 +13,7 @@ class PoseWrenchEstimator:
     """Pose X (forward kinematics) and external wrench W = -B F from one limb state, plain floats."""
 
     def __init__(self, config: ArmConfig) -> None:
-        self._fk = stiffness.StiffnessLaw(config).fk
+        self._fk = stiffness_law.StiffnessLaw(config).fk
         limbs = config.limbs
         self._k_act = tuple(float(v) for v in limbs.spring_stiffness)
         self._d = tuple(float(v) for v in limbs.free_length)

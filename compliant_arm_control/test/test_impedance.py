@@ -9,7 +9,7 @@ from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.damping import joint_damping
 from compliant_arm_control.impedance import DampingTerm, ImpedanceLaw
 from compliant_arm_control.kinematics import inverse_kinematics
-from compliant_arm_control.stiffness import StiffnessLaw
+from compliant_arm_control.stiffness_law import StiffnessLaw
 from compliant_arm_control.transmission import force_transmission_matrix
 
 CONFIG = ArmConfig.default()

@@ -9,7 +9,6 @@ import pytest
 from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.kinematics import forward_kinematics, inverse_kinematics
 from compliant_arm_control.stiffness import (
-    StiffnessLaw,
     actuator_setpoints,
     cartesian_stiffness,
     check_stiffness_request,
@@ -20,6 +19,7 @@ from compliant_arm_control.stiffness import (
     passive_stiffness,
     single_limb_setpoint,
 )
+from compliant_arm_control.stiffness_law import StiffnessLaw
 from compliant_arm_control.transmission import force_transmission_matrix
 
 CONFIG = ArmConfig.default()

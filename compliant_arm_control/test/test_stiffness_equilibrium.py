@@ -12,7 +12,8 @@ import numpy as np
 from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.controller_core import StiffnessControllerCore
 from compliant_arm_control.kinematics import inverse_kinematics
-from compliant_arm_control.stiffness import StiffnessLaw, check_stiffness_request
+from compliant_arm_control.stiffness import check_stiffness_request
+from compliant_arm_control.stiffness_law import StiffnessLaw
 
 CONFIG = ArmConfig.default()
 HOME = np.array(CONFIG.geometry.home_pose, dtype=float)
