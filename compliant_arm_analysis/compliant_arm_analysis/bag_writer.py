@@ -9,11 +9,14 @@ split_duration_s=None)`:
   defaults to the installed definition (ros2_schemas.message_definition), the type hash to the
   installed RIHS01 hash, the QoS to an empty list.
 - `write(topic, cdr_bytes, log_time_ns, publish_time_ns=None)`: log_time = receive time,
-  publish_time = send time (default: log_time).
+  publish_time = send time (default: log_time); `write_batch([(log_time_ns, topic, cdr_bytes,
+  publish_time_ns), ...])` the same for many messages in that order (the recorder's path: integer times,
+  a few microseconds a message).
 - `flush()` ends the open chunk and hands it to the OS (a killed process loses at most that chunk);
   `close()` writes the summary (schemas, channels, statistics, chunk and message indexes), the
   `rosbag2` metadata record and, for a directory, metadata.yaml.
 
+The MCAP records are mcap_writer.ChunkedMcapWriter's (the bytes of mcap.writer.Writer, faster per message).
 File layout as rosbag2_storage_mcap writes it: profile `ros2`; schemas `ros2msg` named
 `pkg/msg/Name`; channels `cdr` with metadata `offered_qos_profiles` and `topic_type_hash`; a
 Metadata record `rosbag2` whose `serialized_metadata` is the bag metadata (version 9).
@@ -22,20 +25,22 @@ from __future__ import annotations
 
 import io
 import json
+import struct
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, Writer
+from mcap.writer import LIBRARY_IDENTIFIER
 
 from . import ros2_schemas
+from .mcap_writer import MESSAGE_HEADER_SIZE, ChunkedMcapWriter
 
 METADATA_VERSION = 9  # rosbag2 Jazzy
 MIN_SPLIT_SIZE = 1024  # rosbag2_storage_mcap's minimum split file size [bytes]
-RECORD_OVERHEAD = 31  # MCAP message record header [bytes]
-_COMPRESSION = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4, "none": CompressionType.NONE,
-                "": CompressionType.NONE}
+RECORD_OVERHEAD = MESSAGE_HEADER_SIZE  # MCAP message record header [bytes]
+_COMPRESSION = {"zstd": "zstd", "lz4": "lz4", "none": "", "": ""}
 
 
 @dataclass
@@ -91,11 +96,12 @@ class Ros2BagWriter:
         self.chunk_size = int(chunk_size)
         self.split_size_bytes = split_size_bytes
         self.split_duration_ns = None if split_duration_s is None else int(split_duration_s * 1e9)
+        self._splitting = split_size_bytes is not None or split_duration_s is not None
         self.ros_distro = ros_distro
         self.topics: dict[str, _Topic] = {}
         self.files: list[_FileStats] = []
         self._stream: io.BufferedWriter | None = None
-        self._mcap: Writer | None = None
+        self._mcap: ChunkedMcapWriter | None = None
         self._schema_ids: dict[str, int] = {}
         self._open_chunk = 0
         self._chunk_opened_at = 0.0
@@ -127,29 +133,47 @@ class Ros2BagWriter:
 
     def write(self, topic: str, cdr_bytes: bytes, log_time_ns: int, publish_time_ns: int | None = None) -> None:
         """Append one serialized message (receive time `log_time_ns`, send time `publish_time_ns`)."""
-        if self._closed:
-            raise ValueError(f"{self.path}: writer is closed")
-        t = self.topics.get(topic)
-        if t is None:
-            raise ValueError(f"topic {topic!r} was not added (add_topic first); topics: "
-                             f"{', '.join(sorted(self.topics)) or 'none'}")
         log_time_ns = int(log_time_ns)
         publish_time_ns = log_time_ns if publish_time_ns is None else int(publish_time_ns)
-        if log_time_ns < 0 or publish_time_ns < 0:
-            raise ValueError(f"topic {topic}: negative timestamp (log {log_time_ns}, publish {publish_time_ns})")
-        self._maybe_split(log_time_ns)
-        t.sequence += 1
-        t.count += 1
-        stats = self.files[-1]
-        stats.count += 1
-        stats.start = log_time_ns if stats.start is None else min(stats.start, log_time_ns)
-        stats.end = log_time_ns if stats.end is None else max(stats.end, log_time_ns)
-        self._mcap.add_message(t.channel_id, log_time_ns, cdr_bytes, publish_time_ns, t.sequence)
-        if not self._open_chunk:
-            self._chunk_opened_at = time.monotonic()
-        self._open_chunk += RECORD_OVERHEAD + len(cdr_bytes)
-        if self._open_chunk >= self.chunk_size:
-            self.flush()
+        self.write_batch(((log_time_ns, topic, cdr_bytes, publish_time_ns),))
+
+    def write_batch(self, messages: Iterable[tuple[int, str, bytes, int]]) -> None:
+        """Append (log_time_ns, topic, cdr_bytes, publish_time_ns) messages in this order; times are
+        integer nanoseconds. A refused message (unknown topic, bad time) raises before it is written;
+        those before it are written."""
+        if self._closed:
+            raise ValueError(f"{self.path}: writer is closed")
+        topics, splitting, chunk_size = self.topics, self._splitting, self.chunk_size
+        stats, add = self.files[-1], self._mcap.add_message
+        for log, name, data, pub in messages:
+            t = topics.get(name)
+            if t is None:
+                raise ValueError(f"topic {name!r} was not added (add_topic first); topics: "
+                                 f"{', '.join(sorted(topics)) or 'none'}")
+            if log < 0 or pub < 0:
+                raise ValueError(f"topic {name}: negative timestamp (log {log}, publish {pub})")
+            if splitting and self._maybe_split(log):
+                stats, add = self.files[-1], self._mcap.add_message
+            try:
+                add(t.channel_id, log, data, pub, t.sequence + 1)
+            except struct.error:
+                raise ValueError(f"topic {name}: timestamps must be integer nanoseconds below 2**64, got log "
+                                 f"{log!r}, publish {pub!r}") from None
+            t.sequence += 1
+            t.count += 1
+            if stats.count:
+                if log < stats.start:
+                    stats.start = log
+                elif log > stats.end:
+                    stats.end = log
+            else:
+                stats.start = stats.end = log
+            stats.count += 1
+            if not self._open_chunk:
+                self._chunk_opened_at = time.monotonic()
+            self._open_chunk += RECORD_OVERHEAD + len(data)
+            if self._open_chunk >= chunk_size:
+                self.flush()
 
     def flush(self) -> None:
         """End the open chunk (if any) and pass everything to the operating system."""
@@ -194,7 +218,7 @@ class Ros2BagWriter:
     def _open_file(self) -> None:
         stats = _FileStats(self._file_path(len(self.files)))
         self._stream = open(stats.path, "wb")
-        self._mcap = Writer(self._stream, chunk_size=2**62, compression=_COMPRESSION[self.compression])
+        self._mcap = ChunkedMcapWriter(self._stream, _COMPRESSION[self.compression])
         self._mcap.start(profile="ros2", library=f"compliant_arm_analysis; {LIBRARY_IDENTIFIER}")
         self.files.append(stats)
         self._schema_ids = {}
@@ -219,15 +243,16 @@ class Ros2BagWriter:
             topic.name, "cdr", sid,
             {"offered_qos_profiles": topic.qos_yaml, "topic_type_hash": topic.type_hash})
 
-    def _maybe_split(self, log_time_ns: int) -> None:
+    def _maybe_split(self, log_time_ns: int) -> bool:
+        """Start the next file when this message would take the open one past its duration or size."""
         stats = self.files[-1]
         if not stats.count:
-            return
-        if self.split_duration_ns is not None and log_time_ns - stats.start >= self.split_duration_ns:
+            return False
+        if (self.split_duration_ns is not None and log_time_ns - stats.start >= self.split_duration_ns) or \
+                (self.split_size_bytes is not None and self._stream.tell() + self._open_chunk >= self.split_size_bytes):
             self._split()
-        elif self.split_size_bytes is not None and \
-                self._stream.tell() + self._open_chunk >= self.split_size_bytes:
-            self._split()
+            return True
+        return False
 
     def _split(self) -> None:
         self._close_file()

@@ -19,10 +19,12 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import operator
 import os
+import struct
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from datetime import datetime
 from pathlib import Path
 from typing import Any
@@ -32,7 +34,7 @@ from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from compliant_arm_control.cdr import CdrError, header_stamp_ns, parse_schema, starts_with_header
+from compliant_arm_control.cdr import CdrError, parse_schema, starts_with_header
 from compliant_arm_control.command_line import OneLineParser, finite_number
 from compliant_arm_control.ros.polled_subscription import PolledSubscription
 from compliant_arm_control.ros.spin import spin_node
@@ -119,6 +121,30 @@ def message_class(type_name: str) -> Any:
     return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
 
 
+_LITTLE_STAMP, _BIG_STAMP = struct.Struct("<iI"), struct.Struct(">iI")  # header.stamp after the CDR header
+_BY_RECEIVE_TIME = operator.itemgetter(0)
+
+
+def received_batch(subscriptions: Iterable[tuple[str, tuple[PolledSubscription, bool]]],
+                   now: int) -> list[tuple[int, str, bytes, int]]:
+    """(received, topic, data, sent) of every message the queues hold, in receive order (stable).
+    received = when DDS received it (`now` where the rmw does not say); sent = the header stamp of a
+    stamped message (cdr.header_stamp_ns, inlined: it is read once per message) when it is after
+    1970 (an MCAP time is unsigned), else the source timestamp, else received."""
+    batch = []
+    append = batch.append
+    for topic, (queue, stamped) in subscriptions:
+        for data, info in queue.take_all():
+            received = info.get("received_timestamp") or now  # 0 where the rmw does not tell
+            sent = 0
+            if stamped and len(data) >= 12:
+                sec, nanosec = (_LITTLE_STAMP if data[1] == 1 else _BIG_STAMP).unpack_from(data, 4)
+                sent = sec * 1_000_000_000 + nanosec
+            append((received, topic, data, sent if sent > 0 else info["source_timestamp"] or received))
+    batch.sort(key=_BY_RECEIVE_TIME)
+    return batch
+
+
 class Recorder:
     """Subscribes (raw) to the wanted topics as they appear and writes every message to the bag."""
 
@@ -179,21 +205,15 @@ class Recorder:
         """Write what every queue holds, in receive order across topics. Under use_sim_time the
         receive time is the node's clock, as rosbag2 records it, and nothing is taken before the
         clock has started (unless final)."""
-        batch, now = [], time.time_ns()
         sim_now = None
         if self.node.get_clock().ros_time_is_active:
             sim_now = self.node.get_clock().now().nanoseconds
             if sim_now == 0 and not final:
                 return  # no /clock yet: leave the messages queued, as rosbag2 waits for the clock
-        for topic, (queue, stamped) in self.subscriptions.items():
-            for data, info in queue.take_all():
-                received = info.get("received_timestamp") or now  # 0 where the rmw does not tell
-                sent = (header_stamp_ns(data) if stamped else 0) or info["source_timestamp"] or received
-                batch.append((received, topic, data, sent))
-        batch.sort(key=lambda item: item[0])
-        write = self.writer.write
-        for received, topic, data, sent in batch:
-            write(topic, data, sim_now or received, sent)
+        batch = received_batch(self.subscriptions.items(), time.time_ns())
+        if sim_now:
+            batch = [(sim_now, topic, data, sent) for _, topic, data, sent in batch]
+        self.writer.write_batch(batch)
 
     def close(self) -> None:
         """Take what is still queued, then release the subscriptions."""
