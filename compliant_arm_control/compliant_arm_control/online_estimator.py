@@ -176,6 +176,19 @@ class SampleWindow:
         self._next = (i + 1) % self._t.size
         self._count = min(self._count + 1, self._t.size)
 
+    def add_many(self, t: np.ndarray, poses: np.ndarray, wrenches: np.ndarray) -> None:
+        """add() of each row in order (n,), (n, 3), (n, 3): the same ring afterwards."""
+        n, size = len(t), self._t.size
+        if not n:
+            return
+        skip = max(n - size, 0)  # rows the ring would overwrite again within this call
+        at = (self._next + np.arange(skip, n)) % size
+        self._t[at] = t[skip:]
+        self._x[at] = poses[skip:]
+        self._w[at] = wrenches[skip:]
+        self._next = (self._next + n) % size
+        self._count = min(self._count + n, size)
+
     def latest_time(self) -> float:
         return float(np.nanmax(self._t)) if self._count else math.nan
 

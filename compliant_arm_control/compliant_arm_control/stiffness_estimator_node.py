@@ -2,7 +2,8 @@
 
 Subscribes  limb_states (sensor_msgs/JointState), taken in a batch before each fit (PolledSubscription,
             raw): one executor wake-up per fit instead of one per sample. Each sample gives the pose and
-            the external wrench as wrench_estimator computes them (same checks; bad samples counted).
+            the external wrench as wrench_estimator computes them (same checks; bad samples counted),
+            the batch in columns (limb_state_batch.py).
 Publishes   stiffness_estimate (compliant_arm_msgs/StiffnessEstimate, publish_rate) with standard errors
             (the larger of the window's Newey-West error and the scatter of the last disjoint windows'
             estimates, estimate_spread.py);
@@ -25,6 +26,7 @@ from compliant_arm_msgs.msg import StiffnessEstimate
 from .controller_parameters import STIFFNESS_ESTIMATOR_PARAMETERS, check_value, spec_table
 from .estimate_spread import EstimateHistory, published_stderr
 from .joint_state_cdr import JointStateDecoder
+from .limb_state_batch import LimbStateBatch
 from .online_estimator import SampleWindow, fit_stiffness
 from .pose_wrench import PoseWrenchEstimator
 from .ros.diagnostics import OK, WARN, create_diagnostics_publisher, diagnostic_array
@@ -46,6 +48,7 @@ class StiffnessEstimatorNode(Node):
         config = declare_arm_config(self)
         self.values = declare_parameters(self, STIFFNESS_ESTIMATOR_PARAMETERS)
         self._estimator = PoseWrenchEstimator(config)
+        self._batch = LimbStateBatch(config)
         self._decode = JointStateDecoder()
         self._window = SampleWindow(int(self.values["max_samples"]))
         self._history = EstimateHistory()
@@ -60,12 +63,19 @@ class StiffnessEstimatorNode(Node):
         self._last: StiffnessEstimate | None = None
 
     def _take_limb_states(self) -> None:
-        """Every limb state queued since the last fit -> (t, pose, wrench) samples of the window."""
-        for data, _info in self._limb_states.take_all():
-            accepted = self._drops.accept(data, self._decode, self._pose_and_wrench)
-            if accepted is not None:
-                sample, (pose, wrench) = accepted
-                self._window.add(sample.stamp_ns * 1e-9, pose, wrench)
+        """Every limb state queued since the last fit -> (t, pose, wrench) samples of the window, in
+        columns (LimbStateBatch); the samples it does not take one by one (_general_sample)."""
+        taken = self._limb_states.take_all()
+        if taken:
+            self._window.add_many(*self._batch.samples([data for data, _info in taken], self._general_sample))
+
+    def _general_sample(self, data: bytes):
+        """(t, pose, wrench) of one raw limb state, or None when refused (counted by reason)."""
+        accepted = self._drops.accept(data, self._decode, self._pose_and_wrench)
+        if accepted is None:
+            return None
+        sample, (pose, wrench) = accepted
+        return sample.stamp_ns * 1e-9, pose, wrench
 
     def _pose_and_wrench(self, sample):
         return self._estimator.from_limb_state(sample.name, sample.position, sample.effort)
