@@ -18,10 +18,12 @@ reports the fraction of limb states answered.
   EventsExecutor, the way arm_container composes the loop (floor: in-process delivery, one executor);
   target p99 <= 1.2 x the floor.
 
-`--stream TOPIC`: the controller alone, blocks alternating between quiet and TOPIC (stiffness_command,
-target_pose or target_wrench) streamed at 100 Hz with two valid messages in turn (`--steady`: one
-repeated, as a steady stream sends it): the p50/p99 the stream adds to the loop's round trip, from one
-run, and how many of its messages the controller accepted.
+`--stream TOPIC`: instead, whether a 100 Hz stream of TOPIC (stiffness_command, target_pose or
+target_wrench) costs the controller's loop anything visible, in both layouts (or `--layout`): blocks
+alternate between quiet and streaming, the probe publishing the same messages at the same ticks in both,
+to TOPIC in the streaming blocks and to a decoy topic nobody reads in the quiet ones; the p50/p99 the
+stream adds, their 95 % intervals from a paired block bootstrap and an A/A control (quiet vs quiet)
+beside them, and a verdict line (stream_latency.py, stream_effect.py).
 """
 from __future__ import annotations
 
@@ -60,15 +62,16 @@ class AnswerTimes:
 
         self.home = [float(v) for v in inverse_kinematics(config.geometry, config.geometry.home_pose)]
         self.encode = JointStateEncoder(("limb_1", "limb_2", "limb_3"), lengths=(3, 3, 3))
-        self.sent: dict[int, str] = {}
+        self.sent: dict[int, tuple[str, int]] = {}
         self.rtt: dict[str, list[float]] = {path: [] for path in paths}
+        self.counts: dict[str, list[int]] = {path: [] for path in paths}  # the tick count of each answer
 
     def limb_state(self, path: str, count: int) -> tuple[int, bytes]:
         """Limb state `count` for `path`: a slow wobble about home (0.5 mm, 1 Hz) with the spring forces of
         a small load, stamped now; (stamp [ns], bytes)."""
         home, w = self.home, 5e-4 * math.sin(2.0 * math.pi * count / RATE_HZ)
         stamp = time.monotonic_ns()
-        self.sent[stamp] = path
+        self.sent[stamp] = (path, count)
         return stamp, self.encode(stamp, (home[0] + w, home[1] - w, home[2] + 0.5 * w), (0.0, 0.0, 0.0),
                                   (1751.0 * w, -1751.0 * w, 0.0))
 
@@ -77,9 +80,10 @@ class AnswerTimes:
 
         now = time.monotonic_ns()
         stamp = header_stamp_ns(data)
-        path = self.sent.pop(stamp, None)
-        if path is not None:  # (the controller's hold setpoints, between its blocks, are not answers)
-            self.rtt[path].append((now - stamp) * 1e-3)
+        sent = self.sent.pop(stamp, None)
+        if sent is not None:  # (the controller's hold setpoints, between its blocks, are not answers)
+            self.rtt[sent[0]].append((now - stamp) * 1e-3)
+            self.counts[sent[0]].append(sent[1])
 
 
 def drive_blocks(node, executor, paths, samples: int, block: int, send, discovered) -> float:
@@ -216,112 +220,6 @@ def run_composed_probe(samples: int, block: int, param_files: list[Path]) -> Non
     rclpy.try_shutdown()
 
 
-# ---- streamed inputs: the controller's round trip with a 100 Hz stream on one of its topics vs without ----
-STREAMS = ("stiffness_command", "target_pose", "target_wrench")
-STREAM_PATHS = ("quiet", "streaming")
-STREAM_RATE_HZ = 100.0
-
-
-def _stream_messages(topic: str, config):
-    """Two valid messages of `topic` to alternate between (each one a real change for the controller)."""
-    from geometry_msgs.msg import PoseStamped, WrenchStamped
-
-    from compliant_arm_control.controller_core import default_parameters
-    from compliant_arm_msgs.msg import CartesianStiffness
-
-    home = [float(v) for v in config.geometry.home_pose]
-    passive = default_parameters(config)["cartesian_stiffness"]
-    out = []
-    for i in range(2):
-        if topic == "stiffness_command":
-            msg = CartesianStiffness(stiffness=[(0.8 - 0.1 * i) * v for v in passive])
-        elif topic == "target_pose":
-            msg = PoseStamped()
-            msg.pose.position.x, msg.pose.position.y, msg.pose.orientation.w = home[0] + 1e-3 * i, home[1], 1.0
-        else:
-            msg = WrenchStamped()
-            msg.wrench.force.x = 1.0 * i
-        msg.header.frame_id = "arm_base"
-        out.append(msg)
-    return out
-
-
-def run_stream_probe(samples: int, block: int, topic: str, steady: bool) -> None:
-    """Limb states at 1 kHz to the controller in alternating blocks, `topic` streamed at 100 Hz during
-    every other block (two messages in turn, or one repeated if `steady`); print JSON round trips [us]
-    per block kind and what the controller accepted."""
-    import rclpy
-    from geometry_msgs.msg import PoseStamped, WrenchStamped
-    from rclpy.experimental import EventsExecutor
-    from sensor_msgs.msg import JointState
-
-    from compliant_arm_control.arm_config import ArmConfig
-    from compliant_arm_msgs.msg import CartesianStiffness, ControllerStatus
-
-    config = ArmConfig.default()
-    rclpy.init()
-    node = rclpy.create_node("latency_stream_probe")
-    answers = AnswerTimes(STREAM_PATHS, config)
-    status: list = []
-    pub = node.create_publisher(JointState, "limb_states", _qos())
-    node.create_subscription(JointState, "actuator_setpoints", answers.on_answer, _qos(), raw=True)
-    node.create_subscription(ControllerStatus, "controller_status", status.append, 10)
-    types = {"stiffness_command": CartesianStiffness, "target_pose": PoseStamped, "target_wrench": WrenchStamped}
-    stream_pub = node.create_publisher(types[topic], topic, 10)
-    messages = _stream_messages(topic, config)
-    every = int(round(RATE_HZ / STREAM_RATE_HZ))
-
-    def send(path: str, count: int) -> None:
-        stamp, data = answers.limb_state(path, count)
-        pub.publish(data)
-        if path == "streaming" and count % every == 0:
-            command = messages[0 if steady else (count // every) % 2]
-            command.header.stamp.sec, command.header.stamp.nanosec = divmod(stamp, 1_000_000_000)
-            stream_pub.publish(command)
-
-    executor = EventsExecutor()
-    executor.add_node(node)
-    rate = drive_blocks(node, executor, STREAM_PATHS, samples, block, send,
-                        lambda: (pub.get_subscription_count() >= 1 and stream_pub.get_subscription_count() >= 1
-                                 and node.count_publishers("actuator_setpoints") >= 1))
-    last = status[-1] if status else None
-    counts = {k: getattr(last, f"{topic}_{k}") if last else -1 for k in ("accepted", "refused")}
-    print(json.dumps({"sent": samples, "rate_hz": rate, "rtt_us": answers.rtt, "stream": counts,
-                      "last_refusal": getattr(last, f"{topic}_last_refusal", "") if last else ""}))
-    rclpy.try_shutdown()
-
-
-def _start_stiffness() -> list[float]:
-    from compliant_arm_control.arm_config import ArmConfig
-    from compliant_arm_control.controller_core import default_parameters
-
-    return [0.9 * v for v in default_parameters(ArmConfig.default())["cartesian_stiffness"]]
-
-
-def stream_benchmark(args, suite_processes) -> None:
-    """p50/p99 of the controller's round trip with a 100 Hz `args.stream` stream vs without, same run."""
-    domain = int(os.environ.get("ROS_DOMAIN_ID", "77"))
-    group = suite_processes.ProcessGroup(domain)
-    try:
-        # from 0.9 x the motors-still K: that one is on the springs' limit at home, and the controller's
-        # re-check of K at the measured pose (which home_pose / preload changes run) refuses it off home
-        group.start("stiffness_controller", param_files=[CONTROLLER_FILE, *args.params_file],
-                    params={"cartesian_stiffness": _start_stiffness()}, scheduling=suite_processes.Scheduling())
-        result = _run_role(["--role", "stream_probe", "--samples", str(args.samples), "--block", str(args.block),
-                            "--stream", args.stream] + (["--steady"] if args.steady else []),
-                           suite_processes.ros_environment(domain), group.report)
-    finally:
-        group.stop_all()
-    print(f"{args.samples} limb states per block kind at {result['rate_hz']:.0f} Hz, alternating blocks of "
-          f"{args.block}, {args.stream} at {STREAM_RATE_HZ:.0f} Hz in every other block "
-          f"({'one message repeated' if args.steady else 'two messages in turn'}); load average "
-          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    (q50, q99), (s50, s99) = _path_stats(result, STREAM_PATHS)
-    print(f"added by the stream: p50 {s50 - q50:+.0f} us, p99 {s99 - q99:+.0f} us; {args.stream} "
-          f"accepted {result['stream']['accepted']}, refused {result['stream']['refused']} "
-          f"{result['last_refusal']!r}")
-
-
 # ---- the benchmark ---------------------------------------------------------------------------------
 def _percentile(values: list[float], q: float) -> float:
     ordered = sorted(values)
@@ -386,33 +284,42 @@ def _run_role(role_args: list[str], env: dict, report) -> dict:
 
 
 def main(argv: list[str] | None = None) -> None:
+    import stream_latency  # (this directory; it imports this module's probe pieces)
+    from stream_latency import STREAMS
+
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples", type=int, default=5000, help="limb states per path (1 kHz)")
+    parser.add_argument("--samples", type=int, default=None,
+                        help="limb states per path (1 kHz) [5000; with --stream 30000 per block kind]")
     parser.add_argument("--block", type=int, default=50, help="samples sent to one path before switching")
     parser.add_argument("--params-file", action="append", default=[], type=Path,
                         help="extra parameter file for stiffness_controller (after its own)")
     parser.add_argument("--layout", choices=("separate", "composed", "both"), default="both",
                         help="processes of their own, all in one process, or one run of each [both]")
     parser.add_argument("--stream", choices=STREAMS, default=None,
-                        help="instead: the controller alone, this topic streamed at 100 Hz in every other block")
+                        help="instead: the controller alone, this topic streamed at 100 Hz in every other block "
+                             "(a decoy topic in the others)")
     parser.add_argument("--steady", action="store_true",
                         help="with --stream: one message repeated (a steady stream) instead of two in turn")
-    parser.add_argument("--role", choices=("bench", "relay", "probe", "composed_probe", "stream_probe"),
+    parser.add_argument("--role", choices=("bench", "relay", "probe", "composed_probe", "stream_probe",
+                                           "composed_stream_probe"),
                         default="bench", help=argparse.SUPPRESS)
     args = parser.parse_args([] if argv is None else argv)
+    if args.samples is None:
+        args.samples = stream_latency.SAMPLES if (args.stream and args.role == "bench") else 5000
     if args.role == "relay":
         return run_relay()
     if args.role == "probe":
         return run_probe(args.samples, args.block)
     if args.role == "composed_probe":
         return run_composed_probe(args.samples, args.block, args.params_file)
-    if args.role == "stream_probe":
-        return run_stream_probe(args.samples, args.block, args.stream, args.steady)
+    if args.role in ("stream_probe", "composed_stream_probe"):
+        return stream_latency.run_stream_probe(args.samples, args.block, args.stream, args.steady,
+                                               args.params_file if args.role == "composed_stream_probe" else None)
 
     import suite_processes  # tools/, on PYTHONPATH by tools/env.sh
 
     if args.stream:
-        return stream_benchmark(args, suite_processes)
+        return stream_latency.stream_benchmark(args, suite_processes)
     for layout, run in (("separate", separate_benchmark), ("composed", composed_benchmark)):
         if args.layout in (layout, "both"):
             _report(run(args, suite_processes), args.block, layout)

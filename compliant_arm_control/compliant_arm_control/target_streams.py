@@ -175,8 +175,9 @@ class Coalescer:
     stream must not run one per message).
 
     `offer(topic, msg)` (the subscription callback) only stores the message: a message still waiting is
-    replaced by the newer one and counted as superseded. `take(now)` returns the waiting messages to
-    validate now; the node calls it right after a cycle's setpoint is published, so a validation runs in
+    replaced by the newer one and counted as superseded. `ready(now)` says whether `take(now)` would
+    return anything (cheap: the node asks after every cycle); `take(now)` returns the waiting messages to
+    validate now. The node takes them right after a cycle's setpoint is published, so a validation runs in
     the cycle's slack and never between a limb state and its answer, and from a timer while no cycle runs.
     """
 
@@ -194,6 +195,9 @@ class Coalescer:
         if topic in self._held:
             self.superseded[topic] += 1
         self._held[topic] = msg
+
+    def ready(self, now: float) -> bool:
+        return any(now - self._last[t] >= self.interval for t in self._held)
 
     def take(self, now: float) -> list[tuple[str, object]]:
         ready = [(t, m) for t, m in self._held.items() if now - self._last[t] >= self.interval]

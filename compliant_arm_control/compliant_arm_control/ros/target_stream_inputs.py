@@ -10,11 +10,15 @@ ROS glue of the controller node (the checks and ramps are in controller_streams 
   are left as they are, so a K-only command does not disturb a streamed pose or wrench; its damping, when
   empty, leaves the D in force (9 values set cartesian_damping in the same update).
 Each refusal is counted per topic and its reason kept for controller_status and /diagnostics.
-A subscription callback only stores its message; the node validates the waiting ones right after a
-cycle's setpoint is published (`handle_waiting`), in the slack before the next limb state, so a stream
-never delays a limb state's answer, and from its timer while no cycle runs. A topic is validated at most
-every MIN_INTERVAL: a faster stream is coalesced to its latest message (the replaced ones counted as
-superseded), so no stream rate can take the control thread over.
+A subscription callback only stores its message, raw (its bytes: the Python message is built only for
+the messages validated, in the slack). Right after a cycle's setpoint is published the node calls
+`handle_waiting`, which queues the validation as a task of the node's executor behind the events already
+waiting: in one process with the loop's other nodes (arm_container) the setpoint reaches its reader
+first, and between processes the validation runs in the slack before the next limb state. So a stream
+never delays a limb state's answer (benchmarks/bench_control_latency.py --stream measures it). The
+node's timer calls it too while no cycle runs. A topic is validated at most every MIN_INTERVAL: a faster
+stream is coalesced to its latest message (the replaced ones counted as superseded), so no stream rate
+can take the control thread over.
 """
 
 from __future__ import annotations
@@ -24,6 +28,7 @@ import time
 from diagnostic_msgs.msg import KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
 
 from compliant_arm_msgs.msg import CartesianStiffness
 
@@ -48,14 +53,18 @@ class TargetStreamInputs:
         self._core = core
         self._last_log = -float("inf")
         self._coalescer = Coalescer(STREAMS, MIN_INTERVAL)
+        self._queued = False  # a validation task is queued on the executor
         self._handlers = {"target_pose": self._on_target_pose, "target_wrench": self._on_target_wrench,
                           "stiffness_command": self._on_stiffness_command}
-        for topic, kind in (("target_pose", PoseStamped), ("target_wrench", WrenchStamped),
-                            ("stiffness_command", CartesianStiffness)):
-            node.create_subscription(kind, topic, lambda msg, topic=topic: self._offer(topic, msg), QUEUE_DEPTH)
+        self._types = {"target_pose": PoseStamped, "target_wrench": WrenchStamped,
+                       "stiffness_command": CartesianStiffness}
+        for topic, kind in self._types.items():
+            # raw: deserializing a CartesianStiffness costs ~25 us, and a superseded message never needs it
+            node.create_subscription(kind, topic, lambda data, topic=topic: self._offer(topic, data), QUEUE_DEPTH,
+                                     raw=True)
 
-    def _offer(self, topic: str, msg) -> None:
-        self._coalescer.offer(topic, msg)
+    def _offer(self, topic: str, data: bytes) -> None:
+        self._coalescer.offer(topic, data)
 
     @property
     def waiting(self) -> bool:
@@ -63,8 +72,28 @@ class TargetStreamInputs:
         return self._coalescer.waiting
 
     def handle_waiting(self) -> None:
-        """Validate the waiting messages whose turn has come."""
-        for topic, msg in self._coalescer.take(time.monotonic()):
+        """Validate the waiting messages whose turn has come, in a task queued on the node's executor behind
+        the events already waiting (the setpoint just published, in one process), or at once if the node is
+        on no executor."""
+        if self._queued or not self._coalescer.ready(time.monotonic()):
+            return
+        executor = self._node.executor
+        if executor is None:
+            self.validate_waiting()
+            return
+        self._queued = True
+        executor.create_task(self.validate_waiting)
+
+    def validate_waiting(self) -> None:
+        """Validate, now, the waiting messages whose turn has come."""
+        self._queued = False
+        for topic, data in self._coalescer.take(time.monotonic()):
+            try:
+                msg = deserialize_message(data, self._types[topic])
+            except Exception as exc:  # (rclpy raises its own types) a message must never take the node down
+                self._core.streams[topic].refuse(f"could not be deserialized: {exc}")
+                self._log_refusal(topic, exc)
+                continue
             self._handlers[topic](msg)
 
     def _on_target_pose(self, msg: PoseStamped) -> None:
