@@ -39,11 +39,23 @@ def paired_blocks(counts: Sequence[int], rtt: Sequence[float], block: int, kind:
     """Round trips grouped by pair index j (block 2j + kind), from sample numbers `counts` (the probe's
     tick count of each answered limb state) and their round trips `rtt`."""
     grouped: dict[int, list[float]] = {}
-    for count, value in zip(counts, rtt):
+    for count, value in zip(counts, rtt, strict=True):
         index = int(count) // block
         if index % 2 == kind:
             grouped.setdefault(index // 2, []).append(float(value))
     return {j: np.asarray(v) for j, v in grouped.items()}
+
+
+def by_phase(counts: Sequence[int], rtt: Sequence[float], block: int, kind: int, every: int,
+             q: float) -> list[float]:
+    """Quantile q of the round trips of `kind` blocks by tick since the last stream message (count % every):
+    where in the stream's period a delay lands (0: the message's own tick; 1: the next, whose slack
+    the controller validates it in)."""
+    phases: list[list[float]] = [[] for _ in range(every)]
+    for count, value in zip(counts, rtt, strict=True):
+        if (int(count) // block) % 2 == kind:
+            phases[int(count) % every].append(float(value))
+    return [float(np.percentile(v, q)) if v else float("nan") for v in phases]
 
 
 def _difference(a: list[np.ndarray], b: list[np.ndarray], q: float) -> float:

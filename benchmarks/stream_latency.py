@@ -84,6 +84,7 @@ class StreamProbe:
         self.messages = stream_messages(topic, config)
         self.steady = steady
         self.every = int(round(latency.RATE_HZ / STREAM_RATE_HZ))
+        self.send_ns: list[int] = []  # when each tick sent its limb state (the probe's timer lateness)
         self._node = node
 
     def discovered(self) -> bool:
@@ -93,6 +94,7 @@ class StreamProbe:
 
     def send(self, path: str, count: int) -> None:
         stamp, data = self.answers.limb_state(path, count)
+        self.send_ns.append(stamp)
         self.limb_pub.publish(data)
         if count % self.every == 0:  # in both block kinds: only the topic differs
             command = self.messages[0 if self.steady else (count // self.every) % 2]
@@ -103,6 +105,7 @@ class StreamProbe:
         last = self.status[-1] if self.status else None
         counts = {k: getattr(last, f"{self.topic}_{k}") if last else -1 for k in ("accepted", "refused")}
         return {"sent": samples, "rate_hz": rate, "rtt_us": self.answers.rtt, "counts": self.answers.counts,
+                "send_ns": self.send_ns,
                 "stream": counts, "last_refusal": getattr(last, f"{self.topic}_last_refusal", "") if last else ""}
 
 
@@ -178,12 +181,32 @@ def report(result: dict, args, layout: str) -> dict:
     out = {"layout": layout, "stream": result["stream"]}
     for q in QUANTILES:
         v = stream_effect.verdict(quiet, streaming, q)
-        print("  " + v.line("added by the stream"))
-        out[f"p{q:g}"] = {"effect": v.effect.__dict__, "aa": v.control.__dict__, "visible": v.visible,
-                          "calibrated": v.calibrated}
+        print("  round trip " + v.line("added by the stream"))
+        out[f"p{q:g}"] = _figures(v)
+    # the tick's own lateness: what the round trip cannot see (in one process, a validation that runs long
+    # delays the probe's next tick, as it would delay limb_driver's in arm_container)
+    sent = result["send_ns"]
+    counts = list(range(1, len(sent)))
+    interval = [(b - a) * 1e-3 for a, b in zip(sent, sent[1:], strict=False)]
+    quiet_i, streaming_i = (stream_effect.paired_blocks(
+        [c for c in counts if (c // args.block) % 2 == kind], [v for c, v in zip(counts, interval, strict=True)
+                                                              if (c // args.block) % 2 == kind], args.block, kind)
+        for kind in (0, 1))
+    v = stream_effect.verdict(quiet_i, streaming_i, 99.0)
+    print("  tick interval " + v.line("added by the stream"))
+    out["tick_interval_p99"] = _figures(v)
+    every = int(round(latency.RATE_HZ / STREAM_RATE_HZ))
+    for kind, path in enumerate(PATHS):
+        phases = stream_effect.by_phase(result["counts"][path], result["rtt_us"][path], args.block, kind, every, 99.0)
+        print(f"  {path:9s} p99 by tick since a stream message 0..{every - 1}: "
+              + " ".join(f"{v:.0f}" for v in phases) + " us")
     print(f"  {args.stream} accepted {result['stream']['accepted']}, refused {result['stream']['refused']} "
           f"{result['last_refusal']!r}")
     return out
+
+
+def _figures(v) -> dict:
+    return {"effect": v.effect.__dict__, "aa": v.control.__dict__, "visible": v.visible, "calibrated": v.calibrated}
 
 
 def stream_benchmark(args, suite_processes) -> None:

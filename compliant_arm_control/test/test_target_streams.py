@@ -3,6 +3,8 @@
 import math
 
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 from compliant_arm_control.target_streams import (
     MAX_STEP_TIME,
@@ -152,3 +154,17 @@ def test_coalescer_at_1khz_runs_a_tenth_of_the_messages():
         c.offer("a", i)
         ran += len(c.take(now + 0.5e-3))  # one take per control cycle
     assert 99 <= ran <= 101 and ran + c.superseded["a"] == 1000 - c.waiting
+
+
+@given(st.lists(st.tuples(st.sampled_from(["a", "b"]), st.floats(0.0, 0.03)), max_size=30))
+def test_coalescer_ready_says_whether_take_returns_anything(events):
+    """The cycle asks ready(now) after every setpoint and queues a validation only if it is True."""
+    c = Coalescer(["a", "b"], 0.01)
+    now = 0.0
+    for topic, dt in events:
+        now += dt
+        if topic == "a":
+            c.offer(topic, now)
+        ready = c.ready(now)
+        assert ready == bool(c.take(now))
+        assert not c.ready(now)  # what was ready is taken
