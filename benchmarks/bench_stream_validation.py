@@ -5,8 +5,9 @@ one control cycle, in the same run.
 Each streamed message is validated where it arrives, in the controller's executor thread, between two
 limb-state samples: this is how long it holds the 1 kHz loop up. target_pose / target_wrench: the core's
 request_target_* (the parameters' validation plus the stroke and singularity checks); stiffness_command:
-the core's request_update of a new K, which the node's parameter callback runs (the rclpy parameter
-machinery around it adds about a third, measured by bench_control_latency --stream). The baseline is one
+the core's request_update of a new K, which the node's parameter callback runs (rclpy's
+set_parameters_atomically around it adds about 100 us here and about 280 us in the running node, where
+every call costs about three times what it does in this hot loop: docs/stream_cost.md). The baseline is one
 control cycle (core.step) at a pose off home. Every streamed value is new (a pose along a circle, a wrench
 and a K that vary), so no cache of the checks flatters the figure; then the same with a Cartesian damping D
 in force, which each target re-checks where the arm will hold (docs/damping.md).
