@@ -108,6 +108,8 @@ class Verdict:
                 f"A/A quiet vs quiet {c.value:+.0f} us (95 % [{c.low:+.0f}, {c.high:+.0f}])")
         if not self.calibrated:
             return head + " -> no verdict: the A/A control shows an effect, the interval understates the noise"
+        if self.visible and e.high < 0.0:
+            return head + f" -> VISIBLE, lower with the stream: by {-e.high:.0f} to {-e.low:.0f} us"
         if self.visible:
             return head + f" -> VISIBLE: the stream adds {e.low:+.0f} to {e.high:+.0f} us"
         return head + f" -> within noise: not distinguishable from 0, at most {max(e.high, 0.0):+.0f} us (95 %)"

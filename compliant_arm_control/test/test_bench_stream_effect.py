@@ -70,3 +70,11 @@ def test_blocks_pair_by_index_and_ticks_by_phase():
 def test_too_few_pairs_for_an_interval_is_an_error_that_says_so():
     with pytest.raises(ValueError, match="too few"):
         stream_effect.compare({0: np.ones(3)}, {0: np.ones(3)}, 99.0)
+
+
+def test_a_visible_decrease_is_worded_as_one():
+    run = _run(300, 1000.0, 5)
+    quiet, streaming = _blocks(run)
+    v = stream_effect.verdict(streaming, quiet, 99.0, reps=400)  # kinds swapped: the stream "removes" the tail
+    assert v.visible and v.effect.high < 0.0
+    assert "lower with the stream" in v.line("added")
