@@ -31,7 +31,8 @@ PRIMITIVES: dict[str, str] = {
     "uint16": "u2", "int32": "i4", "uint32": "u4", "int64": "i8", "uint64": "u8",
     "float32": "f4", "float64": "f8",
 }
-_STRUCT_CODES = {
+# numpy dtype code -> struct format character
+STRUCT_CODES = {
     "?": "?", "u1": "B", "i1": "b", "i2": "h", "u2": "H", "i4": "i", "u4": "I",
     "i8": "q", "u8": "Q", "f4": "f", "f8": "d",
 }
@@ -193,7 +194,7 @@ def _read_value(cur: _Cursor, defs: dict[str, MsgDef], ftype: str) -> Any:
         size = np.dtype(code).itemsize
         cur.align(size)
         cur.need(size)
-        value = struct.unpack_from(("<" if cur.little else ">") + _STRUCT_CODES[code], cur.buf, cur.pos)[0]
+        value = struct.unpack_from(("<" if cur.little else ">") + STRUCT_CODES[code], cur.buf, cur.pos)[0]
         cur.pos += size
         return value
     if ftype == "string":
@@ -336,10 +337,10 @@ def encode_message(defs: dict[str, MsgDef], type_name: str, value: Mapping[str, 
     def primitive(ftype: str, v: Any) -> None:
         code = PRIMITIVES[ftype]
         align(np.dtype(code).itemsize)
-        out.extend(struct.pack("<" + _STRUCT_CODES[code], v))
+        out.extend(struct.pack("<" + STRUCT_CODES[code], v))
 
     def string(text: str) -> None:
-        data = text.encode("utf-8") + b"\x00"
+        data = string_bytes(text)
         align(4)
         out.extend(struct.pack("<I", len(data)) + data)
 
@@ -368,13 +369,21 @@ def encode_message(defs: dict[str, MsgDef], type_name: str, value: Mapping[str, 
             if f.is_primitive and items:
                 code = PRIMITIVES[f.type]
                 align(np.dtype(code).itemsize)
-                out.extend(struct.pack(f"<{len(items)}{_STRUCT_CODES[code]}", *items))
+                out.extend(struct.pack(f"<{len(items)}{STRUCT_CODES[code]}", *items))
             else:
                 for item in items:
                     element(f.type, item)
 
     message(defs[type_name], value)
     return bytes(out)
+
+
+def string_bytes(text: str) -> bytes:
+    """A string field's bytes after its length word, as rclpy writes it: a C string (UTF-8, NUL-terminated),
+    so the text ends at its first NUL."""
+    data = text.encode("utf-8")
+    end = data.find(b"\x00")
+    return (data if end < 0 else data[:end]) + b"\x00"
 
 
 def _zero(ftype: str) -> Any:

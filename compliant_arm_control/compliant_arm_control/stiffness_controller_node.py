@@ -24,6 +24,7 @@ from compliant_arm_msgs.msg import ControllerStatus
 
 from .controller_core import StiffnessControllerCore, default_parameters
 from .controller_parameters import STIFFNESS_CONTROLLER_PARAMETERS
+from .controller_status_cdr import ControllerStatusEncoder
 from .joint_state_cdr import JointStateDecodeError, JointStateDecoder, JointStateEncoder
 from .ros.parameters import declare_arm_config, declare_parameters
 from .ros.qos import PUBLISHER_HISTORY, limb_qos
@@ -41,6 +42,10 @@ from .safety import (
 DIAGNOSTICS_PERIOD = 1.0  # [s] between /diagnostics reports unless the level changes
 # [s] without a cycle after which the status timer validates streamed messages itself
 STREAMS_IDLE_AFTER = 0.02
+
+
+class _StreamFields:
+    """The stream fields of a ControllerStatus as plain attributes: what TargetStreamInputs.fill_status sets."""
 
 
 class StiffnessControllerNode(Node):
@@ -63,6 +68,8 @@ class StiffnessControllerNode(Node):
         # published raw (JointStateEncoder): half of rclpy's cost of publishing the message
         self._encode_setpoints = JointStateEncoder(LIMB_NAMES, lengths=(3, 0, 0))
         self._setpoint_pub = self.create_publisher(JointState, "actuator_setpoints", limb_qos(PUBLISHER_HISTORY))
+        # raw (controller_status_cdr): building the Python message cost about 100 µs a report
+        self._encode_status = ControllerStatusEncoder("arm_base")
         self._status_pub = self.create_publisher(ControllerStatus, "controller_status", 10)
         self._diag_pub = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # raw + joint_state_cdr: a fifth of the cost of rclpy's conversion to a Python message
@@ -122,23 +129,14 @@ class StiffnessControllerNode(Node):
         stale = self.core.check_input(now)
         hold = self.core.hold_setpoints() if stale else None
         clock = self.get_clock().now()
-        stamp = clock.to_msg()
         if hold is not None:
             self._setpoint_pub.publish(self._encode_setpoints(clock.nanoseconds, hold))
         snap = self.core.snapshot(now)
-        msg = ControllerStatus()
-        msg.header.stamp = stamp
-        msg.header.frame_id = "arm_base"
-        for name in (
-            "mode", "target_stiffness", "applied_stiffness", "joint_stiffness", "actuator_setpoints",
-            "limb_lengths", "limb_forces", "condition_number", "stroke_saturated", "speed_saturated",
-            "input_stale", "cycles", "dropped_inputs", "fault", "target_damping",
-        ):
-            setattr(msg, name, getattr(snap, name))
-        self._streams.fill_status(msg)
-        self._status_pub.publish(msg)
+        streams = _StreamFields()
+        self._streams.fill_status(streams)
+        self._status_pub.publish(self._encode_status(clock.nanoseconds, snap, vars(streams)))
         if snap.level != self._last_level or now - self._last_diag >= DIAGNOSTICS_PERIOD:
-            self._publish_diagnostics(snap, stamp)
+            self._publish_diagnostics(snap, clock.to_msg())
             self._last_level, self._last_diag = snap.level, now
 
     def _publish_diagnostics(self, snap, stamp) -> None:
