@@ -4,11 +4,12 @@
 (inside tools/isolated.sh with the workspace environment).
 
 limb_driver, stiffness_controller and wrench_estimator are built in this one process, as arm_container
-builds them, with the suite's parameter files; their publishers have no subscribers. Each cycle does
+builds them, with the suite's parameter files. Each cycle does
 what the composed loop does, in its order: the driver applies the controller's last setpoint bytes
 (decode, checks) and steps (simulator step, limb_states encoded and published, sim/ee_pose every 10th),
-the controller answers that limb state (`_on_limb_states`), and every 10th cycle the wrench estimator
-works off the ten samples queued since its last batch (its batch_period). The time of each callback is
+the controller takes that limb state from its subscription and answers it (`_on_limb_states`), and every
+10th cycle the wrench estimator works off the ten samples queued since its last batch (`_on_batch`, its
+batch_period); limb_states and actuator_setpoints are delivered in-process, as in the container. The time of each callback is
 summed per node; the best of three passes is reported, in microseconds per 1 kHz cycle, with the
 controller's 50 Hz status report (`_on_timer`) per call. `--profile` runs one pass under cProfile and
 prints where the time goes. The figures are CPU of the interpreter at a hot loop's speed: inside the
@@ -38,14 +39,8 @@ class _Loop:
         self.controller = StiffnessControllerNode()
         self.wrench = WrenchEstimatorNode()
         self.driver.pacer.due = lambda _now: 1  # one step per call, whatever the wall clock says
-        self._states: list[bytes] = []
-        publish = self.driver.states_pub.publish
-
-        def capture(data: bytes) -> None:  # one list append on the driver's side
-            self._states.append(data)
-            publish(data)
-
-        self.driver.states_pub.publish = capture
+        # the controller's limb_states subscription, taken as the executor takes it before the callback
+        self._states = next(s for s in self.controller.subscriptions if s.topic_name.endswith("/limb_states"))
         self.totals = {"limb_driver": 0.0, "stiffness_controller": 0.0, "wrench_estimator": 0.0}
 
     def cycle(self, i: int) -> None:
@@ -53,17 +48,16 @@ class _Loop:
         t0 = clock()
         self.driver._run_due_steps()  # takes the controller's last setpoint (delivered in-process)
         t1 = clock()
-        self.controller._on_limb_states(self._states[-1])
+        states = self._states.handle
+        with states:
+            taken = states.take_message(self._states.msg_type, self._states.raw)
+        self.controller._on_limb_states(taken[0])
         t2 = clock()
         self.totals["limb_driver"] += t1 - t0
         self.totals["stiffness_controller"] += t2 - t1
         if i % BATCH == BATCH - 1:
-            batch = self._states[-BATCH:]
-            t3 = clock()
-            for data in batch:
-                self.wrench._on_limb_states(data)
-            self.totals["wrench_estimator"] += clock() - t3
-            del self._states[:-BATCH]
+            self.wrench._on_batch()  # the ten samples queued since its last batch
+            self.totals["wrench_estimator"] += clock() - t2
 
     def run(self, cycles: int, start: int) -> dict[str, float]:
         for name in self.totals:

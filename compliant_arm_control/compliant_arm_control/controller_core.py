@@ -413,7 +413,7 @@ class StiffnessControllerCore(StreamedTargets):
         mode = self._mode
         if mode == "cartesian_stiffness" or mode == "force":
             preload = self._joint_preload if mode == "force" else self._zero_preload
-            r, self._k, _, pose = self._stiffness_law.setpoints(
+            r, self._k, _, pose = self._stiffness_law.setpoints_from_rows(
                 lengths, self._ramp.rows(t), preload, self._home_lengths
             )
             return list(r), pose

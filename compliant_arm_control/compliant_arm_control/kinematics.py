@@ -155,6 +155,11 @@ class ForwardKinematics:
             self._home_branch = self.branch(self._home)
             self.solve = self._closed_form_solver()  # the 1 kHz path: constants in closure cells
 
+    @property
+    def closed_form(self) -> bool:
+        """Two limbs share a moving pivot: solve() is the closed form, a pure function of the lengths."""
+        return self._plan is not None
+
     # ---- scalar pieces ------------------------------------------------------------------------
     def pivots(self, x: float, y: float, theta: float) -> tuple[tuple[float, float], ...]:
         """Moving pivots in arm_base for pose (x, y, theta), plain floats."""
@@ -388,3 +393,56 @@ def forward_kinematics(
 def assembly_branch(geometry: ArmGeometry, pose: Sequence[float] | np.ndarray) -> tuple[float, float] | None:
     """Signs (+1/-1) of the two triangles FK solves at pose, or None without a shared moving pivot."""
     return _solver(geometry).branch(tuple(float(v) for v in as_pose(pose)))
+
+
+# limb states a process keeps solved: wrench_estimator works off its batch 10 ms after the controller
+SHARED_SAMPLES = 256
+
+
+class SolvedSamples:
+    """`solved(l1, l2, l3) -> (pose, B rows)`: forward kinematics and B (eq 1–5, eq 6) of a limb state,
+    remembered for the other nodes of this process.
+
+    stiffness_controller and wrench_estimator solve every limb state alike, from the same floats decoded
+    from the same bytes; in one process (arm_container) the second finds the first's result here instead
+    of solving it again. Keyed on the exact floats, and shared only for the closed form (a pure function
+    of the lengths), so a hit is what solving would give. Nothing is stored until a second user
+    registers: a node alone in its process pays one test."""
+
+    def __init__(self, fk: ForwardKinematics, capacity: int = SHARED_SAMPLES) -> None:
+        self._fk = fk
+        self._solved: dict[tuple[float, float, float], tuple] = {}
+        self._capacity = capacity
+        self.users = 0
+
+    def __call__(self, l1: float, l2: float, l3: float) -> tuple[tuple[float, float, float], tuple]:
+        if self.users < 2:
+            pose = self._fk.solve(l1, l2, l3)
+            return pose, self._fk.transmission_rows(*pose)
+        key = (l1, l2, l3)
+        solved = self._solved.get(key)
+        if solved is None:
+            pose = self._fk.solve(l1, l2, l3)  # (raises for lengths without an assembly: nothing stored)
+            solved = (pose, self._fk.transmission_rows(*pose))
+            if len(self._solved) >= self._capacity:
+                del self._solved[next(iter(self._solved))]  # the oldest
+            self._solved[key] = solved
+        return solved
+
+
+_SHARED: dict[tuple[float, ...], SolvedSamples] = {}
+
+
+def shared_solutions(geometry: ArmGeometry) -> SolvedSamples:
+    """This process's SolvedSamples for `geometry`, with one more user; a private one when the geometry
+    has no closed form (Newton's result depends on where it starts, so it is not shared)."""
+    fk = ForwardKinematics(geometry)
+    if not fk.closed_form:
+        solved = SolvedSamples(fk)
+        solved.users = 1
+        return solved
+    key = tuple(float(v) for v in (*np.ravel(geometry.ground_pivots), *np.ravel(geometry.moving_pivots),
+                                   *np.ravel(geometry.home_pose)))
+    solved = _SHARED.setdefault(key, SolvedSamples(fk))
+    solved.users += 1
+    return solved

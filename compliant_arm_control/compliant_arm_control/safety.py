@@ -116,6 +116,43 @@ def check_implied_actuators(
             )
 
 
+class LimbStateCheck:
+    """ordered_limb_state then check_implied_actuators for one arm, in one call: `check(names, position,
+    effort) -> (l, F)`, raising InvalidLimbState exactly as the two do.
+
+    The 1 kHz path (names in limb order, every check passing) is written out in one function; any other
+    sample goes through the two general functions, so a refusal says what they say."""
+
+    def __init__(
+        self, spring_stiffness: Sequence[float], free_length: Sequence[float], r_range: tuple[float, float],
+        max_force: float = math.inf,
+    ) -> None:
+        self._k_act = tuple(float(v) for v in spring_stiffness)
+        self._d = tuple(float(v) for v in free_length)
+        self._r_range = (float(r_range[0]), float(r_range[1]))
+        self._max_force = max_force
+
+    def __call__(
+        self, names: Sequence[str], position: Sequence[float], effort: Sequence[float]
+    ) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+        if len(position) == 3 and len(effort) == 3 and len(names) == 3 and tuple(names) == LIMB_NAMES:
+            l1, l2, l3 = float(position[0]), float(position[1]), float(position[2])
+            f1, f2, f3 = float(effort[0]), float(effort[1]), float(effort[2])
+            (k1, k2, k3), (d1, d2, d3), (low, high), inf = self._k_act, self._d, self._r_range, math.inf
+            # the checks of ordered_limb_state, then eq 23 solved for r as measured_actuator_positions does
+            if (
+                0.0 < l1 < inf and 0.0 < l2 < inf and 0.0 < l3 < inf
+                and -inf < f1 < inf and -inf < f2 < inf and -inf < f3 < inf
+                and max(abs(f1), abs(f2), abs(f3)) <= self._max_force
+                and low <= l1 - d1 + f1 / k1 <= high and low <= l2 - d2 + f2 / k2 <= high
+                and low <= l3 - d3 + f3 / k3 <= high
+            ):
+                return (l1, l2, l3), (f1, f2, f3)
+        lengths, forces = ordered_limb_state(names, position, effort, self._max_force)
+        check_implied_actuators(lengths, forces, self._k_act, self._d, self._r_range)
+        return lengths, forces
+
+
 def clamp_to_stroke(
     setpoints: Sequence[float], stroke_min: float, stroke_max: float
 ) -> tuple[list[float], list[bool]]:

@@ -28,16 +28,11 @@ from .controller_status_cdr import ControllerStatusEncoder
 from .joint_state_cdr import JointStateDecodeError, JointStateDecoder, JointStateEncoder
 from .ros.parameters import declare_arm_config, declare_parameters
 from .ros.qos import PUBLISHER_HISTORY, limb_qos
+from .ros.raw_publish import raw_publisher
 from .ros.spin import spin_node
 from .ros.target_stream_inputs import TargetStreamInputs
 from .ros.update_log import UpdateLog
-from .safety import (
-    LIMB_NAMES,
-    InvalidLimbState,
-    check_implied_actuators,
-    ordered_limb_state,
-    plausible_actuator_range,
-)
+from .safety import LIMB_NAMES, InvalidLimbState, LimbStateCheck, plausible_actuator_range
 
 DIAGNOSTICS_PERIOD = 1.0  # [s] between /diagnostics reports unless the level changes
 # [s] without a cycle after which the status timer validates streamed messages itself
@@ -59,15 +54,17 @@ class StiffnessControllerNode(Node):
         self._names = {spec.name for spec in STIFFNESS_CONTROLLER_PARAMETERS}
         self._max_force = float(values["max_limb_force"])
         limbs = config.limbs
-        self._k_act = tuple(float(v) for v in limbs.spring_stiffness)
-        self._d = tuple(float(v) for v in limbs.free_length)
-        self._r_range = plausible_actuator_range(limbs.stroke_min, limbs.stroke_max)
+        # names, sizes, finiteness, max_limb_force, then the actuator positions l and F imply
+        self._check_state = LimbStateCheck(limbs.spring_stiffness, limbs.free_length,
+                                           plausible_actuator_range(limbs.stroke_min, limbs.stroke_max),
+                                           self._max_force)
         self._last_drop = ""
         self._last_cycle = -float("inf")  # monotonic time of the last setpoint published by a cycle
 
         # published raw (JointStateEncoder): half of rclpy's cost of publishing the message
         self._encode_setpoints = JointStateEncoder(LIMB_NAMES, lengths=(3, 0, 0))
         self._setpoint_pub = self.create_publisher(JointState, "actuator_setpoints", limb_qos(PUBLISHER_HISTORY))
+        self._publish_setpoints = raw_publisher(self._setpoint_pub)
         # raw (controller_status_cdr): building the Python message cost about 100 µs a report
         self._encode_status = ControllerStatusEncoder("arm_base")
         self._status_pub = self.create_publisher(ControllerStatus, "controller_status", 10)
@@ -89,8 +86,7 @@ class StiffnessControllerNode(Node):
         now = time.monotonic()
         try:
             msg = self._decode(data)
-            lengths, forces = ordered_limb_state(msg.name, msg.position, msg.effort, self._max_force)
-            check_implied_actuators(lengths, forces, self._k_act, self._d, self._r_range)
+            lengths, forces = self._check_state(msg.name, msg.position, msg.effort)
         except JointStateDecodeError as exc:
             self.core.drop("malformed")
             self._last_drop = str(exc)
@@ -102,7 +98,7 @@ class StiffnessControllerNode(Node):
         out = self.core.step(lengths, forces, msg.stamp_ns, now)
         if out is None:
             return
-        self._setpoint_pub.publish(self._encode_setpoints(msg.stamp_ns, out.setpoints))
+        self._publish_setpoints(self._encode_setpoints(msg.stamp_ns, out.setpoints))
         self._last_cycle = now
         if self._streams.waiting:  # in the cycle's slack: the setpoint is out, the next state 1 ms away
             self._streams.handle_waiting()

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 from .arm_config import ArmConfig
-from .kinematics import ForwardKinematics
+from .kinematics import ForwardKinematics, shared_solutions
 from .stiffness import _fmt
 from .transmission import SingularityError
 
@@ -39,6 +39,7 @@ class StiffnessLaw:
     def __init__(self, config: ArmConfig, min_determinant: float | None = None) -> None:
         self.config = config
         self.fk = ForwardKinematics(config.geometry)
+        self._solved = shared_solutions(config.geometry)  # FK and B, shared with wrench_estimator in one process
         self._kact = tuple(float(v) for v in config.limbs.spring_stiffness)
         self._d = tuple(float(v) for v in config.limbs.free_length)
         if min_determinant is None:
@@ -50,10 +51,16 @@ class StiffnessLaw:
         self, lengths: Sequence[float], K: Any, f_des: Sequence[float], l_home: Sequence[float]
     ) -> tuple[tuple[float, ...], tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...], tuple[float, ...]]:
         """Actuator setpoints r_des for limb lengths under Cartesian stiffness K about l_home."""
+        return self.setpoints_from_rows(lengths, _as_rows(K), f_des, l_home)
+
+    def setpoints_from_rows(
+        self, lengths: Sequence[float], K: tuple[tuple[float, float, float], ...], f_des: Sequence[float],
+        l_home: Sequence[float],
+    ) -> tuple[tuple[float, ...], tuple[tuple[float, ...], ...], tuple[tuple[float, ...], ...], tuple[float, ...]]:
+        """setpoints() with K given as three rows of three plain floats (the controller's ramp keeps it so)."""
         # Sugar & Kumar 2002, eq 34 and eq 47
         l1, l2, l3 = float(lengths[0]), float(lengths[1]), float(lengths[2])
-        pose = self.fk.solve(l1, l2, l3)
-        B = self.fk.transmission_rows(*pose)
+        pose, B = self._solved(l1, l2, l3)
         (a, b, c), (d, e, f), (g, h, i) = B
         c00, c01, c02 = e * i - f * h, f * g - d * i, d * h - e * g
         det = a * c00 + b * c01 + c * c02
@@ -67,7 +74,7 @@ class StiffnessLaw:
         p00, p01, p02 = c00 * r, (c * h - b * i) * r, (b * f - c * e) * r
         p10, p11, p12 = c01 * r, (a * i - c * g) * r, (c * d - a * f) * r
         p20, p21, p22 = c02 * r, (b * g - a * h) * r, (a * e - b * d) * r
-        (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = _as_rows(K)
+        (k00, k01, k02), (k10, k11, k12), (k20, k21, k22) = K
         # m = B^-1 K
         m00 = p00 * k00 + p01 * k10 + p02 * k20
         m01 = p00 * k01 + p01 * k11 + p02 * k21

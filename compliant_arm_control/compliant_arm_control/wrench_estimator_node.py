@@ -28,6 +28,7 @@ from .ros.drops import InputDrops
 from .ros.parameters import declare_arm_config, declare_parameters
 from .ros.polled_subscription import PolledSubscription
 from .ros.qos import PUBLISHER_HISTORY, limb_qos
+from .ros.raw_publish import raw_publisher
 from .ros.spin import spin_node
 from .stamped_cdr import PoseStampedEncoder, WrenchStampedEncoder
 
@@ -47,6 +48,7 @@ class WrenchEstimatorNode(Node):
         self._encode_wrench = WrenchStampedEncoder(values["frame_id"])
         self._pose_pub = self.create_publisher(PoseStamped, "ee_pose", limb_qos(PUBLISHER_HISTORY))
         self._wrench_pub = self.create_publisher(WrenchStamped, "ee_wrench", limb_qos(PUBLISHER_HISTORY))
+        self._publish_pose, self._publish_wrench = raw_publisher(self._pose_pub), raw_publisher(self._wrench_pub)
         self._diag_pub = create_diagnostics_publisher(self)
         self._batched = None
         if values["batch_period"] > 0.0:
@@ -75,8 +77,8 @@ class WrenchEstimatorNode(Node):
         if accepted is None:
             return
         msg, ((x, y, theta), (fx, fy, mz)) = accepted
-        self._pose_pub.publish(self._encode_pose(msg.stamp_ns, x, y, theta))
-        self._wrench_pub.publish(self._encode_wrench(msg.stamp_ns, fx, fy, mz))
+        self._publish_pose(self._encode_pose(msg.stamp_ns, x, y, theta))
+        self._publish_wrench(self._encode_wrench(msg.stamp_ns, fx, fy, mz))
         self._published += 1
 
     def _pose_and_wrench(self, msg):

@@ -44,6 +44,7 @@ from compliant_arm_control.ros.diagnostics import (
 )
 from compliant_arm_control.ros.parameters import declare_arm_config, declare_parameters
 from compliant_arm_control.ros.polled_subscription import PolledSubscription
+from compliant_arm_control.ros.raw_publish import raw_publisher
 from compliant_arm_control.ros.spin import spin_node
 from compliant_arm_control.stamped_cdr import PoseStampedEncoder
 
@@ -86,6 +87,7 @@ class LimbDriver(Node):
         self.states_pub = self.create_publisher(
             JointState, "limb_states", QoSProfile(depth=STATES_HISTORY, reliability=ReliabilityPolicy.RELIABLE))
         self.pose_pub = self.create_publisher(PoseStamped, "sim/ee_pose", qos)
+        self._publish_state = raw_publisher(self.states_pub)
         self.diag_pub = create_diagnostics_publisher(self)
         self._setpoints = PolledSubscription(self, JointState, "actuator_setpoints", qos, raw=True)
         self._decode_setpoints = JointStateDecoder()
@@ -129,8 +131,7 @@ class LimbDriver(Node):
                 reading = self.sim.reading
             self.pacer.done()
             stamp_ns = self._start_ros_ns + round((reading.t + self.pacer.slip) * 1e9)
-            self.states_pub.publish(
-                self._encode_state(stamp_ns, reading.lengths, reading.velocities, reading.forces))
+            self._publish_state(self._encode_state(stamp_ns, reading.lengths, reading.velocities, reading.forces))
             self.timing.record(time.monotonic(), self.pacer.ideal_time(self.pacer.steps))
             if self.sim.steps % self.pose_every == 0:
                 self._publish_pose(stamp_ns)
