@@ -28,13 +28,23 @@ class SetpointDecision:
         return self.setpoints is not None
 
 
+def in_stroke_setpoints(names: Sequence[str], positions: Sequence[float], stroke_min: float,
+                        stroke_max: float) -> tuple[float, float, float] | None:
+    """parse_setpoints' every-cycle case: r_des in the controller's limb order, all within the stroke (so
+    finite, none clamped) -> the three floats; anything else -> None (parse_setpoints decides it)."""
+    if len(positions) == 3 and tuple(names) == LIMB_NAMES:
+        r1, r2, r3 = float(positions[0]), float(positions[1]), float(positions[2])
+        if stroke_min <= r1 <= stroke_max and stroke_min <= r2 <= stroke_max and stroke_min <= r3 <= stroke_max:
+            return r1, r2, r3
+    return None
+
+
 def parse_setpoints(names: Sequence[str], positions: Sequence[float], stroke_min: float,
                     stroke_max: float) -> SetpointDecision:
     """Check a JointState of r_des: exactly limb_1..3 (any order), finite; clamp to the stroke."""
-    if len(positions) == 3 and tuple(names) == LIMB_NAMES:  # the controller's order, every 1 kHz cycle
-        r1, r2, r3 = float(positions[0]), float(positions[1]), float(positions[2])
-        if stroke_min <= r1 <= stroke_max and stroke_min <= r2 <= stroke_max and stroke_min <= r3 <= stroke_max:
-            return SetpointDecision((r1, r2, r3))
+    fast = in_stroke_setpoints(names, positions, stroke_min, stroke_max)
+    if fast is not None:
+        return SetpointDecision(fast)
     names = list(names)
     positions = list(positions)
     if sorted(names) != sorted(LIMB_NAMES):

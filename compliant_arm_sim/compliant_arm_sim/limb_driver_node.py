@@ -48,7 +48,7 @@ from compliant_arm_control.ros.raw_publish import raw_publisher
 from compliant_arm_control.ros.spin import spin_node
 from compliant_arm_control.stamped_cdr import PoseStampedEncoder
 
-from .driver_core import LIMB_NAMES, Pacer, TimingMonitor, parse_setpoints, parse_wrench
+from .driver_core import LIMB_NAMES, Pacer, TimingMonitor, in_stroke_setpoints, parse_setpoints, parse_wrench
 from .driver_parameters import ENVIRONMENT_PARAMETERS, limb_driver_parameter_specs
 from .environment import EnvironmentConfigError, EnvironmentSettings
 from .sensors import SensorSettings
@@ -56,6 +56,7 @@ from .simulator import SimulationError, Simulator
 
 # limb_states publisher history [messages]; other topics keep depth 10
 STATES_HISTORY = 100
+_NONE_CLAMPED = (False, False, False)
 
 
 class LimbDriver(Node):
@@ -160,6 +161,11 @@ class LimbDriver(Node):
     def _on_setpoints(self, names, positions) -> None:
         self.counters["setpoints_received"] += 1
         lp = self.config.limbs
+        fast = in_stroke_setpoints(names, positions, lp.stroke_min, lp.stroke_max)
+        if fast is not None:  # every cycle: limb order, within the stroke, nothing to clamp or report
+            self.stroke_saturated = _NONE_CLAMPED
+            self.sim.set_checked_setpoints(fast)
+            return
         decision = parse_setpoints(names, positions, lp.stroke_min, lp.stroke_max)
         if not decision.accepted:
             self._reject("setpoints_rejected", f"actuator_setpoints refused: {decision.reason}")

@@ -112,6 +112,10 @@ class Simulator:
         """Hold r_des [m] from now on (clamped to the stroke); returns which limbs were clamped."""
         return self.servos.set_setpoints(_triple(setpoints, "actuator setpoints"))
 
+    def set_checked_setpoints(self, setpoints: tuple[float, float, float]) -> tuple[bool, bool, bool]:
+        """set_actuator_setpoints for three finite floats, checked by the caller (the driver's 1 kHz path)."""
+        return self.servos.set_setpoints(setpoints)
+
     def set_external_wrench(self, wrench: Sequence[float]) -> None:
         """Wrench (fx, fy, mz) [N, N, N m] on the end effector at the reference point, arm_base, held."""
         self.external_wrench = _triple(wrench, "external wrench")

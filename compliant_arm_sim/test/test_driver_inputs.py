@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from compliant_arm_sim.driver_core import LIMB_NAMES, parse_setpoints
+from compliant_arm_sim.driver_core import LIMB_NAMES, in_stroke_setpoints, parse_setpoints
 from compliant_arm_sim.simulator import Simulator, _checked_triple, _triple
 
 STROKE = (-0.02, 0.02)
@@ -45,3 +45,21 @@ def test_simulator_refuses_a_bad_setpoint_and_keeps_the_last():
     with pytest.raises(ValueError, match=r"actuator setpoints\[1\] = nan is not finite"):
         sim.set_actuator_setpoints((0.0, math.nan, 0.0))
     assert sim.actuator_setpoints == (0.001, 0.002, 0.003)
+
+
+@settings(max_examples=500, deadline=None)
+@given(st.one_of(st.just(LIMB_NAMES), st.permutations(LIMB_NAMES).map(tuple)),
+       st.lists(values, min_size=2, max_size=4))
+def test_in_stroke_setpoints_are_the_accepted_unclamped_ones(names, positions):
+    """The driver's every-cycle path applies exactly what parse_setpoints accepts without clamping, in
+    limb order; everything else is left to parse_setpoints."""
+    fast = in_stroke_setpoints(names, positions, *STROKE)
+    decision = parse_setpoints(names, positions, *STROKE)
+    if fast is not None:
+        assert decision.accepted and decision.setpoints == fast and decision.clamped == (False, False, False)
+        assert all(type(v) is float for v in fast)
+        sim, general = Simulator(), Simulator()
+        assert sim.set_checked_setpoints(fast) == general.set_actuator_setpoints(decision.setpoints)
+        assert sim.servos.setpoints == general.servos.setpoints
+    else:
+        assert tuple(names) != LIMB_NAMES or len(positions) != 3 or not decision.accepted or any(decision.clamped)
