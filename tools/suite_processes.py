@@ -70,8 +70,11 @@ def executable_path(name: str) -> Path:
     return path
 
 
-def ros_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
-    """Environment for a suite process: loopback-only DDS in its own domain."""
+def ros_environment(domain_id: int, base: dict[str, str] | None = None,
+                    defaults: Sequence[tuple[str, str]] = ()) -> dict[str, str]:
+    """Environment for a suite process: loopback-only DDS in its own domain; the process's own
+    `defaults` (suite_layout's ProcessSpec.environment) and the suite's Fast DDS profile where `base`
+    does not set them already."""
     env = dict(os.environ if base is None else base)
     env.update(
         ROS_DOMAIN_ID=str(domain_id),
@@ -80,7 +83,18 @@ def ros_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[
         PYTHONUNBUFFERED="1",
     )
     env.pop("ROS_LOCALHOST_ONLY", None)
+    from compliant_arm_control.suite_layout import PROFILE_VARIABLE
+
+    for name, value in (*defaults, (PROFILE_VARIABLE, str(transport_profile()))):
+        env.setdefault(name, value)
     return env
+
+
+def transport_profile() -> Path:
+    """The suite's Fast DDS profile (suite_layout.TRANSPORT_PROFILE: user data over UDP loopback)."""
+    from compliant_arm_control.suite_layout import TRANSPORT_PROFILE
+
+    return _config_file(*TRANSPORT_PROFILE)
 
 
 def write_params_file(node_name: str, params: dict, directory: Path) -> Path:
@@ -233,9 +247,11 @@ class ProcessGroup:
         shared_arm_params: bool = True,
         ros_args: bool = True,
         scheduling: Scheduling | None = None,
+        environment: Sequence[tuple[str, str]] = (),
     ) -> SuiteProcess:
         """Start `executable` with the shared arm parameter file, extra files and overrides, scheduled
-        as suite_scheduling() says unless `scheduling` is given."""
+        as suite_scheduling() says unless `scheduling` is given, with `environment` as ros_environment's
+        defaults."""
         if scheduling is None:
             scheduling = suite_scheduling(executable)
         node_name = name or executable
@@ -247,9 +263,10 @@ class ProcessGroup:
             command += ["--ros-args", "-r", f"__node:={node_name}"]
             for f in files:
                 command += ["--params-file", str(f)]
-        return self.start_command(node_name, command, scheduling)
+        return self.start_command(node_name, command, scheduling, environment)
 
-    def start_command(self, name: str, command: list[str], scheduling: Scheduling | None = None) -> SuiteProcess:
+    def start_command(self, name: str, command: list[str], scheduling: Scheduling | None = None,
+                      environment: Sequence[tuple[str, str]] = ()) -> SuiteProcess:
         """Start any `command` as a process of the group (environment, log, scheduling as start())."""
         scheduling = scheduling or Scheduling()
         log_path = self.log_dir / f"{name}-{len(self.processes)}.log"
@@ -259,7 +276,7 @@ class ProcessGroup:
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL,
-                env=ros_environment(self.domain_id),
+                env=ros_environment(self.domain_id, defaults=environment),
                 start_new_session=True,
                 preexec_fn=lambda: _prepare_child(scheduling),
             )
@@ -275,16 +292,21 @@ class ProcessGroup:
         name: str = "arm_container",
         scheduling: Scheduling | None = None,
         ros_args: list[str] | None = None,
+        environment: Sequence[tuple[str, str]] | None = None,
     ) -> SuiteProcess:
         """Start `nodes` in one arm_container: the shared arm file, then each node's own file (as
-        param_files, keyed by node name), then `params` as {node: {parameter: value}} overrides."""
+        param_files, keyed by node name), then `params` as {node: {parameter: value}} overrides; with
+        the control process's environment (suite_layout.CONTROL_PROCESS_ENVIRONMENT) unless given."""
+        if environment is None:
+            from compliant_arm_control.suite_layout import CONTROL_PROCESS_ENVIRONMENT as environment
         files = [SHARED_ARM_PARAMS, *(param_files or [])]
         for node, values in (params or {}).items():
             files.append(write_params_file(node, values, self.log_dir))
         command = [*nodes, "--ros-args", *(ros_args or [])]
         for f in files:
             command += ["--params-file", str(f)]
-        return self.start("arm_container", *command, name=name, ros_args=False, scheduling=scheduling)
+        return self.start("arm_container", *command, name=name, ros_args=False, scheduling=scheduling,
+                          environment=environment)
 
     def start_layout(self, specs, compose: bool, params: dict[str, dict] | None = None) -> list[SuiteProcess]:
         """Start suite_layout NodeSpecs as separate processes or (compose) as suite_layout.processes()
@@ -300,9 +322,10 @@ class ProcessGroup:
         files = [_config_file(pkg, f) for pkg, f in proc.config_files if (pkg, f) != _SHARED_ARM_KEY]
         mine = {n: v for n, v in (params or {}).items() if n in proc.nodes}
         if proc.executable == "arm_container":
-            return self.start_container(list(proc.nodes), mine, files, scheduling=scheduling)
+            return self.start_container(list(proc.nodes), mine, files, scheduling=scheduling,
+                                        environment=proc.environment)
         return self.start(proc.executable, *proc.arguments, name=proc.name, param_files=files,
-                          params=mine.get(proc.name), scheduling=scheduling)
+                          params=mine.get(proc.name), scheduling=scheduling, environment=proc.environment)
 
     def stop(self, proc: SuiteProcess, timeout: float = 5.0) -> int:
         """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""

@@ -5,7 +5,7 @@ runner (machines without `launch`), so both start the same executables with the 
 Composed layout (`compose:=true`): the nodes of the 1 kHz loop and its direct consumer share one
 `arm_container` process (CONTROL_PROCESS); the observers (stiffness_estimator, whose fits take
 milliseconds of the interpreter lock, arm_markers and the recorder) keep processes of their own, so they never
-delay the loop.
+delay the loop. The control process publishes asynchronously (CONTROL_PROCESS_ENVIRONMENT).
 """
 from __future__ import annotations
 
@@ -17,6 +17,20 @@ SHARED_ARM_PARAMS = ("compliant_arm_control", "arm.yaml")
 # Nodes that share the control process in the composed layout, in start order.
 CONTROL_PROCESS = ("limb_driver", "stiffness_controller", "wrench_estimator")
 CONTAINER = ("compliant_arm_control", "arm_container")
+# The Fast DDS profile every process of the suite starts with (a file of config/, given as
+# FASTRTPS_DEFAULT_PROFILES_FILE unless the caller's environment names a profile of its own): user
+# data over UDP on 127.0.0.1 instead of shared memory, so that a 1 kHz publish() never waits on a
+# reader process's shared-memory port (its mutex, or the 333 ms check of a port that is opened
+# when a reader process joins). Measured in docs/soak.md.
+TRANSPORT_PROFILE = ("compliant_arm_control", "fastdds_udp_loopback.xml")
+PROFILE_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
+# The environment of the control process. rmw_fastrtps's asynchronous publication: publish() queues
+# the sample and Fast DDS's sender thread (dds.asyn.*) delivers it, to the in-process readers and to
+# other processes' shared-memory ports. A synchronous publish() waited, in the loop's thread, on a
+# reader process's port mutex (no priority inheritance, up to milliseconds) and on the 333 ms port
+# check when a reader process joins (docs/soak.md). Measured in docs/soak.md; the caller's own value
+# of a variable wins (ros_environment, the launch files), so SYNCHRONOUS can be asked for.
+CONTROL_PROCESS_ENVIRONMENT = (("RMW_FASTRTPS_PUBLICATION_MODE", "ASYNCHRONOUS"),)
 
 
 @dataclass(frozen=True)
@@ -32,7 +46,8 @@ class NodeSpec:
 @dataclass(frozen=True)
 class ProcessSpec:
     """One process to start: an executable, its arguments, its parameter files and the nodes it runs.
-    `name` is the node name to give (None for a container, whose nodes keep their own names)."""
+    `name` is the node name to give (None for a container, whose nodes keep their own names);
+    `environment` the (variable, value) pairs it starts with where the caller's environment has none."""
 
     package: str
     executable: str
@@ -40,6 +55,7 @@ class ProcessSpec:
     arguments: tuple[str, ...]
     config_files: tuple[tuple[str, str], ...]
     nodes: tuple[str, ...]
+    environment: tuple[tuple[str, str], ...] = ()
 
 
 def _node(package: str, executable: str, own_file: str | None = None) -> NodeSpec:
@@ -85,7 +101,7 @@ def processes(specs: Sequence[NodeSpec], compose: bool) -> list[ProcessSpec]:
     for spec in members:
         files += [f for f in spec.config_files if f not in files]
     names = tuple(s.name for s in members)
-    container = ProcessSpec(*CONTAINER, None, names, tuple(files), names)
+    container = ProcessSpec(*CONTAINER, None, names, tuple(files), names, CONTROL_PROCESS_ENVIRONMENT)
     result, placed = [], False
     for spec in specs:
         if spec.name not in names:

@@ -3,6 +3,7 @@ states with setpoints and poses, take parameter updates, keep their own names un
 report one node's bad configuration by its name (exit 2) and stop on SIGINT/SIGTERM with exit 0."""
 from __future__ import annotations
 
+import os
 import signal
 import threading
 from pathlib import Path
@@ -94,12 +95,33 @@ def test_node_specific_remaps_rename_and_move_one_node_only(group, ros_node):
     assert ("limb_driver", "/") not in graph()
 
 
-def test_the_runner_starts_the_composed_simulated_layout(group, ros_node):
+def _environment_of(pid: int) -> dict[str, str]:
+    raw = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+    return dict(item.decode(errors="replace").split("=", 1) for item in raw if b"=" in item)
+
+
+def _fastdds_threads(pid: int) -> list[str]:
+    """Names of Fast DDS's threads in process `pid`: dds.asyn.* flow controllers (one for the built-in
+    endpoints, one more once its writers publish asynchronously), dds.shm.PORT / dds.udp.PORT
+    listeners of the ports it receives on, dds.shm.wdog, dds.ev.*."""
+    names = [Path(f"/proc/{pid}/task/{tid}/comm").read_text().strip() for tid in os.listdir(f"/proc/{pid}/task")]
+    return sorted(name for name in names if name.startswith("dds."))
+
+
+def _shared_memory_listeners(pid: int) -> list[str]:
+    return [name for name in _fastdds_threads(pid) if name.startswith("dds.shm.") and name != "dds.shm.wdog"]
+
+
+def test_the_runner_starts_the_composed_simulated_layout(group, ros_node, monkeypatch):
     """suite_layout.processes(compose=True) through the process runner: the container and the two
-    observers, all five nodes, the estimate fed by the container's limb_states."""
+    observers, all five nodes, the estimate fed by the container's limb_states; every process reads
+    the suite's Fast DDS profile and receives on UDP ports only (no shared-memory port a 1 kHz writer
+    could wait on), the container (only) publishes asynchronously."""
     from compliant_arm_control.suite_layout import simulated_arm_nodes
     from compliant_arm_msgs.msg import StiffnessEstimate
 
+    for variable in ("RMW_FASTRTPS_PUBLICATION_MODE", "FASTRTPS_DEFAULT_PROFILES_FILE"):
+        monkeypatch.delenv(variable, raising=False)  # the layout's own settings apply
     procs = group.start_layout(simulated_arm_nodes(), compose=True,
                                params={"stiffness_controller": {"stiffness_ramp_time": 0.2}})
     assert [p.name for p in procs] == ["arm_container", "stiffness_estimator", "arm_markers"]
@@ -108,6 +130,15 @@ def test_the_runner_starts_the_composed_simulated_layout(group, ros_node):
     assert ros_node.wait_for(
         lambda: names <= {n for n, _ in ros_node.node.get_node_names_and_namespaces()} and estimates[0] > 5, 40.0), \
         group.report()
+    container, estimator = procs[0].popen.pid, procs[1].popen.pid
+    assert _environment_of(container).get("RMW_FASTRTPS_PUBLICATION_MODE") == "ASYNCHRONOUS"
+    assert "RMW_FASTRTPS_PUBLICATION_MODE" not in _environment_of(estimator)
+    senders = [sum(n.startswith("dds.asyn") for n in _fastdds_threads(pid)) for pid in (container, estimator)]
+    assert senders == [2, 1], [_fastdds_threads(pid) for pid in (container, estimator)]
+    profile = str(suite_processes.transport_profile())
+    for proc in procs:
+        assert _environment_of(proc.popen.pid).get("FASTRTPS_DEFAULT_PROFILES_FILE") == profile
+        assert _shared_memory_listeners(proc.popen.pid) == [], (proc.name, _fastdds_threads(proc.popen.pid))
     from rclpy.parameter_client import AsyncParameterClient
 
     client = AsyncParameterClient(ros_node.node, "/stiffness_controller")

@@ -41,9 +41,9 @@ def launch_stand_ins(monkeypatch):
     """Stand-in modules for launch, launch_ros and ament_index_python (share dir = source tree)."""
     modules = {
         "launch": {"LaunchDescription": lambda actions: list(actions)},
-        "launch.actions": {"DeclareLaunchArgument": _Recorded},
+        "launch.actions": {"DeclareLaunchArgument": _Recorded, "SetEnvironmentVariable": _Recorded},
         "launch.conditions": {"IfCondition": _If, "UnlessCondition": _Unless},
-        "launch.substitutions": {"LaunchConfiguration": _Recorded},
+        "launch.substitutions": {"LaunchConfiguration": _Recorded, "EnvironmentVariable": _Recorded},
         "launch_ros": {},
         "launch_ros.actions": {"Node": _Recorded},
         "ament_index_python": {},
@@ -113,3 +113,31 @@ def test_recorder_only_runs_when_asked(launch_stand_ins):
     actions = _evaluate(LAUNCH_FILES["arm"])
     recorder = next(a for a in actions if a.kwargs.get("executable") == "recorder")
     assert recorder.kwargs["condition"].args[0].args == ("record",)
+
+
+@pytest.mark.parametrize("which", ["arm", "simulated"])
+def test_the_container_publishes_asynchronously_unless_the_caller_says_otherwise(launch_stand_ins, which):
+    """The composed container starts with RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS as the default of
+    an EnvironmentVariable substitution (the value of `ros2 launch`'s environment wins); the processes
+    of compose:=false and the observers get no environment of their own."""
+    actions = _evaluate(LAUNCH_FILES[which])
+    container = next(a for a in _started(actions, compose=True) if a.kwargs["executable"] == "arm_container")
+    (name, value), = container.kwargs["additional_env"].items()
+    assert name == "RMW_FASTRTPS_PUBLICATION_MODE"
+    assert value.args == ("RMW_FASTRTPS_PUBLICATION_MODE",) and value.kwargs == {"default_value": "ASYNCHRONOUS"}
+    others = [a for a in _started(actions, compose=False, record=True)]
+    others += [a for a in _started(actions, compose=True) if a.kwargs["executable"] != "arm_container"]
+    assert [a.kwargs["executable"] for a in others if "additional_env" in a.kwargs] == []
+
+
+@pytest.mark.parametrize("which", ["arm", "simulated"])
+def test_every_process_reads_the_suites_fast_dds_profile_unless_the_caller_names_one(launch_stand_ins, which):
+    actions = _evaluate(LAUNCH_FILES[which])
+    first_node = next(i for i, a in enumerate(actions) if "executable" in a.kwargs)
+    settings = [a for a in actions[:first_node] if isinstance(a, _Recorded) and a.args
+                and a.args[0] == "FASTRTPS_DEFAULT_PROFILES_FILE"]
+    assert len(settings) == 1, "set once, before the first process starts"
+    value = settings[0].args[1]
+    assert value.args == ("FASTRTPS_DEFAULT_PROFILES_FILE",)
+    profile = Path(value.kwargs["default_value"])
+    assert profile == ROOT / "compliant_arm_control" / "config" / "fastdds_udp_loopback.xml" and profile.is_file()

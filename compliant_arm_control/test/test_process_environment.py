@@ -1,0 +1,66 @@
+"""The environment each process of the suite starts with: the suite's Fast DDS profile (user data over
+UDP loopback), the control process publishing asynchronously (suite_layout.CONTROL_PROCESS_ENVIRONMENT);
+a value the caller's environment sets wins, the loopback-only discovery settings are never given up."""
+from __future__ import annotations
+
+import xml.etree.ElementTree as ElementTree
+
+from compliant_arm_control.suite_layout import (
+    CONTROL_PROCESS_ENVIRONMENT,
+    arm_nodes,
+    processes,
+    simulated_arm_nodes,
+)
+from suite_processes import ros_environment, transport_profile
+
+MODE = "RMW_FASTRTPS_PUBLICATION_MODE"
+PROFILE = "FASTRTPS_DEFAULT_PROFILES_FILE"
+FASTDDS = "{http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles}"
+
+
+def test_only_the_composed_control_process_has_an_environment_of_its_own():
+    assert dict(CONTROL_PROCESS_ENVIRONMENT) == {MODE: "ASYNCHRONOUS"}
+    for nodes in (simulated_arm_nodes(), arm_nodes()):
+        composed = processes(nodes, compose=True)
+        assert [(p.executable, p.environment) for p in composed if p.environment] == [
+            ("arm_container", CONTROL_PROCESS_ENVIRONMENT)]
+        assert [p.executable for p in processes(nodes, compose=False) if p.environment] == []
+
+
+def test_the_process_default_applies_where_the_caller_sets_nothing():
+    env = ros_environment(17, base={"PATH": "/bin"}, defaults=CONTROL_PROCESS_ENVIRONMENT)
+    assert env[MODE] == "ASYNCHRONOUS"
+    assert ros_environment(17, base={"PATH": "/bin"}).get(MODE) is None  # the observers: rmw's default
+
+
+def test_the_callers_value_wins_over_the_process_default():
+    env = ros_environment(17, base={MODE: "SYNCHRONOUS"}, defaults=CONTROL_PROCESS_ENVIRONMENT)
+    assert env[MODE] == "SYNCHRONOUS"
+
+
+def test_defaults_cannot_undo_the_loopback_only_settings():
+    env = ros_environment(17, base={"ROS_LOCALHOST_ONLY": "1"},
+                          defaults=(("ROS_AUTOMATIC_DISCOVERY_RANGE", "SUBNET"), ("ROS_DOMAIN_ID", "3")))
+    assert (env["ROS_AUTOMATIC_DISCOVERY_RANGE"], env["ROS_DOMAIN_ID"], env["ROS_STATIC_PEERS"]) == ("LOCALHOST", "17", "")
+    assert "ROS_LOCALHOST_ONLY" not in env
+
+
+def test_every_process_reads_the_suites_fast_dds_profile_unless_the_caller_names_one():
+    profile = transport_profile()
+    assert profile.name == "fastdds_udp_loopback.xml" and profile.is_file()
+    assert ros_environment(17, base={})[PROFILE] == str(profile)
+    assert ros_environment(17, base={PROFILE: "/my/profile.xml"})[PROFILE] == "/my/profile.xml"
+
+
+def test_the_profile_gives_every_participant_one_udp_loopback_unicast_locator():
+    """The default participant profile: user data received on UDPv4 127.0.0.1 only (no shared-memory
+    locator, so no writer pushes into a port of this process); nothing else changed."""
+    root = ElementTree.parse(transport_profile()).getroot()
+    participants = root.findall(f"{FASTDDS}participant")
+    assert len(participants) == 1 and participants[0].get("is_default_profile") == "true"
+    rtps = participants[0].find(f"{FASTDDS}rtps")
+    assert [child.tag for child in rtps] == [f"{FASTDDS}defaultUnicastLocatorList"]
+    locators = rtps.findall(f"{FASTDDS}defaultUnicastLocatorList/{FASTDDS}locator")
+    assert [[kind.tag for kind in loc] for loc in locators] == [[f"{FASTDDS}udpv4"]]
+    assert locators[0].findtext(f"{FASTDDS}udpv4/{FASTDDS}address") == "127.0.0.1"
+    assert [child.tag for child in root] == [f"{FASTDDS}participant"]
