@@ -6,9 +6,9 @@
     make soak SOAK_ARGS="--faults"             # with a kill, pause, flood and malformed input each
 Starts the suite in its chosen layout (limb_driver, stiffness_controller and wrench_estimator in one
 arm_container; stiffness_estimator, arm_markers and the recorder in processes of their own; --separate:
-a process per node) with the project's process runner (with its Fast DDS profile and publication mode,
-docs/soak.md; the caller's RMW_FASTRTPS_PUBLICATION_MODE / FASTRTPS_DEFAULT_PROFILES_FILE win, which is
-how the variants were compared), switches K among the Table 1 matrices every
+a process per node) with the project's process runner (the container publishing asynchronously; the
+caller's RMW_FASTRTPS_PUBLICATION_MODE / FASTRTPS_DEFAULT_PROFILES_FILE apply where set, which is how
+the variants in docs/soak.md were compared), switches K among the Table 1 matrices every
 --k-period seconds, and measures:
 - memory: VmRSS of every process every --sample-period seconds (/proc/<pid>/status), with the slope
   of a least-squares line after the warm-up;
@@ -396,9 +396,6 @@ def main(argv=None) -> int:
         except ValueError as exc:
             print(f"soak: --faults: {exc}", file=sys.stderr)
             return 2
-    # this process's own ROS nodes (parameter client, monitor) read the suite's Fast DDS profile as the
-    # suite's processes do: no shared-memory port of this process in the loop's /diagnostics publish
-    os.environ.setdefault("FASTRTPS_DEFAULT_PROFILES_FILE", str(suite_processes.transport_profile()))
     out = Path(args.out).resolve()
     out.mkdir(parents=True, exist_ok=True)
     bag = out / "soak_bag"

@@ -72,9 +72,8 @@ def executable_path(name: str) -> Path:
 
 def ros_environment(domain_id: int, base: dict[str, str] | None = None,
                     defaults: Sequence[tuple[str, str]] = ()) -> dict[str, str]:
-    """Environment for a suite process: loopback-only DDS in its own domain; the process's own
-    `defaults` (suite_layout's ProcessSpec.environment) and the suite's Fast DDS profile where `base`
-    does not set them already."""
+    """Environment for a suite process: loopback-only DDS in its own domain, and the process's own
+    `defaults` (suite_layout's ProcessSpec.environment) where `base` does not set them already."""
     env = dict(os.environ if base is None else base)
     env.update(
         ROS_DOMAIN_ID=str(domain_id),
@@ -83,18 +82,16 @@ def ros_environment(domain_id: int, base: dict[str, str] | None = None,
         PYTHONUNBUFFERED="1",
     )
     env.pop("ROS_LOCALHOST_ONLY", None)
-    from compliant_arm_control.suite_layout import PROFILE_VARIABLE
-
-    for name, value in (*defaults, (PROFILE_VARIABLE, str(transport_profile()))):
+    for name, value in defaults:
         env.setdefault(name, value)
     return env
 
 
-def transport_profile() -> Path:
-    """The suite's Fast DDS profile (suite_layout.TRANSPORT_PROFILE: user data over UDP loopback)."""
-    from compliant_arm_control.suite_layout import TRANSPORT_PROFILE
+def udp_loopback_profile() -> Path:
+    """The optional Fast DDS profile suite_layout.UDP_LOOPBACK_PROFILE (user data over UDP loopback)."""
+    from compliant_arm_control.suite_layout import UDP_LOOPBACK_PROFILE
 
-    return _config_file(*TRANSPORT_PROFILE)
+    return _config_file(*UDP_LOOPBACK_PROFILE)
 
 
 def write_params_file(node_name: str, params: dict, directory: Path) -> Path:

@@ -17,19 +17,19 @@ SHARED_ARM_PARAMS = ("compliant_arm_control", "arm.yaml")
 # Nodes that share the control process in the composed layout, in start order.
 CONTROL_PROCESS = ("limb_driver", "stiffness_controller", "wrench_estimator")
 CONTAINER = ("compliant_arm_control", "arm_container")
-# The Fast DDS profile every process of the suite starts with (a file of config/, given as
-# FASTRTPS_DEFAULT_PROFILES_FILE unless the caller's environment names a profile of its own): user
-# data over UDP on 127.0.0.1 instead of shared memory, so that a 1 kHz publish() never waits on a
-# reader process's shared-memory port (its mutex, or the 333 ms check of a port that is opened
-# when a reader process joins). Measured in docs/soak.md.
-TRANSPORT_PROFILE = ("compliant_arm_control", "fastdds_udp_loopback.xml")
+# An optional Fast DDS profile (a file of config/, for FASTRTPS_DEFAULT_PROFILES_FILE): user data over
+# UDP on 127.0.0.1 instead of shared memory, so that no publish() waits on a reader process's
+# shared-memory port. Not the default: in the soak's faults it cost the loop more than it saved
+# (docs/soak.md).
+UDP_LOOPBACK_PROFILE = ("compliant_arm_control", "fastdds_udp_loopback.xml")
 PROFILE_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
 # The environment of the control process. rmw_fastrtps's asynchronous publication: publish() queues
-# the sample and Fast DDS's sender thread (dds.asyn.*) delivers it, to the in-process readers and to
-# other processes' shared-memory ports. A synchronous publish() waited, in the loop's thread, on a
-# reader process's port mutex (no priority inheritance, up to milliseconds) and on the 333 ms port
-# check when a reader process joins (docs/soak.md). Measured in docs/soak.md; the caller's own value
-# of a variable wins (ros_environment, the launch files), so SYNCHRONOUS can be asked for.
+# the sample and Fast DDS's sender thread (dds.asyn.*, at the process's priority) delivers it, to the
+# in-process readers and to other processes' shared-memory ports. A synchronous publish() waited, in
+# the loop's thread, on a reader process's port mutex (no priority inheritance); now only a wait
+# longer than one period reaches the loop (the sender holds the writer's mutex while it sends).
+# Measured in docs/soak.md; the caller's own value of a variable wins (ros_environment, the launch
+# files), so SYNCHRONOUS can be asked for.
 CONTROL_PROCESS_ENVIRONMENT = (("RMW_FASTRTPS_PUBLICATION_MODE", "ASYNCHRONOUS"),)
 
 

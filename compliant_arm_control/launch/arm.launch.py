@@ -8,27 +8,18 @@ compose:=true (default) runs stiffness_controller and wrench_estimator in one ar
 (suite_layout.CONTROL_PROCESS; add your driver node to it through the compliant_arm.nodes entry points);
 compose:=false gives every node a process of its own. The container publishes asynchronously
 (suite_layout.CONTROL_PROCESS_ENVIRONMENT: RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS, unless the
-environment of `ros2 launch` sets the variable itself), and every process reads the Fast DDS profile
-config/fastdds_udp_loopback.xml (FASTRTPS_DEFAULT_PROFILES_FILE, unless set): data between processes
-over UDP loopback, not shared memory.
+environment of `ros2 launch` sets the variable itself).
 """
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, SetEnvironmentVariable
+from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition, UnlessCondition
 from launch.substitutions import EnvironmentVariable, LaunchConfiguration
 from launch_ros.actions import Node
 
-from compliant_arm_control.suite_layout import (
-    PROFILE_VARIABLE,
-    TRANSPORT_PROFILE,
-    arm_nodes,
-    processes,
-    recorder_node,
-    separate_process,
-)
+from compliant_arm_control.suite_layout import arm_nodes, processes, recorder_node, separate_process
 
 
 def config_path(package: str, file_name: str) -> str:
@@ -66,16 +57,8 @@ def layout_actions(specs):
     return actions
 
 
-def transport_profile_action() -> SetEnvironmentVariable:
-    """Every process of the launch reads the suite's Fast DDS profile (user data over UDP loopback, no
-    shared-memory port in a 1 kHz publish), unless the environment of `ros2 launch` names its own."""
-    return SetEnvironmentVariable(PROFILE_VARIABLE, EnvironmentVariable(
-        PROFILE_VARIABLE, default_value=config_path(*TRANSPORT_PROFILE)))
-
-
 def nodes_with_recorder(specs):
     return [
-        transport_profile_action(),
         DeclareLaunchArgument("namespace", default_value="", description="namespace of the whole arm"),
         DeclareLaunchArgument("compose", default_value="true",
                               description="run the control loop's nodes in one arm_container process"),

@@ -112,16 +112,34 @@ def _shared_memory_listeners(pid: int) -> list[str]:
     return [name for name in _fastdds_threads(pid) if name.startswith("dds.shm.") and name != "dds.shm.wdog"]
 
 
+def test_the_udp_loopback_profile_leaves_a_process_no_shared_memory_port(group, ros_node, monkeypatch):
+    """config/fastdds_udp_loopback.xml as FASTRTPS_DEFAULT_PROFILES_FILE is honoured under
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (where rmw_fastrtps replaces a profile's transports): the
+    process has no dds.shm.PORT listener, and it still talks to other processes: this test gets its
+    setpoints, and its parameter service answers (the request can only have come over UDP)."""
+    from sensor_msgs.msg import JointState
+
+    monkeypatch.delenv("FASTRTPS_DEFAULT_PROFILES_FILE", raising=False)
+    plain = group.start_container(CONTROL[:2], param_files=FILES[:2], name="plain")
+    profiled = group.start_container(CONTROL[:2], param_files=FILES[:2], name="profiled", ros_args=[
+        "-r", "__ns:=/profiled"], environment=(("FASTRTPS_DEFAULT_PROFILES_FILE",
+                                               str(suite_processes.udp_loopback_profile())),))
+    setpoints = _counter(ros_node.node, JointState, "/profiled/actuator_setpoints")
+    assert ros_node.wait_for(lambda: setpoints[0] > 50, 40.0), group.report()
+    assert _shared_memory_listeners(profiled.popen.pid) == [], _fastdds_threads(profiled.popen.pid)
+    assert _shared_memory_listeners(plain.popen.pid) != [], _fastdds_threads(plain.popen.pid)
+    assert any(name.startswith("dds.udp.") for name in _fastdds_threads(profiled.popen.pid))
+    assert _set(ros_node, "/profiled/stiffness_controller", "stiffness_ramp_time", 0.3).successful
+
+
 def test_the_runner_starts_the_composed_simulated_layout(group, ros_node, monkeypatch):
     """suite_layout.processes(compose=True) through the process runner: the container and the two
-    observers, all five nodes, the estimate fed by the container's limb_states; every process reads
-    the suite's Fast DDS profile and receives on UDP ports only (no shared-memory port a 1 kHz writer
-    could wait on), the container (only) publishes asynchronously."""
+    observers, all five nodes, the estimate fed by the container's limb_states; the container (only)
+    publishes asynchronously, its sends done by one more Fast DDS thread."""
     from compliant_arm_control.suite_layout import simulated_arm_nodes
     from compliant_arm_msgs.msg import StiffnessEstimate
 
-    for variable in ("RMW_FASTRTPS_PUBLICATION_MODE", "FASTRTPS_DEFAULT_PROFILES_FILE"):
-        monkeypatch.delenv(variable, raising=False)  # the layout's own settings apply
+    monkeypatch.delenv("RMW_FASTRTPS_PUBLICATION_MODE", raising=False)  # the layout's own setting applies
     procs = group.start_layout(simulated_arm_nodes(), compose=True,
                                params={"stiffness_controller": {"stiffness_ramp_time": 0.2}})
     assert [p.name for p in procs] == ["arm_container", "stiffness_estimator", "arm_markers"]
@@ -135,10 +153,6 @@ def test_the_runner_starts_the_composed_simulated_layout(group, ros_node, monkey
     assert "RMW_FASTRTPS_PUBLICATION_MODE" not in _environment_of(estimator)
     senders = [sum(n.startswith("dds.asyn") for n in _fastdds_threads(pid)) for pid in (container, estimator)]
     assert senders == [2, 1], [_fastdds_threads(pid) for pid in (container, estimator)]
-    profile = str(suite_processes.transport_profile())
-    for proc in procs:
-        assert _environment_of(proc.popen.pid).get("FASTRTPS_DEFAULT_PROFILES_FILE") == profile
-        assert _shared_memory_listeners(proc.popen.pid) == [], (proc.name, _fastdds_threads(proc.popen.pid))
     from rclpy.parameter_client import AsyncParameterClient
 
     client = AsyncParameterClient(ros_node.node, "/stiffness_controller")

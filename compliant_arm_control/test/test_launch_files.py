@@ -41,7 +41,7 @@ def launch_stand_ins(monkeypatch):
     """Stand-in modules for launch, launch_ros and ament_index_python (share dir = source tree)."""
     modules = {
         "launch": {"LaunchDescription": lambda actions: list(actions)},
-        "launch.actions": {"DeclareLaunchArgument": _Recorded, "SetEnvironmentVariable": _Recorded},
+        "launch.actions": {"DeclareLaunchArgument": _Recorded},
         "launch.conditions": {"IfCondition": _If, "UnlessCondition": _Unless},
         "launch.substitutions": {"LaunchConfiguration": _Recorded, "EnvironmentVariable": _Recorded},
         "launch_ros": {},
@@ -128,16 +128,3 @@ def test_the_container_publishes_asynchronously_unless_the_caller_says_otherwise
     others = [a for a in _started(actions, compose=False, record=True)]
     others += [a for a in _started(actions, compose=True) if a.kwargs["executable"] != "arm_container"]
     assert [a.kwargs["executable"] for a in others if "additional_env" in a.kwargs] == []
-
-
-@pytest.mark.parametrize("which", ["arm", "simulated"])
-def test_every_process_reads_the_suites_fast_dds_profile_unless_the_caller_names_one(launch_stand_ins, which):
-    actions = _evaluate(LAUNCH_FILES[which])
-    first_node = next(i for i, a in enumerate(actions) if "executable" in a.kwargs)
-    settings = [a for a in actions[:first_node] if isinstance(a, _Recorded) and a.args
-                and a.args[0] == "FASTRTPS_DEFAULT_PROFILES_FILE"]
-    assert len(settings) == 1, "set once, before the first process starts"
-    value = settings[0].args[1]
-    assert value.args == ("FASTRTPS_DEFAULT_PROFILES_FILE",)
-    profile = Path(value.kwargs["default_value"])
-    assert profile == ROOT / "compliant_arm_control" / "config" / "fastdds_udp_loopback.xml" and profile.is_file()

@@ -1,6 +1,6 @@
-"""The environment each process of the suite starts with: the suite's Fast DDS profile (user data over
-UDP loopback), the control process publishing asynchronously (suite_layout.CONTROL_PROCESS_ENVIRONMENT);
-a value the caller's environment sets wins, the loopback-only discovery settings are never given up."""
+"""The environment each process of the suite starts with: the control process publishes asynchronously
+(suite_layout.CONTROL_PROCESS_ENVIRONMENT), a value the caller's environment sets wins, the loopback-only
+discovery settings are never given up; the optional UDP-loopback Fast DDS profile says what it should."""
 from __future__ import annotations
 
 import xml.etree.ElementTree as ElementTree
@@ -11,7 +11,7 @@ from compliant_arm_control.suite_layout import (
     processes,
     simulated_arm_nodes,
 )
-from suite_processes import ros_environment, transport_profile
+from suite_processes import ros_environment, udp_loopback_profile
 
 MODE = "RMW_FASTRTPS_PUBLICATION_MODE"
 PROFILE = "FASTRTPS_DEFAULT_PROFILES_FILE"
@@ -45,17 +45,15 @@ def test_defaults_cannot_undo_the_loopback_only_settings():
     assert "ROS_LOCALHOST_ONLY" not in env
 
 
-def test_every_process_reads_the_suites_fast_dds_profile_unless_the_caller_names_one():
-    profile = transport_profile()
-    assert profile.name == "fastdds_udp_loopback.xml" and profile.is_file()
-    assert ros_environment(17, base={})[PROFILE] == str(profile)
+def test_no_fast_dds_profile_is_given_by_default():
+    assert PROFILE not in ros_environment(17, base={}, defaults=CONTROL_PROCESS_ENVIRONMENT)
     assert ros_environment(17, base={PROFILE: "/my/profile.xml"})[PROFILE] == "/my/profile.xml"
 
 
 def test_the_profile_gives_every_participant_one_udp_loopback_unicast_locator():
     """The default participant profile: user data received on UDPv4 127.0.0.1 only (no shared-memory
     locator, so no writer pushes into a port of this process); nothing else changed."""
-    root = ElementTree.parse(transport_profile()).getroot()
+    root = ElementTree.parse(udp_loopback_profile()).getroot()
     participants = root.findall(f"{FASTDDS}participant")
     assert len(participants) == 1 and participants[0].get("is_default_profile") == "true"
     rtps = participants[0].find(f"{FASTDDS}rtps")
