@@ -153,6 +153,22 @@ def measured_loop_scheduling(executable: str) -> Scheduling:
     return Scheduling(realtime_priority=suite_scheduling(executable).realtime_priority, cpu=core)
 
 
+def real_time_permitted() -> bool:
+    """SCHED_FIFO can be had here: CAP_SYS_NICE in the effective set (root has it) or an rtprio limit."""
+    import resource
+
+    status = Path("/proc/self/status").read_text().splitlines()
+    effective = int(next((line.split()[1] for line in status if line.startswith("CapEff:")), "0"), 16)
+    cap_sys_nice = 23
+    return bool(effective >> cap_sys_nice & 1) or resource.getrlimit(resource.RLIMIT_RTPRIO)[0] > 0
+
+
+def real_time_environment(pairs: Sequence[tuple[str, str]], scheduling: Scheduling) -> tuple[tuple[str, str], ...]:
+    """`pairs` (a ProcessSpec's real_time_environment) for a process started with `scheduling`: all of
+    them when it gets its real-time priority here, none at normal scheduling."""
+    return tuple(pairs) if scheduling.realtime_priority and real_time_permitted() else ()
+
+
 def assert_real_time(processes, why: str) -> None:
     """Each of `processes` (SuiteProcess) runs at SCHED_FIFO, as a test that measures the loop needs;
     else fail saying which did not and `why` it matters (a machine-dependent condition is asserted)."""
@@ -293,9 +309,13 @@ class ProcessGroup:
     ) -> SuiteProcess:
         """Start `nodes` in one arm_container: the shared arm file, then each node's own file (as
         param_files, keyed by node name), then `params` as {node: {parameter: value}} overrides; with
-        the control process's environment (suite_layout.CONTROL_PROCESS_ENVIRONMENT) unless given."""
+        `environment` as ros_environment's defaults, else the control process's
+        (suite_layout.CONTROL_PROCESS_ENVIRONMENT: asynchronous publication) if it runs real-time."""
         if environment is None:
-            from compliant_arm_control.suite_layout import CONTROL_PROCESS_ENVIRONMENT as environment
+            from compliant_arm_control.suite_layout import CONTROL_PROCESS_ENVIRONMENT
+
+            environment = real_time_environment(CONTROL_PROCESS_ENVIRONMENT,
+                                                scheduling or suite_scheduling("arm_container"))
         files = [SHARED_ARM_PARAMS, *(param_files or [])]
         for node, values in (params or {}).items():
             files.append(write_params_file(node, values, self.log_dir))
@@ -318,11 +338,13 @@ class ProcessGroup:
         and the overrides `params` ({node: {parameter: value}}) has for its nodes."""
         files = [_config_file(pkg, f) for pkg, f in proc.config_files if (pkg, f) != _SHARED_ARM_KEY]
         mine = {n: v for n, v in (params or {}).items() if n in proc.nodes}
+        scheduling = scheduling or suite_scheduling(proc.executable)
+        environment = real_time_environment(proc.real_time_environment, scheduling)
         if proc.executable == "arm_container":
             return self.start_container(list(proc.nodes), mine, files, scheduling=scheduling,
-                                        environment=proc.environment)
+                                        environment=environment)
         return self.start(proc.executable, *proc.arguments, name=proc.name, param_files=files,
-                          params=mine.get(proc.name), scheduling=scheduling, environment=proc.environment)
+                          params=mine.get(proc.name), scheduling=scheduling, environment=environment)
 
     def stop(self, proc: SuiteProcess, timeout: float = 5.0) -> int:
         """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""

@@ -5,7 +5,8 @@ runner (machines without `launch`), so both start the same executables with the 
 Composed layout (`compose:=true`): the nodes of the 1 kHz loop and its direct consumer share one
 `arm_container` process (CONTROL_PROCESS); the observers (stiffness_estimator, whose fits take
 milliseconds of the interpreter lock, arm_markers and the recorder) keep processes of their own, so they never
-delay the loop. The control process publishes asynchronously (CONTROL_PROCESS_ENVIRONMENT).
+delay the loop. The control process publishes asynchronously at a real-time priority
+(CONTROL_PROCESS_ENVIRONMENT).
 """
 from __future__ import annotations
 
@@ -28,8 +29,8 @@ PROFILE_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
 # in-process readers and to other processes' shared-memory ports. A synchronous publish() waited, in
 # the loop's thread, on a reader process's port mutex (no priority inheritance); now only a wait
 # longer than one period reaches the loop (the sender holds the writer's mutex while it sends).
-# Measured in docs/soak.md; the caller's own value of a variable wins (ros_environment, the launch
-# files), so SYNCHRONOUS can be asked for.
+# Only where the process runs at a real-time priority: at normal priority the sender thread's
+# hand-off cost the in-process loop a 4.5 ms p99 (docs/soak.md). The caller's own value wins.
 CONTROL_PROCESS_ENVIRONMENT = (("RMW_FASTRTPS_PUBLICATION_MODE", "ASYNCHRONOUS"),)
 
 
@@ -47,7 +48,8 @@ class NodeSpec:
 class ProcessSpec:
     """One process to start: an executable, its arguments, its parameter files and the nodes it runs.
     `name` is the node name to give (None for a container, whose nodes keep their own names);
-    `environment` the (variable, value) pairs it starts with where the caller's environment has none."""
+    `real_time_environment` the (variable, value) pairs it starts with when it runs at a real-time
+    priority, where the caller's environment has none."""
 
     package: str
     executable: str
@@ -55,7 +57,7 @@ class ProcessSpec:
     arguments: tuple[str, ...]
     config_files: tuple[tuple[str, str], ...]
     nodes: tuple[str, ...]
-    environment: tuple[tuple[str, str], ...] = ()
+    real_time_environment: tuple[tuple[str, str], ...] = ()
 
 
 def _node(package: str, executable: str, own_file: str | None = None) -> NodeSpec:

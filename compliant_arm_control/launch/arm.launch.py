@@ -6,9 +6,13 @@
 Every node reads config/arm.yaml (geometry and limb constants) and then its own file in config/.
 compose:=true (default) runs stiffness_controller and wrench_estimator in one arm_container process
 (suite_layout.CONTROL_PROCESS; add your driver node to it through the compliant_arm.nodes entry points);
-compose:=false gives every node a process of its own. The container publishes asynchronously
-(suite_layout.CONTROL_PROCESS_ENVIRONMENT: RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS, unless the
-environment of `ros2 launch` sets the variable itself).
+compose:=false gives every node a process of its own.
+publication_mode:=SYNCHRONOUS (default) or ASYNCHRONOUS: rmw_fastrtps's publication mode of the container
+(RMW_FASTRTPS_PUBLICATION_MODE, unless the environment of `ros2 launch` sets it). ASYNCHRONOUS keeps
+the writes to other processes' shared-memory ports off the loop's thread, and is what the suite's runner
+gives a container at a real-time priority; `ros2 launch` starts it at normal priority, where the
+asynchronous hand-off costs the in-process loop more than it saves (docs/soak.md). Use it with a
+real-time priority (a `chrt -f 20` prefix, docs/scheduling.md).
 """
 import os
 
@@ -20,6 +24,8 @@ from launch.substitutions import EnvironmentVariable, LaunchConfiguration
 from launch_ros.actions import Node
 
 from compliant_arm_control.suite_layout import arm_nodes, processes, recorder_node, separate_process
+
+PUBLICATION_MODE = "RMW_FASTRTPS_PUBLICATION_MODE"
 
 
 def config_path(package: str, file_name: str) -> str:
@@ -39,10 +45,10 @@ def process_action(proc, **extra) -> Node:
         kwargs["name"] = proc.name
     if proc.arguments:
         kwargs["arguments"] = list(proc.arguments)
-    if proc.environment:
-        # the process's own settings, each unless the caller's environment already has the variable
-        kwargs["additional_env"] = {name: EnvironmentVariable(name, default_value=value)
-                                    for name, value in proc.environment}
+    if proc.real_time_environment:
+        # the publication mode of the launch argument, unless the caller's environment sets it
+        kwargs["additional_env"] = {PUBLICATION_MODE: EnvironmentVariable(
+            PUBLICATION_MODE, default_value=LaunchConfiguration("publication_mode"))}
     kwargs.update(extra)
     return Node(**kwargs)
 
@@ -62,6 +68,9 @@ def nodes_with_recorder(specs):
         DeclareLaunchArgument("namespace", default_value="", description="namespace of the whole arm"),
         DeclareLaunchArgument("compose", default_value="true",
                               description="run the control loop's nodes in one arm_container process"),
+        DeclareLaunchArgument("publication_mode", default_value="SYNCHRONOUS",
+                              description="the container's RMW_FASTRTPS_PUBLICATION_MODE: ASYNCHRONOUS "
+                                          "with a real-time priority, SYNCHRONOUS without"),
         DeclareLaunchArgument("record", default_value="false", description="record the suite's topics"),
         DeclareLaunchArgument("bag", default_value="compliant_arm_bag", description="output bag path"),
         *layout_actions(specs),

@@ -135,7 +135,8 @@ def test_the_udp_loopback_profile_leaves_a_process_no_shared_memory_port(group, 
 def test_the_runner_starts_the_composed_simulated_layout(group, ros_node, monkeypatch):
     """suite_layout.processes(compose=True) through the process runner: the container and the two
     observers, all five nodes, the estimate fed by the container's limb_states; the container (only)
-    publishes asynchronously, its sends done by one more Fast DDS thread."""
+    publishes asynchronously where it gets its real-time priority, its sends done by one more Fast DDS
+    thread (at normal priority, as `ros2 run` would start it: synchronously)."""
     from compliant_arm_control.suite_layout import simulated_arm_nodes
     from compliant_arm_msgs.msg import StiffnessEstimate
 
@@ -149,10 +150,12 @@ def test_the_runner_starts_the_composed_simulated_layout(group, ros_node, monkey
         lambda: names <= {n for n, _ in ros_node.node.get_node_names_and_namespaces()} and estimates[0] > 5, 40.0), \
         group.report()
     container, estimator = procs[0].popen.pid, procs[1].popen.pid
-    assert _environment_of(container).get("RMW_FASTRTPS_PUBLICATION_MODE") == "ASYNCHRONOUS"
+    real_time = suite_processes.scheduling_of(container).startswith("SCHED_FIFO")
+    assert real_time == suite_processes.real_time_permitted()
+    assert _environment_of(container).get("RMW_FASTRTPS_PUBLICATION_MODE") == ("ASYNCHRONOUS" if real_time else None)
     assert "RMW_FASTRTPS_PUBLICATION_MODE" not in _environment_of(estimator)
     senders = [sum(n.startswith("dds.asyn") for n in _fastdds_threads(pid)) for pid in (container, estimator)]
-    assert senders == [2, 1], [_fastdds_threads(pid) for pid in (container, estimator)]
+    assert senders == [2 if real_time else 1, 1], [_fastdds_threads(pid) for pid in (container, estimator)]
     from rclpy.parameter_client import AsyncParameterClient
 
     client = AsyncParameterClient(ros_node.node, "/stiffness_controller")

@@ -116,15 +116,17 @@ def test_recorder_only_runs_when_asked(launch_stand_ins):
 
 
 @pytest.mark.parametrize("which", ["arm", "simulated"])
-def test_the_container_publishes_asynchronously_unless_the_caller_says_otherwise(launch_stand_ins, which):
-    """The composed container starts with RMW_FASTRTPS_PUBLICATION_MODE=ASYNCHRONOUS as the default of
-    an EnvironmentVariable substitution (the value of `ros2 launch`'s environment wins); the processes
-    of compose:=false and the observers get no environment of their own."""
+def test_the_containers_publication_mode_is_a_launch_argument_synchronous_by_default(launch_stand_ins, which):
+    """`ros2 launch` starts the container at normal priority, where asynchronous publication measured
+    worse: publication_mode:=SYNCHRONOUS by default, given as the default of an EnvironmentVariable
+    substitution (the value of `ros2 launch`'s environment wins); no other process gets a mode."""
     actions = _evaluate(LAUNCH_FILES[which])
+    declared = {a.args[0]: a.kwargs for a in actions if "executable" not in a.kwargs and a.args}
+    assert declared["publication_mode"]["default_value"] == "SYNCHRONOUS"
     container = next(a for a in _started(actions, compose=True) if a.kwargs["executable"] == "arm_container")
     (name, value), = container.kwargs["additional_env"].items()
-    assert name == "RMW_FASTRTPS_PUBLICATION_MODE"
-    assert value.args == ("RMW_FASTRTPS_PUBLICATION_MODE",) and value.kwargs == {"default_value": "ASYNCHRONOUS"}
+    assert name == "RMW_FASTRTPS_PUBLICATION_MODE" and value.args == ("RMW_FASTRTPS_PUBLICATION_MODE",)
+    assert value.kwargs["default_value"].args == ("publication_mode",)
     others = [a for a in _started(actions, compose=False, record=True)]
     others += [a for a in _started(actions, compose=True) if a.kwargs["executable"] != "arm_container"]
     assert [a.kwargs["executable"] for a in others if "additional_env" in a.kwargs] == []

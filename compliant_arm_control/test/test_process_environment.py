@@ -11,7 +11,13 @@ from compliant_arm_control.suite_layout import (
     processes,
     simulated_arm_nodes,
 )
-from suite_processes import ros_environment, udp_loopback_profile
+from suite_processes import (
+    Scheduling,
+    real_time_environment,
+    real_time_permitted,
+    ros_environment,
+    udp_loopback_profile,
+)
 
 MODE = "RMW_FASTRTPS_PUBLICATION_MODE"
 PROFILE = "FASTRTPS_DEFAULT_PROFILES_FILE"
@@ -22,9 +28,15 @@ def test_only_the_composed_control_process_has_an_environment_of_its_own():
     assert dict(CONTROL_PROCESS_ENVIRONMENT) == {MODE: "ASYNCHRONOUS"}
     for nodes in (simulated_arm_nodes(), arm_nodes()):
         composed = processes(nodes, compose=True)
-        assert [(p.executable, p.environment) for p in composed if p.environment] == [
+        assert [(p.executable, p.real_time_environment) for p in composed if p.real_time_environment] == [
             ("arm_container", CONTROL_PROCESS_ENVIRONMENT)]
-        assert [p.executable for p in processes(nodes, compose=False) if p.environment] == []
+        assert [p.executable for p in processes(nodes, compose=False) if p.real_time_environment] == []
+
+
+def test_the_control_process_publishes_asynchronously_only_at_its_real_time_priority():
+    real_time = real_time_environment(CONTROL_PROCESS_ENVIRONMENT, Scheduling(realtime_priority=20))
+    assert real_time == (CONTROL_PROCESS_ENVIRONMENT if real_time_permitted() else ())
+    assert real_time_environment(CONTROL_PROCESS_ENVIRONMENT, Scheduling()) == ()
 
 
 def test_the_process_default_applies_where_the_caller_sets_nothing():
