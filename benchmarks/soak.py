@@ -6,7 +6,9 @@
     make soak SOAK_ARGS="--faults"             # with a kill, pause, flood and malformed input each
 Starts the suite in its chosen layout (limb_driver, stiffness_controller and wrench_estimator in one
 arm_container; stiffness_estimator, arm_markers and the recorder in processes of their own; --separate:
-a process per node) with the project's process runner, switches K among the Table 1 matrices every
+a process per node) with the project's process runner (the container publishing asynchronously; the
+caller's RMW_FASTRTPS_PUBLICATION_MODE / FASTRTPS_DEFAULT_PROFILES_FILE apply where set, which is how
+the variants in docs/soak.md were compared), switches K among the Table 1 matrices every
 --k-period seconds, and measures:
 - memory: VmRSS of every process every --sample-period seconds (/proc/<pid>/status), with the slope
   of a least-squares line after the warm-up;

@@ -70,8 +70,10 @@ def executable_path(name: str) -> Path:
     return path
 
 
-def ros_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[str, str]:
-    """Environment for a suite process: loopback-only DDS in its own domain."""
+def ros_environment(domain_id: int, base: dict[str, str] | None = None,
+                    defaults: Sequence[tuple[str, str]] = ()) -> dict[str, str]:
+    """Environment for a suite process: loopback-only DDS in its own domain, and the process's own
+    `defaults` (suite_layout's ProcessSpec.environment) where `base` does not set them already."""
     env = dict(os.environ if base is None else base)
     env.update(
         ROS_DOMAIN_ID=str(domain_id),
@@ -80,7 +82,16 @@ def ros_environment(domain_id: int, base: dict[str, str] | None = None) -> dict[
         PYTHONUNBUFFERED="1",
     )
     env.pop("ROS_LOCALHOST_ONLY", None)
+    for name, value in defaults:
+        env.setdefault(name, value)
     return env
+
+
+def udp_loopback_profile() -> Path:
+    """The optional Fast DDS profile suite_layout.UDP_LOOPBACK_PROFILE (user data over UDP loopback)."""
+    from compliant_arm_control.suite_layout import UDP_LOOPBACK_PROFILE
+
+    return _config_file(*UDP_LOOPBACK_PROFILE)
 
 
 def write_params_file(node_name: str, params: dict, directory: Path) -> Path:
@@ -140,6 +151,22 @@ def measured_loop_scheduling(executable: str) -> Scheduling:
     for the rest of the second: two of them on one core can)."""
     core = LOOP_CORES.get(executable) if (os.cpu_count() or 1) > 1 else None
     return Scheduling(realtime_priority=suite_scheduling(executable).realtime_priority, cpu=core)
+
+
+def real_time_permitted() -> bool:
+    """SCHED_FIFO can be had here: CAP_SYS_NICE in the effective set (root has it) or an rtprio limit."""
+    import resource
+
+    status = Path("/proc/self/status").read_text().splitlines()
+    effective = int(next((line.split()[1] for line in status if line.startswith("CapEff:")), "0"), 16)
+    cap_sys_nice = 23
+    return bool(effective >> cap_sys_nice & 1) or resource.getrlimit(resource.RLIMIT_RTPRIO)[0] > 0
+
+
+def real_time_environment(pairs: Sequence[tuple[str, str]], scheduling: Scheduling) -> tuple[tuple[str, str], ...]:
+    """`pairs` (a ProcessSpec's real_time_environment) for a process started with `scheduling`: all of
+    them when it gets its real-time priority here, none at normal scheduling."""
+    return tuple(pairs) if scheduling.realtime_priority and real_time_permitted() else ()
 
 
 def assert_real_time(processes, why: str) -> None:
@@ -233,9 +260,11 @@ class ProcessGroup:
         shared_arm_params: bool = True,
         ros_args: bool = True,
         scheduling: Scheduling | None = None,
+        environment: Sequence[tuple[str, str]] = (),
     ) -> SuiteProcess:
         """Start `executable` with the shared arm parameter file, extra files and overrides, scheduled
-        as suite_scheduling() says unless `scheduling` is given."""
+        as suite_scheduling() says unless `scheduling` is given, with `environment` as ros_environment's
+        defaults."""
         if scheduling is None:
             scheduling = suite_scheduling(executable)
         node_name = name or executable
@@ -247,9 +276,10 @@ class ProcessGroup:
             command += ["--ros-args", "-r", f"__node:={node_name}"]
             for f in files:
                 command += ["--params-file", str(f)]
-        return self.start_command(node_name, command, scheduling)
+        return self.start_command(node_name, command, scheduling, environment)
 
-    def start_command(self, name: str, command: list[str], scheduling: Scheduling | None = None) -> SuiteProcess:
+    def start_command(self, name: str, command: list[str], scheduling: Scheduling | None = None,
+                      environment: Sequence[tuple[str, str]] = ()) -> SuiteProcess:
         """Start any `command` as a process of the group (environment, log, scheduling as start())."""
         scheduling = scheduling or Scheduling()
         log_path = self.log_dir / f"{name}-{len(self.processes)}.log"
@@ -259,7 +289,7 @@ class ProcessGroup:
                 stdout=log,
                 stderr=subprocess.STDOUT,
                 stdin=subprocess.DEVNULL,
-                env=ros_environment(self.domain_id),
+                env=ros_environment(self.domain_id, defaults=environment),
                 start_new_session=True,
                 preexec_fn=lambda: _prepare_child(scheduling),
             )
@@ -275,16 +305,25 @@ class ProcessGroup:
         name: str = "arm_container",
         scheduling: Scheduling | None = None,
         ros_args: list[str] | None = None,
+        environment: Sequence[tuple[str, str]] | None = None,
     ) -> SuiteProcess:
         """Start `nodes` in one arm_container: the shared arm file, then each node's own file (as
-        param_files, keyed by node name), then `params` as {node: {parameter: value}} overrides."""
+        param_files, keyed by node name), then `params` as {node: {parameter: value}} overrides; with
+        `environment` as ros_environment's defaults, else the control process's
+        (suite_layout.CONTROL_PROCESS_ENVIRONMENT: asynchronous publication) if it runs real-time."""
+        if environment is None:
+            from compliant_arm_control.suite_layout import CONTROL_PROCESS_ENVIRONMENT
+
+            environment = real_time_environment(CONTROL_PROCESS_ENVIRONMENT,
+                                                scheduling or suite_scheduling("arm_container"))
         files = [SHARED_ARM_PARAMS, *(param_files or [])]
         for node, values in (params or {}).items():
             files.append(write_params_file(node, values, self.log_dir))
         command = [*nodes, "--ros-args", *(ros_args or [])]
         for f in files:
             command += ["--params-file", str(f)]
-        return self.start("arm_container", *command, name=name, ros_args=False, scheduling=scheduling)
+        return self.start("arm_container", *command, name=name, ros_args=False, scheduling=scheduling,
+                          environment=environment)
 
     def start_layout(self, specs, compose: bool, params: dict[str, dict] | None = None) -> list[SuiteProcess]:
         """Start suite_layout NodeSpecs as separate processes or (compose) as suite_layout.processes()
@@ -299,10 +338,13 @@ class ProcessGroup:
         and the overrides `params` ({node: {parameter: value}}) has for its nodes."""
         files = [_config_file(pkg, f) for pkg, f in proc.config_files if (pkg, f) != _SHARED_ARM_KEY]
         mine = {n: v for n, v in (params or {}).items() if n in proc.nodes}
+        scheduling = scheduling or suite_scheduling(proc.executable)
+        environment = real_time_environment(proc.real_time_environment, scheduling)
         if proc.executable == "arm_container":
-            return self.start_container(list(proc.nodes), mine, files, scheduling=scheduling)
+            return self.start_container(list(proc.nodes), mine, files, scheduling=scheduling,
+                                        environment=environment)
         return self.start(proc.executable, *proc.arguments, name=proc.name, param_files=files,
-                          params=mine.get(proc.name), scheduling=scheduling)
+                          params=mine.get(proc.name), scheduling=scheduling, environment=environment)
 
     def stop(self, proc: SuiteProcess, timeout: float = 5.0) -> int:
         """SIGINT, then SIGTERM, then SIGKILL; returns the exit code."""

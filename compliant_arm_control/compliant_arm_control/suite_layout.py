@@ -5,7 +5,8 @@ runner (machines without `launch`), so both start the same executables with the 
 Composed layout (`compose:=true`): the nodes of the 1 kHz loop and its direct consumer share one
 `arm_container` process (CONTROL_PROCESS); the observers (stiffness_estimator, whose fits take
 milliseconds of the interpreter lock, arm_markers and the recorder) keep processes of their own, so they never
-delay the loop.
+delay the loop. The control process publishes asynchronously at a real-time priority
+(CONTROL_PROCESS_ENVIRONMENT).
 """
 from __future__ import annotations
 
@@ -17,6 +18,20 @@ SHARED_ARM_PARAMS = ("compliant_arm_control", "arm.yaml")
 # Nodes that share the control process in the composed layout, in start order.
 CONTROL_PROCESS = ("limb_driver", "stiffness_controller", "wrench_estimator")
 CONTAINER = ("compliant_arm_control", "arm_container")
+# An optional Fast DDS profile (a file of config/, for FASTRTPS_DEFAULT_PROFILES_FILE): user data over
+# UDP on 127.0.0.1 instead of shared memory, so that no publish() waits on a reader process's
+# shared-memory port. Not the default: in the soak's faults it cost the loop more than it saved
+# (docs/soak.md).
+UDP_LOOPBACK_PROFILE = ("compliant_arm_control", "fastdds_udp_loopback.xml")
+PROFILE_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
+# The environment of the control process. rmw_fastrtps's asynchronous publication: publish() queues
+# the sample and Fast DDS's sender thread (dds.asyn.*, at the process's priority) delivers it, to the
+# in-process readers and to other processes' shared-memory ports. A synchronous publish() waited, in
+# the loop's thread, on a reader process's port mutex (no priority inheritance); now only a wait
+# longer than one period reaches the loop (the sender holds the writer's mutex while it sends).
+# Only where the process runs at a real-time priority: at normal priority the sender thread's
+# hand-off cost the in-process loop a 4.5 ms p99 (docs/soak.md). The caller's own value wins.
+CONTROL_PROCESS_ENVIRONMENT = (("RMW_FASTRTPS_PUBLICATION_MODE", "ASYNCHRONOUS"),)
 
 
 @dataclass(frozen=True)
@@ -32,7 +47,9 @@ class NodeSpec:
 @dataclass(frozen=True)
 class ProcessSpec:
     """One process to start: an executable, its arguments, its parameter files and the nodes it runs.
-    `name` is the node name to give (None for a container, whose nodes keep their own names)."""
+    `name` is the node name to give (None for a container, whose nodes keep their own names);
+    `real_time_environment` the (variable, value) pairs it starts with when it runs at a real-time
+    priority, where the caller's environment has none."""
 
     package: str
     executable: str
@@ -40,6 +57,7 @@ class ProcessSpec:
     arguments: tuple[str, ...]
     config_files: tuple[tuple[str, str], ...]
     nodes: tuple[str, ...]
+    real_time_environment: tuple[tuple[str, str], ...] = ()
 
 
 def _node(package: str, executable: str, own_file: str | None = None) -> NodeSpec:
@@ -85,7 +103,7 @@ def processes(specs: Sequence[NodeSpec], compose: bool) -> list[ProcessSpec]:
     for spec in members:
         files += [f for f in spec.config_files if f not in files]
     names = tuple(s.name for s in members)
-    container = ProcessSpec(*CONTAINER, None, names, tuple(files), names)
+    container = ProcessSpec(*CONTAINER, None, names, tuple(files), names, CONTROL_PROCESS_ENVIRONMENT)
     result, placed = [], False
     for spec in specs:
         if spec.name not in names:

@@ -3,6 +3,7 @@ states with setpoints and poses, take parameter updates, keep their own names un
 report one node's bad configuration by its name (exit 2) and stop on SIGINT/SIGTERM with exit 0."""
 from __future__ import annotations
 
+import os
 import signal
 import threading
 from pathlib import Path
@@ -94,12 +95,52 @@ def test_node_specific_remaps_rename_and_move_one_node_only(group, ros_node):
     assert ("limb_driver", "/") not in graph()
 
 
-def test_the_runner_starts_the_composed_simulated_layout(group, ros_node):
+def _environment_of(pid: int) -> dict[str, str]:
+    raw = Path(f"/proc/{pid}/environ").read_bytes().split(b"\0")
+    return dict(item.decode(errors="replace").split("=", 1) for item in raw if b"=" in item)
+
+
+def _fastdds_threads(pid: int) -> list[str]:
+    """Names of Fast DDS's threads in process `pid`: dds.asyn.* flow controllers (one for the built-in
+    endpoints, one more once its writers publish asynchronously), dds.shm.PORT / dds.udp.PORT
+    listeners of the ports it receives on, dds.shm.wdog, dds.ev.*."""
+    names = [Path(f"/proc/{pid}/task/{tid}/comm").read_text().strip() for tid in os.listdir(f"/proc/{pid}/task")]
+    return sorted(name for name in names if name.startswith("dds."))
+
+
+def _shared_memory_listeners(pid: int) -> list[str]:
+    return [name for name in _fastdds_threads(pid) if name.startswith("dds.shm.") and name != "dds.shm.wdog"]
+
+
+def test_the_udp_loopback_profile_leaves_a_process_no_shared_memory_port(group, ros_node, monkeypatch):
+    """config/fastdds_udp_loopback.xml as FASTRTPS_DEFAULT_PROFILES_FILE is honoured under
+    ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST (where rmw_fastrtps replaces a profile's transports): the
+    process has no dds.shm.PORT listener, and it still talks to other processes: this test gets its
+    setpoints, and its parameter service answers (the request can only have come over UDP)."""
+    from sensor_msgs.msg import JointState
+
+    monkeypatch.delenv("FASTRTPS_DEFAULT_PROFILES_FILE", raising=False)
+    plain = group.start_container(CONTROL[:2], param_files=FILES[:2], name="plain")
+    profiled = group.start_container(CONTROL[:2], param_files=FILES[:2], name="profiled", ros_args=[
+        "-r", "__ns:=/profiled"], environment=(("FASTRTPS_DEFAULT_PROFILES_FILE",
+                                               str(suite_processes.udp_loopback_profile())),))
+    setpoints = _counter(ros_node.node, JointState, "/profiled/actuator_setpoints")
+    assert ros_node.wait_for(lambda: setpoints[0] > 50, 40.0), group.report()
+    assert _shared_memory_listeners(profiled.popen.pid) == [], _fastdds_threads(profiled.popen.pid)
+    assert _shared_memory_listeners(plain.popen.pid) != [], _fastdds_threads(plain.popen.pid)
+    assert any(name.startswith("dds.udp.") for name in _fastdds_threads(profiled.popen.pid))
+    assert _set(ros_node, "/profiled/stiffness_controller", "stiffness_ramp_time", 0.3).successful
+
+
+def test_the_runner_starts_the_composed_simulated_layout(group, ros_node, monkeypatch):
     """suite_layout.processes(compose=True) through the process runner: the container and the two
-    observers, all five nodes, the estimate fed by the container's limb_states."""
+    observers, all five nodes, the estimate fed by the container's limb_states; the container (only)
+    publishes asynchronously where it gets its real-time priority, its sends done by one more Fast DDS
+    thread (at normal priority, as `ros2 run` would start it: synchronously)."""
     from compliant_arm_control.suite_layout import simulated_arm_nodes
     from compliant_arm_msgs.msg import StiffnessEstimate
 
+    monkeypatch.delenv("RMW_FASTRTPS_PUBLICATION_MODE", raising=False)  # the layout's own setting applies
     procs = group.start_layout(simulated_arm_nodes(), compose=True,
                                params={"stiffness_controller": {"stiffness_ramp_time": 0.2}})
     assert [p.name for p in procs] == ["arm_container", "stiffness_estimator", "arm_markers"]
@@ -108,6 +149,13 @@ def test_the_runner_starts_the_composed_simulated_layout(group, ros_node):
     assert ros_node.wait_for(
         lambda: names <= {n for n, _ in ros_node.node.get_node_names_and_namespaces()} and estimates[0] > 5, 40.0), \
         group.report()
+    container, estimator = procs[0].popen.pid, procs[1].popen.pid
+    real_time = suite_processes.scheduling_of(container).startswith("SCHED_FIFO")
+    assert real_time == suite_processes.real_time_permitted()
+    assert _environment_of(container).get("RMW_FASTRTPS_PUBLICATION_MODE") == ("ASYNCHRONOUS" if real_time else None)
+    assert "RMW_FASTRTPS_PUBLICATION_MODE" not in _environment_of(estimator)
+    senders = [sum(n.startswith("dds.asyn") for n in _fastdds_threads(pid)) for pid in (container, estimator)]
+    assert senders == [2 if real_time else 1, 1], [_fastdds_threads(pid) for pid in (container, estimator)]
     from rclpy.parameter_client import AsyncParameterClient
 
     client = AsyncParameterClient(ros_node.node, "/stiffness_controller")
