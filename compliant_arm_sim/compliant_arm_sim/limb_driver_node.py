@@ -44,10 +44,11 @@ from compliant_arm_control.ros.diagnostics import (
 )
 from compliant_arm_control.ros.parameters import declare_arm_config, declare_parameters
 from compliant_arm_control.ros.polled_subscription import PolledSubscription
+from compliant_arm_control.ros.raw_publish import raw_publisher
 from compliant_arm_control.ros.spin import spin_node
 from compliant_arm_control.stamped_cdr import PoseStampedEncoder
 
-from .driver_core import LIMB_NAMES, Pacer, TimingMonitor, parse_setpoints, parse_wrench
+from .driver_core import LIMB_NAMES, Pacer, TimingMonitor, in_stroke_setpoints, parse_setpoints, parse_wrench
 from .driver_parameters import ENVIRONMENT_PARAMETERS, limb_driver_parameter_specs
 from .environment import EnvironmentConfigError, EnvironmentSettings
 from .sensors import SensorSettings
@@ -55,6 +56,7 @@ from .simulator import SimulationError, Simulator
 
 # limb_states publisher history [messages]; other topics keep depth 10
 STATES_HISTORY = 100
+_NONE_CLAMPED = (False, False, False)
 
 
 class LimbDriver(Node):
@@ -86,6 +88,7 @@ class LimbDriver(Node):
         self.states_pub = self.create_publisher(
             JointState, "limb_states", QoSProfile(depth=STATES_HISTORY, reliability=ReliabilityPolicy.RELIABLE))
         self.pose_pub = self.create_publisher(PoseStamped, "sim/ee_pose", qos)
+        self._publish_state = raw_publisher(self.states_pub)
         self.diag_pub = create_diagnostics_publisher(self)
         self._setpoints = PolledSubscription(self, JointState, "actuator_setpoints", qos, raw=True)
         self._decode_setpoints = JointStateDecoder()
@@ -129,8 +132,7 @@ class LimbDriver(Node):
                 reading = self.sim.reading
             self.pacer.done()
             stamp_ns = self._start_ros_ns + round((reading.t + self.pacer.slip) * 1e9)
-            self.states_pub.publish(
-                self._encode_state(stamp_ns, reading.lengths, reading.velocities, reading.forces))
+            self._publish_state(self._encode_state(stamp_ns, reading.lengths, reading.velocities, reading.forces))
             self.timing.record(time.monotonic(), self.pacer.ideal_time(self.pacer.steps))
             if self.sim.steps % self.pose_every == 0:
                 self._publish_pose(stamp_ns)
@@ -159,6 +161,11 @@ class LimbDriver(Node):
     def _on_setpoints(self, names, positions) -> None:
         self.counters["setpoints_received"] += 1
         lp = self.config.limbs
+        fast = in_stroke_setpoints(names, positions, lp.stroke_min, lp.stroke_max)
+        if fast is not None:  # every cycle: limb order, within the stroke, nothing to clamp or report
+            self.stroke_saturated = _NONE_CLAMPED
+            self.sim.set_checked_setpoints(fast)
+            return
         decision = parse_setpoints(names, positions, lp.stroke_min, lp.stroke_max)
         if not decision.accepted:
             self._reject("setpoints_rejected", f"actuator_setpoints refused: {decision.reason}")
