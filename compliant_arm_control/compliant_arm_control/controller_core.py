@@ -32,7 +32,7 @@ from .damping_channel import DampingChannel  # issue 18
 from .kinematics import KinematicsError
 from .stiffness_ramp import Rows, StiffnessRamp
 from .transmission import SingularityError, condition_number, force_transmission_matrix
-from .update_checks import HomePoseChecker, HomeTerms, plain_value
+from .update_checks import HomePoseChecker, HomeTerms, PrevalidatedUpdate, plain_value
 
 _SPECS = spec_table(STIFFNESS_CONTROLLER_PARAMETERS)
 # A stamp gap advances the sample clock by at most this many sample periods (see _sample_step).
@@ -157,6 +157,8 @@ class StiffnessControllerCore(StreamedTargets):
         self._k: Rows = ((math.nan,) * 3,) * 3  # type: ignore[assignment]
         self._stroke_hit = [False, False, False]
         self._speed_hit = [False, False, False]
+        self._update_version = 0  # +1 by every committed update or streamed target (PrevalidatedUpdate)
+        self._prevalidated: PrevalidatedUpdate | None = None
         self._init_streams()
 
     # ---- parameters -------------------------------------------------------------------------
@@ -285,15 +287,27 @@ class StiffnessControllerCore(StreamedTargets):
 
         Never raises: explicit checks refuse every value they know to be bad, and a last-line guard
         turns anything unforeseen into a refusal naming the exception (`internal_error`, a bug), with
-        the state restored. `now` (wall clock) is not needed: ramps start at the sample clock."""
+        the state restored. `now` (wall clock) is not needed: ramps start at the sample clock.
+        Exactly the changes of a still-fresh prevalidate() verdict are committed without checking twice."""
+        return self._guarded(self._request_update, changes)
+
+    def prevalidate(self, changes: Mapping[str, Any]) -> UpdateResult:
+        """The verdict request_update would give `changes` now, changing nothing the loop uses: kept (when
+        accepted) for a request_update of exactly these changes while the state it was reached against
+        holds (update_checks.PrevalidatedUpdate), so a stream can split checking and committing between
+        two cycles' slack. Never raises (the same last-line guard)."""
+        return self._guarded(self._prevalidate, changes)
+
+    def _guarded(self, step, changes: Mapping[str, Any]) -> UpdateResult:
         saved, saved_ramp = dict(self.__dict__), dict(self._ramp.__dict__)
         try:
-            return self._request_update(changes)
+            return step(changes)
         except Exception as exc:  # noqa: BLE001 - the last line of defence of the update path
             self.__dict__.clear()
             self.__dict__.update(saved)
             self._ramp.__dict__.clear()
             self._ramp.__dict__.update(saved_ramp)
+            self._prevalidated = None
             error = f"{type(exc).__name__}: {exc}"
             names = ", ".join(sorted(str(n) for n in changes))
             return UpdateResult(
@@ -303,7 +317,21 @@ class StiffnessControllerCore(StreamedTargets):
                 error,
             )
 
-    def _request_update(self, changes: Mapping[str, Any]) -> UpdateResult:
+    def _verdict_state(self) -> tuple:
+        """What a verdict depends on besides the parameters' version: the streamed targets X_o and w the
+        damping and K are checked about, and f_des (the preload K is checked with in force mode)."""
+        return (self._equilibrium.target, self._wrench.target, self._joint_preload)
+
+    def _prevalidate(self, changes: Mapping[str, Any]) -> UpdateResult:
+        self._prevalidated = None
+        changes, candidate, result, terms = self._full_verdict(changes)
+        if result.successful:
+            self._prevalidated = PrevalidatedUpdate(changes, candidate, terms, result, self._update_version,
+                                                    self.cycles, self._verdict_state())
+        return result
+
+    def _full_verdict(self, changes: Mapping[str, Any]) -> tuple[dict, dict, UpdateResult, HomeTerms | None]:
+        """Every check of an update: (plain changes, candidate parameters, verdict, the loop's terms)."""
         changes = {name: plain_value(value) for name, value in changes.items()}
         candidate = dict(self.params)
         candidate.update(changes)
@@ -312,12 +340,27 @@ class StiffnessControllerCore(StreamedTargets):
             # issue 18: D checked at the equilibrium in force (a streamed target_pose moves it)
             damping_ok, damping_note = self._damping.check(self._at_streamed_targets(candidate, changes), changes)
             if not damping_ok:
-                return UpdateResult(False, damping_note)
+                return changes, candidate, UpdateResult(False, damping_note), terms
             if damping_note:
                 result = UpdateResult(True, "; ".join(r for r in (result.reason, damping_note) if r))
+        return changes, candidate, result, terms
+
+    def _request_update(self, changes: Mapping[str, Any]) -> UpdateResult:
+        token, self._prevalidated = getattr(self, "_prevalidated", None), None
+        plain = {name: plain_value(value) for name, value in changes.items()}
+        if token is not None and token.holds_for(plain, self._update_version, self.cycles, self._verdict_state()):
+            changes, candidate, result, terms = token.changes, dict(token.candidate), token.result, token.terms
+            # the damping verdict is remembered per input (cheap again): it arms the D that accept() applies
+            damping_ok, _ = self._damping.check(self._at_streamed_targets(candidate, changes), changes)
+            if not damping_ok:  # (cannot differ for the same inputs: the full path decides if it does)
+                changes, candidate, result, terms = self._full_verdict(plain)
+        else:
+            changes, candidate, result, terms = self._full_verdict(plain)
+        if result.successful:
             self._commit(candidate, changes, terms)
             self._streams_follow_parameters(changes)  # streamed targets: a parameter set overrides them
             self._damping.accept(self._t, self._ramp_time)  # issue 18: ramped like K, on the sample clock
+            self._update_version += 1
         return result
 
     # ---- control cycle ----------------------------------------------------------------------

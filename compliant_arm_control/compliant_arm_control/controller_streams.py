@@ -52,6 +52,7 @@ class StreamedTargets:
     _mode: str
     _t: float
     _ramp_time: float
+    _update_version: int
     # and _validate(candidate, changes) -> UpdateResult, the parameters' validation
 
     def _init_streams(self) -> None:
@@ -122,6 +123,7 @@ class StreamedTargets:
             counters.refuse(str(exc))
             return StreamResult(False, str(exc))
         counters.accept(stamp_ns)
+        self._update_version += 1  # a prevalidated update was checked about the old target: stale now
         self._damping.accept(self._t, self._ramp_time)  # c = B^-1 D B^-T at the new equilibrium, ramped (if checked)
         ramp.retarget(value)
         self._streams_moving = self._equilibrium.moving or self._wrench.moving

@@ -33,6 +33,32 @@ class HomeTerms:
     preload: tuple[float, float, float]
 
 
+# A verdict is committed at most this many control cycles after it was reached: the checks ran at the pose
+# of the cycle before (as the one-stage path's do), one cycle older at most.
+VERDICT_MAX_CYCLES = 1
+
+
+@dataclass(frozen=True)
+class PrevalidatedUpdate:
+    """An accepted verdict of the controller core for exactly `changes`, reached against the parameters'
+    version `version`, after cycle `cycles`, with the streamed state `state`: what committing it needs
+    (the candidate parameters, the loop's terms, the verdict with its notes)."""
+
+    changes: dict[str, Any]
+    candidate: dict[str, Any]
+    terms: HomeTerms | None
+    result: Any  # controller_core.UpdateResult
+    version: int
+    cycles: int
+    state: tuple
+
+    def holds_for(self, changes: dict[str, Any], version: int, cycles: int, state: tuple) -> bool:
+        """Still the verdict of `changes` now: the same change set, no update or streamed target committed
+        since, at most VERDICT_MAX_CYCLES cycles (poses) later, the streamed state unchanged."""
+        return (version == self.version and 0 <= cycles - self.cycles <= VERDICT_MAX_CYCLES
+                and changes == self.changes and state == self.state)
+
+
 def _fmt(values: Sequence[float]) -> str:
     return "[" + ", ".join(f"{v:.6g}" for v in values) + "]"
 

@@ -39,6 +39,7 @@ QUEUE_DEPTH = 10
 LOG_PERIOD = 1.0  # [s] between log lines about refused stream messages
 # [s] between two validations of one topic: 100 Hz, each a parameter check (0.2-0.3 ms measured)
 MIN_INTERVAL = 0.01
+_DONE = object()  # the end of a staged command
 
 
 def _stamp_ns(header) -> int:
@@ -54,6 +55,7 @@ class TargetStreamInputs:
         self._last_log = -float("inf")
         self._coalescer = Coalescer(STREAMS, MIN_INTERVAL)
         self._queued = False  # a validation task is queued on the executor
+        self._stage = None  # a stiffness_command checked, its commit waiting for the next slack
         self._handlers = {"target_pose": self._on_target_pose, "target_wrench": self._on_target_wrench,
                           "stiffness_command": self._on_stiffness_command}
         self._types = {"target_pose": PoseStamped, "target_wrench": WrenchStamped,
@@ -68,24 +70,40 @@ class TargetStreamInputs:
 
     @property
     def waiting(self) -> bool:
-        """A message waits to be validated (cheap: the control cycle asks every time)."""
-        return self._coalescer.waiting
+        """A message waits to be validated, or a stiffness_command's commit (cheap: the cycle asks every time)."""
+        return self._stage is not None or self._coalescer.waiting
 
     def handle_waiting(self) -> None:
-        """Validate the waiting messages whose turn has come, in a task queued on the node's executor behind
-        the events already waiting (the setpoint just published, in one process), or at once if the node is
-        on no executor."""
-        if self._queued or not self._coalescer.ready(time.monotonic()):
+        """Run the next stage of the work waiting (a stiffness_command's commit, else the validation of the
+        messages whose turn has come) in a task queued on the node's executor behind the events already
+        waiting (the setpoint just published, in one process); all of it at once if the node is on no
+        executor."""
+        if self._queued or (self._stage is None and not self._coalescer.ready(time.monotonic())):
             return
         executor = self._node.executor
         if executor is None:
             self.validate_waiting()
+            while self._stage is not None:
+                self._advance()
             return
         self._queued = True
-        executor.create_task(self.validate_waiting)
+        executor.create_task(self._next_stage)
+
+    def _next_stage(self) -> None:
+        """One slack's work: a stiffness_command checked in the last one is committed, alone."""
+        self._queued = False
+        if self._stage is not None:
+            self._advance()
+        else:
+            self.validate_waiting()
+
+    def _advance(self) -> None:
+        if next(self._stage, _DONE) is _DONE:
+            self._stage = None
 
     def validate_waiting(self) -> None:
-        """Validate, now, the waiting messages whose turn has come."""
+        """Validate, now, the waiting messages whose turn has come (a stiffness_command: its first stage,
+        the commit following in the next slack)."""
         self._queued = False
         for topic, data in self._coalescer.take(time.monotonic()):
             try:
@@ -94,7 +112,11 @@ class TargetStreamInputs:
                 self._core.streams[topic].refuse(f"could not be deserialized: {exc}")
                 self._log_refusal(topic, exc)
                 continue
-            self._handlers[topic](msg)
+            if topic == "stiffness_command":
+                self._stage = self._stiffness_command_stages(msg)
+                self._advance()
+            else:
+                self._handlers[topic](msg)
 
     def _on_target_pose(self, msg: PoseStamped) -> None:
         p, q = msg.pose.position, msg.pose.orientation
@@ -111,6 +133,15 @@ class TargetStreamInputs:
         self._log_refusal("target_wrench", result)
 
     def _on_stiffness_command(self, msg: CartesianStiffness) -> None:
+        """A stiffness_command in one go (its stages run back to back)."""
+        for _ in self._stiffness_command_stages(msg):
+            pass
+
+    def _stiffness_command_stages(self, msg: CartesianStiffness):
+        """A stiffness_command in two stages, each fitting a cycle's slack (~0.9 ms together in a running node
+        did not): the checks, including the core's verdict for exactly these changes (prevalidate); then,
+        after the next cycle, the commit through set_parameters_atomically, whose callback commits that
+        verdict without checking twice if nothing it depends on changed (else it checks again, in full)."""
         counters = self._core.streams["stiffness_command"]
         stamp = _stamp_ns(msg.header)
         try:
@@ -124,18 +155,25 @@ class TargetStreamInputs:
         if len(parameters) == 1 and parameters[0].value == list(self._core.params["cartesian_stiffness"]):
             counters.accept(stamp)  # a steady stream repeats the K in force: nothing to validate or set
             return
-        # the node's on-set-parameters callback validates (core.request_update) and applies, once
+        verdict = self._core.prevalidate({p.name: p.value for p in parameters})
+        if not verdict.successful:  # refused as the parameter callback would: nothing to set
+            self._refuse_command(counters, verdict.reason, verdict)
+            return
+        yield  # the commit in the next slack
+        # the node's on-set-parameters callback commits (core.request_update) and the parameter shows it
         try:
             result = self._node.set_parameters_atomically(parameters)
         except (ValueError, ArithmeticError, TypeError) as exc:  # a message must never take the node down
-            counters.refuse(f"could not be validated: {exc}")
-            self._log_refusal("stiffness_command", exc)
+            self._refuse_command(counters, f"could not be validated: {exc}", exc)
             return
         if result.successful:
             counters.accept(stamp)
         else:
-            counters.refuse(result.reason)
-            self._log_refusal("stiffness_command", result)
+            self._refuse_command(counters, result.reason, result)
+
+    def _refuse_command(self, counters, reason: str, result) -> None:
+        counters.refuse(reason)
+        self._log_refusal("stiffness_command", result)
 
     def _command_parameters(self, msg: CartesianStiffness) -> list[Parameter]:
         params = self._core.params
