@@ -110,3 +110,42 @@ def test_bytes_that_do_not_deserialize_are_refused_and_counted_and_the_node_runs
     command.publish(msg)
     assert _spin_until(executor, lambda: counters.accepted == 1)
     assert list(controller.get_parameter("cartesian_stiffness").value) == NEW_K
+
+
+def _record_calls(core, name: str, events: list) -> None:
+    method = getattr(core, name)
+
+    def recorded(*args, **kwargs):
+        events.append((name, core.cycles))
+        return method(*args, **kwargs)
+
+    setattr(core, name, recorded)
+
+
+def test_a_streamed_k_is_checked_in_one_cycles_slack_and_committed_in_the_next_without_checking_twice(loop):
+    """Two stages, each after a cycle's setpoint: the core's verdict, then set_parameters_atomically, whose
+    callback commits that verdict (no second full check); the parameter shows the K."""
+    controller, probe, executor = loop
+    events: list = []
+    limbs = probe.create_publisher(JointState, "limb_states", limb_qos())
+    probe.create_subscription(JointState, "actuator_setpoints", lambda _: events.append(
+        ("answer", controller.core.cycles)), limb_qos(), raw=True)
+    command = probe.create_publisher(CartesianStiffness, "stiffness_command", 10)
+    assert _spin_until(executor, lambda: limbs.get_subscription_count() and command.get_subscription_count())
+    limbs.publish(_limb_state(time.monotonic_ns()))
+    assert _spin_until(executor, lambda: events)
+    for name in ("prevalidate", "request_update", "_check_update"):
+        _record_calls(controller.core, name, events)
+    msg = CartesianStiffness(stiffness=NEW_K)
+    msg.header.frame_id = "arm_base"
+    command.publish(msg)
+    assert _spin_until(executor, lambda: controller._streams.waiting)  # stored
+    limbs.publish(_limb_state(time.monotonic_ns()))
+    assert _spin_until(executor, lambda: ("prevalidate", 2) in events)
+    limbs.publish(_limb_state(time.monotonic_ns()))
+    assert _spin_until(executor, lambda: any(name == "request_update" for name, _ in events))
+    assert events == [("answer", 1), ("answer", 2), ("prevalidate", 2), ("_check_update", 2),
+                      ("answer", 3), ("request_update", 3)]
+    assert _k_in_force(controller) == NEW_K
+    assert list(controller.get_parameter("cartesian_stiffness").value) == NEW_K
+    assert controller.core.streams["stiffness_command"].accepted == 1
