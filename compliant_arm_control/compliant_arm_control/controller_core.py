@@ -298,11 +298,6 @@ class StiffnessControllerCore(StreamedTargets):
         two cycles' slack. Never raises (the same last-line guard)."""
         return self._guarded(self._prevalidate, changes)
 
-    @property
-    def update_version(self) -> int:
-        """+1 by every committed update or streamed target."""
-        return self._update_version
-
     def _guarded(self, step, changes: Mapping[str, Any]) -> UpdateResult:
         saved, saved_ramp = dict(self.__dict__), dict(self._ramp.__dict__)
         try:

@@ -123,7 +123,7 @@ def _record_calls(core, name: str, events: list) -> None:
 
 
 def test_a_streamed_k_is_checked_in_one_cycles_slack_and_committed_in_the_next_without_checking_twice(loop):
-    """Stages, each after a cycle's setpoint: the message's checks, the core's verdict, then set_parameters_atomically, whose
+    """Two stages, each after a cycle's setpoint: the core's verdict, then set_parameters_atomically, whose
     callback commits that verdict (no second full check); the parameter shows the K."""
     controller, probe, executor = loop
     events: list = []
@@ -140,14 +140,12 @@ def test_a_streamed_k_is_checked_in_one_cycles_slack_and_committed_in_the_next_w
     msg.header.frame_id = "arm_base"
     command.publish(msg)
     assert _spin_until(executor, lambda: controller._streams.waiting)  # stored
-    limbs.publish(_limb_state(time.monotonic_ns()))  # its own checks after this cycle
-    assert _spin_until(executor, lambda: ("answer", 2) in events)
-    limbs.publish(_limb_state(time.monotonic_ns()))  # the core's verdict after this one
-    assert _spin_until(executor, lambda: ("prevalidate", 3) in events)
+    limbs.publish(_limb_state(time.monotonic_ns()))
+    assert _spin_until(executor, lambda: ("prevalidate", 2) in events)
     limbs.publish(_limb_state(time.monotonic_ns()))
     assert _spin_until(executor, lambda: any(name == "request_update" for name, _ in events))
-    assert events == [("answer", 1), ("answer", 2), ("answer", 3), ("prevalidate", 3), ("_check_update", 3),
-                      ("answer", 4), ("request_update", 4)]
+    assert events == [("answer", 1), ("answer", 2), ("prevalidate", 2), ("_check_update", 2),
+                      ("answer", 3), ("request_update", 3)]
     assert _k_in_force(controller) == NEW_K
     assert list(controller.get_parameter("cartesian_stiffness").value) == NEW_K
     assert controller.core.streams["stiffness_command"].accepted == 1

@@ -138,9 +138,9 @@ class TargetStreamInputs:
             pass
 
     def _stiffness_command_stages(self, msg: CartesianStiffness):
-        """A stiffness_command in three stages, each after a cycle's setpoint, each fitting its slack (~0.9 ms
-        together in a running node did not): the message's own checks; the core's verdict for exactly these
-        changes (prevalidate); the commit through set_parameters_atomically, whose callback commits that
+        """A stiffness_command in two stages, each fitting a cycle's slack (~0.9 ms together in a running node
+        did not): the checks, including the core's verdict for exactly these changes (prevalidate); then,
+        after the next cycle, the commit through set_parameters_atomically, whose callback commits that
         verdict without checking twice if nothing it depends on changed (else it checks again, in full)."""
         counters = self._core.streams["stiffness_command"]
         stamp = _stamp_ns(msg.header)
@@ -155,10 +155,6 @@ class TargetStreamInputs:
         if len(parameters) == 1 and parameters[0].value == list(self._core.params["cartesian_stiffness"]):
             counters.accept(stamp)  # a steady stream repeats the K in force: nothing to validate or set
             return
-        version = self._core.update_version
-        yield  # the core's verdict in the next slack
-        if self._core.update_version != version:  # an update in between: the message's changes against it
-            parameters = self._command_parameters(msg)
         verdict = self._core.prevalidate({p.name: p.value for p in parameters})
         if not verdict.successful:  # refused as the parameter callback would: nothing to set
             self._refuse_command(counters, verdict.reason, verdict)
