@@ -47,8 +47,12 @@ from soak_verdict import failures, lateness_outside
 import suite_processes
 from compliant_arm_analysis.paper_table1 import TABLE1
 from compliant_arm_control.arm_config import load_arm_config
+from compliant_arm_control.suite_layout import (
+    DEFAULT_OBSERVER_TRANSPORT,
+    OBSERVER_TRANSPORTS,
+    simulated_arm_nodes,
+)
 from compliant_arm_control.suite_layout import processes as layout_processes
-from compliant_arm_control.suite_layout import simulated_arm_nodes
 from suite_client import SuiteClient
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -129,9 +133,10 @@ class SoakRun:
     def __init__(self, args, out: Path, bag: Path):
         self.args, self.out, self.bag = args, out, bag
         self.domain = int(os.environ.get("ROS_DOMAIN_ID", "42"))
-        self.group = suite_processes.ProcessGroup(self.domain, out / "logs")
+        self.group = suite_processes.ProcessGroup(self.domain, out / "logs", args.observer_transport)
         self.result: dict = {"k_updates": {"accepted": 0, "refused": []}, "layout": "separate" if args.separate
-                             else "composed", "fault_events": []}
+                             else "composed", "observer_transport": self.group.observer_transport,
+                             "fault_events": []}
         self.k_index, self.current_k = 0, [float(v) for v in TABLE1[0].desired.ravel()]
         self.monitor = self.params = self.runner = None
 
@@ -148,13 +153,18 @@ class SoakRun:
         return self.result
 
     def _start(self) -> None:
-        say(f"starting the suite, {self.result['layout']} layout (ROS_DOMAIN_ID={self.domain}, loopback only; "
+        say(f"starting the suite, {self.result['layout']} layout, observers on {self.group.observer_transport} "
+            f"(ROS_DOMAIN_ID={self.domain}, loopback only; "
             f"logs in {self.out / 'logs'})")
         self.procs = start_suite(self.group, self.bag, not self.args.separate)
         self.monitor = Monitor(self.domain, self.args.watch_topics)
         self.params = SuiteClient(self.domain, "soak_parameters", watch_topics=False, signal_handlers=False)
         wait_for_suite(self.group, self.monitor, self.params, self.procs)
         self.result["scheduling"] = {n: suite_processes.scheduling_of(p.popen.pid) for n, (_s, p) in self.procs.items()}
+        self.result["shm_listeners"] = {n: suite_processes.shared_memory_listeners(p.popen.pid)
+                                        for n, (_s, p) in self.procs.items()}
+        say("shared-memory listener threads: " + "; ".join(
+            f"{n} {len(t)}" for n, t in self.result["shm_listeners"].items()))
         self.series = [MemorySeries(n, p.popen.pid) for n, (_s, p) in self.procs.items()]
         layout = layout_names(not self.args.separate)
         self.result["processes"] = layout
@@ -322,7 +332,7 @@ def build_summary(result: dict, args) -> dict:
                                   driver_starts, excused)
     last = data if len(result["bags"]) == 1 else read_streams(result["bags"][-1:])[0]
     recording["last_bag_counts"] = {t: len(last[t]) for t in ("limb_states", "actuator_setpoints")}
-    keys = ("k_updates", "layout", "scheduling", "machine_cpu", "soak_process_cpu_percent", "load_average",
+    keys = ("k_updates", "layout", "observer_transport", "shm_listeners", "scheduling", "machine_cpu", "soak_process_cpu_percent", "load_average",
             "recorder_exit", "recorder_counts", "driver", "controller", "published", "overruns", "driver_rate_min",
             "monitor_gaps")
     return {"minutes": args.minutes, **{k: result[k] for k in keys}, "recording": recording, "faults": faults,
@@ -368,6 +378,10 @@ def parse_args(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--minutes", type=float, default=10.0, help="soak duration [10]")
     parser.add_argument("--separate", action="store_true", help="one process per node (default: composed layout)")
+    parser.add_argument("--observer-transport", choices=OBSERVER_TRANSPORTS, default=None,
+                        help="how stiffness_estimator, arm_markers and the recorder receive: shm (shared memory) "
+                             "or udp (config/fastdds_udp_loopback.xml for them only) "
+                             f"[{DEFAULT_OBSERVER_TRANSPORT}]")
     parser.add_argument("--faults", action="store_true",
                         help="kill -9 and restart the controller's, the estimators' and the recorder's processes, "
                              "flood parameter updates, inject malformed limb states, pause the driver")

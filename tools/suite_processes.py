@@ -94,6 +94,14 @@ def udp_loopback_profile() -> Path:
     return _config_file(*UDP_LOOPBACK_PROFILE)
 
 
+def observer_environment(executable: str, transport: str) -> tuple[tuple[str, str], ...]:
+    """What `executable` gets for the observers' `transport` (suite_layout.observer_environment, with
+    this tree's UDP-loopback profile)."""
+    from compliant_arm_control.suite_layout import observer_environment as layout_observer_environment
+
+    return layout_observer_environment(executable, transport, str(udp_loopback_profile()))
+
+
 def write_params_file(node_name: str, params: dict, directory: Path) -> Path:
     """A ROS parameter file giving `params` to node `node_name`."""
     path = directory / f"{node_name}_overrides.yaml"
@@ -191,6 +199,24 @@ def scheduling_of(pid: int) -> str:
         return f"unknown ({exc.strerror})"
 
 
+def fastdds_threads(pid: int) -> list[str]:
+    """Names of Fast DDS's threads in process `pid` (/proc/PID/task/*/comm): dds.asyn.* senders,
+    dds.shm.PORT / dds.udp.PORT listeners of the ports it receives on, dds.shm.wdog, dds.ev.*."""
+    names = []
+    for tid in os.listdir(f"/proc/{pid}/task"):
+        try:
+            names.append(Path(f"/proc/{pid}/task/{tid}/comm").read_text().strip())
+        except OSError:
+            pass  # the thread ended meanwhile
+    return sorted(name for name in names if name.startswith("dds."))
+
+
+def shared_memory_listeners(pid: int) -> list[str]:
+    """The dds.shm.PORT listener threads of process `pid`: one per shared-memory port it receives on
+    (none for a process on the UDP-loopback profile; the watchdog dds.shm.wdog is not one)."""
+    return [name for name in fastdds_threads(pid) if name.startswith("dds.shm.") and name != "dds.shm.wdog"]
+
+
 def machine_cpu_ticks(core: int | None = None) -> tuple[int, int, int]:
     """(busy, steal, total) clock ticks so far of all cores, or of `core` (/proc/stat; idle and iowait
     are not busy; steal is time the hypervisor gave this VM's core to someone else)."""
@@ -244,8 +270,14 @@ def _prepare_child(scheduling: Scheduling) -> None:
 class ProcessGroup:
     """Processes started together and stopped together."""
 
-    def __init__(self, domain_id: int, log_dir: Path | None = None):
+    def __init__(self, domain_id: int, log_dir: Path | None = None, observer_transport: str | None = None):
+        """`observer_transport`: how the observers (suite_layout.OBSERVERS) receive, "shm" or "udp"
+        (suite_layout.DEFAULT_OBSERVER_TRANSPORT unless given)."""
+        from compliant_arm_control.suite_layout import DEFAULT_OBSERVER_TRANSPORT
+
         self.domain_id = domain_id
+        self.observer_transport = observer_transport or DEFAULT_OBSERVER_TRANSPORT
+        observer_environment("recorder", self.observer_transport)  # a bad value fails here, not at a start
         self.log_dir = Path(log_dir or tempfile.mkdtemp(prefix="compliant_arm_logs_"))
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.processes: list[SuiteProcess] = []
@@ -263,10 +295,11 @@ class ProcessGroup:
         environment: Sequence[tuple[str, str]] = (),
     ) -> SuiteProcess:
         """Start `executable` with the shared arm parameter file, extra files and overrides, scheduled
-        as suite_scheduling() says unless `scheduling` is given, with `environment` as ros_environment's
-        defaults."""
+        as suite_scheduling() says unless `scheduling` is given, with `environment` (and an observer's
+        for the group's observer transport) as ros_environment's defaults."""
         if scheduling is None:
             scheduling = suite_scheduling(executable)
+        environment = (*environment, *observer_environment(executable, self.observer_transport))
         node_name = name or executable
         command = [str(executable_path(executable)), *args]
         if ros_args:

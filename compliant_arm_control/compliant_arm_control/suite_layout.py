@@ -24,6 +24,13 @@ CONTAINER = ("compliant_arm_control", "arm_container")
 # (docs/soak.md).
 UDP_LOOPBACK_PROFILE = ("compliant_arm_control", "fastdds_udp_loopback.xml")
 PROFILE_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
+# The observers: processes that read the loop's topics and are no part of the loop. Given the UDP
+# profile (observer transport "udp"), they announce UDP locators only, so the loop's writers reach them
+# by sendto() (no reader's port mutex, no port check when one joins), while the container and the
+# parameter clients keep shared memory among themselves.
+OBSERVERS = ("stiffness_estimator", "arm_markers", "recorder")
+OBSERVER_TRANSPORTS = ("shm", "udp")
+DEFAULT_OBSERVER_TRANSPORT = "shm"
 # The environment of the control process. rmw_fastrtps's asynchronous publication: publish() queues
 # the sample and Fast DDS's sender thread (dds.asyn.*, at the process's priority) delivers it, to the
 # in-process readers and to other processes' shared-memory ports. A synchronous publish() waited, in
@@ -112,3 +119,11 @@ def processes(specs: Sequence[NodeSpec], compose: bool) -> list[ProcessSpec]:
             result.append(container)
             placed = True
     return result
+
+
+def observer_environment(executable: str, transport: str, profile_path: str) -> tuple[tuple[str, str], ...]:
+    """The environment `executable` starts with for the observers' `transport` (OBSERVER_TRANSPORTS):
+    the UDP-loopback profile at `profile_path` for an observer under "udp", else nothing."""
+    if transport not in OBSERVER_TRANSPORTS:
+        raise ValueError(f"observer transport {transport!r}: expected one of {', '.join(OBSERVER_TRANSPORTS)}")
+    return ((PROFILE_VARIABLE, profile_path),) if transport == "udp" and executable in OBSERVERS else ()

@@ -3,7 +3,7 @@ states with setpoints and poses, take parameter updates, keep their own names un
 report one node's bad configuration by its name (exit 2) and stop on SIGINT/SIGTERM with exit 0."""
 from __future__ import annotations
 
-import os
+import re
 import signal
 import threading
 from pathlib import Path
@@ -100,16 +100,10 @@ def _environment_of(pid: int) -> dict[str, str]:
     return dict(item.decode(errors="replace").split("=", 1) for item in raw if b"=" in item)
 
 
-def _fastdds_threads(pid: int) -> list[str]:
-    """Names of Fast DDS's threads in process `pid`: dds.asyn.* flow controllers (one for the built-in
-    endpoints, one more once its writers publish asynchronously), dds.shm.PORT / dds.udp.PORT
-    listeners of the ports it receives on, dds.shm.wdog, dds.ev.*."""
-    names = [Path(f"/proc/{pid}/task/{tid}/comm").read_text().strip() for tid in os.listdir(f"/proc/{pid}/task")]
-    return sorted(name for name in names if name.startswith("dds."))
-
-
-def _shared_memory_listeners(pid: int) -> list[str]:
-    return [name for name in _fastdds_threads(pid) if name.startswith("dds.shm.") and name != "dds.shm.wdog"]
+# dds.asyn.* senders (one for the built-in endpoints, one more once its writers publish
+# asynchronously), dds.shm.PORT / dds.udp.PORT listeners, dds.shm.wdog, dds.ev.*
+_fastdds_threads = suite_processes.fastdds_threads
+_shared_memory_listeners = suite_processes.shared_memory_listeners
 
 
 def test_the_udp_loopback_profile_leaves_a_process_no_shared_memory_port(group, ros_node, monkeypatch):
@@ -130,6 +124,37 @@ def test_the_udp_loopback_profile_leaves_a_process_no_shared_memory_port(group, 
     assert _shared_memory_listeners(plain.popen.pid) != [], _fastdds_threads(plain.popen.pid)
     assert any(name.startswith("dds.udp.") for name in _fastdds_threads(profiled.popen.pid))
     assert _set(ros_node, "/profiled/stiffness_controller", "stiffness_ramp_time", 0.3).successful
+
+
+def test_udp_observers_have_no_shared_memory_port_and_the_container_keeps_its_own(ros_domain, tmp_path, ros_node,
+                                                                                  monkeypatch):
+    """Observer transport "udp": stiffness_estimator, arm_markers and the recorder run on the UDP-loopback
+    profile (no dds.shm.PORT listener), the container keeps its shared-memory listeners, and the
+    observers still receive the loop's topics (estimates come, the recorder's bag fills)."""
+    from compliant_arm_control.suite_layout import simulated_arm_nodes
+    from compliant_arm_msgs.msg import StiffnessEstimate
+
+    monkeypatch.delenv("FASTRTPS_DEFAULT_PROFILES_FILE", raising=False)
+    udp = suite_processes.ProcessGroup(ros_domain, tmp_path / "logs", observer_transport="udp")
+    try:
+        procs = udp.start_layout(simulated_arm_nodes(), compose=True)
+        procs.append(udp.start("recorder", "-o", str(tmp_path / "bag"), ros_args=False))
+        estimates = _counter(ros_node.node, StiffnessEstimate, "stiffness_estimate")
+        assert ros_node.wait_for(lambda: estimates[0] > 5 and "recorder" in {
+            n for n, _ in ros_node.node.get_node_names_and_namespaces()}, 40.0), udp.report()
+        profile = str(suite_processes.udp_loopback_profile())
+        given = {p.name: _environment_of(p.popen.pid).get("FASTRTPS_DEFAULT_PROFILES_FILE") for p in procs}
+        assert given == {"arm_container": None, "stiffness_estimator": profile, "arm_markers": profile,
+                         "recorder": profile}
+        listeners = {p.name: suite_processes.shared_memory_listeners(p.popen.pid) for p in procs}
+        assert listeners["arm_container"] != [] and all(
+            listeners[n] == [] for n in ("stiffness_estimator", "arm_markers", "recorder")), listeners
+        recorder = procs[-1]
+        assert udp.stop(recorder) == 0, recorder.output()
+        recorded = re.search(r"^\s+\S*limb_states: (\d+) \(", recorder.output(), re.M)
+        assert recorded and int(recorded.group(1)) > 1000, recorder.output()  # > 1 s of the 1 kHz loop
+    finally:
+        udp.stop_all()
 
 
 def test_the_runner_starts_the_composed_simulated_layout(group, ros_node, monkeypatch):

@@ -5,14 +5,21 @@ from __future__ import annotations
 
 import xml.etree.ElementTree as ElementTree
 
+import pytest
+
 from compliant_arm_control.suite_layout import (
     CONTROL_PROCESS_ENVIRONMENT,
+    DEFAULT_OBSERVER_TRANSPORT,
+    OBSERVERS,
     arm_nodes,
     processes,
+    recorder_node,
     simulated_arm_nodes,
 )
 from suite_processes import (
+    ProcessGroup,
     Scheduling,
+    observer_environment,
     real_time_environment,
     real_time_permitted,
     ros_environment,
@@ -74,3 +81,35 @@ def test_the_profile_gives_every_participant_one_udp_loopback_unicast_locator():
     assert [[kind.tag for kind in loc] for loc in locators] == [[f"{FASTDDS}udpv4"]]
     assert locators[0].findtext(f"{FASTDDS}udpv4/{FASTDDS}address") == "127.0.0.1"
     assert [child.tag for child in root] == [f"{FASTDDS}participant"]
+
+
+def _suite_executables() -> list[str]:
+    composed = processes(simulated_arm_nodes(), compose=True)
+    separate = processes(simulated_arm_nodes(), compose=False)
+    return sorted({p.executable for p in composed + separate} | {recorder_node().executable})
+
+
+def test_udp_observers_get_the_profile_and_nothing_else_does():
+    """Observer transport "udp": the UDP-loopback profile for stiffness_estimator, arm_markers and the
+    recorder (the readers that are no part of the loop); the container and the loop's nodes, in either
+    layout, keep shared memory. "shm": no process gets a profile."""
+    profile = str(udp_loopback_profile())
+    given = {e: observer_environment(e, "udp") for e in _suite_executables()}
+    assert {e for e, env in given.items() if env} == set(OBSERVERS) == {"stiffness_estimator", "arm_markers", "recorder"}
+    assert all(env == ((PROFILE, profile),) for e, env in given.items() if e in OBSERVERS)
+    assert all(observer_environment(e, "shm") == () for e in _suite_executables())
+
+
+def test_an_unknown_observer_transport_is_refused_saying_what_is_accepted():
+    with pytest.raises(ValueError, match="'tcp'.*shm, udp"):
+        observer_environment("recorder", "tcp")
+    with pytest.raises(ValueError, match="'tcp'"):
+        ProcessGroup(17, observer_transport="tcp")
+
+
+def test_the_group_gives_its_observer_transport_and_the_callers_profile_wins(tmp_path):
+    assert ProcessGroup(17, tmp_path).observer_transport == DEFAULT_OBSERVER_TRANSPORT
+    assert ProcessGroup(17, tmp_path, "udp").observer_transport == "udp"
+    defaults = observer_environment("stiffness_estimator", "udp")
+    assert ros_environment(17, base={}, defaults=defaults)[PROFILE] == str(udp_loopback_profile())
+    assert ros_environment(17, base={PROFILE: "/my/profile.xml"}, defaults=defaults)[PROFILE] == "/my/profile.xml"
