@@ -13,6 +13,11 @@ the writes to other processes' shared-memory ports off the loop's thread, and is
 gives a container at a real-time priority; `ros2 launch` starts it at normal priority, where the
 asynchronous hand-off costs the in-process loop more than it saves (docs/soak.md). Use it with a
 real-time priority (a `chrt -f 20` prefix, docs/scheduling.md).
+observer_transport:=shm or udp: how the observers (stiffness_estimator, arm_markers, the recorder) receive
+the loop's topics. udp gives them config/fastdds_udp_loopback.xml (FASTRTPS_DEFAULT_PROFILES_FILE, unless
+the environment of `ros2 launch` sets it): the loop's writers then reach them by UDP sendto() instead of
+their shared-memory ports, whose mutex and health check can stall a writer; the container keeps shared
+memory. The default is suite_layout.DEFAULT_OBSERVER_TRANSPORT (docs/soak.md has the measurements).
 """
 import os
 
@@ -20,10 +25,26 @@ from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import DeclareLaunchArgument
 from launch.conditions import IfCondition, UnlessCondition
-from launch.substitutions import EnvironmentVariable, LaunchConfiguration
+from launch.substitutions import (
+    AndSubstitution,
+    EnvironmentVariable,
+    EqualsSubstitution,
+    LaunchConfiguration,
+    NotSubstitution,
+)
 from launch_ros.actions import Node
 
-from compliant_arm_control.suite_layout import arm_nodes, processes, recorder_node, separate_process
+from compliant_arm_control.suite_layout import (
+    DEFAULT_OBSERVER_TRANSPORT,
+    OBSERVER_TRANSPORTS,
+    OBSERVERS,
+    PROFILE_VARIABLE,
+    UDP_LOOPBACK_PROFILE,
+    arm_nodes,
+    processes,
+    recorder_node,
+    separate_process,
+)
 
 PUBLICATION_MODE = "RMW_FASTRTPS_PUBLICATION_MODE"
 
@@ -53,12 +74,28 @@ def process_action(proc, **extra) -> Node:
     return Node(**kwargs)
 
 
+def observer_actions(proc, when=None, **extra) -> list[Node]:
+    """An observer process (suite_layout.OBSERVERS) twice, under `when` (a launch configuration, or
+    None: always): with the UDP-loopback profile for observer_transport:=udp, without it otherwise."""
+    udp = EqualsSubstitution(LaunchConfiguration("observer_transport"), "udp")
+    profile = {PROFILE_VARIABLE: EnvironmentVariable(PROFILE_VARIABLE,
+                                                     default_value=config_path(*UDP_LOOPBACK_PROFILE))}
+    both = (lambda c: c) if when is None else (lambda c: AndSubstitution(when, c))
+    return [process_action(proc, condition=IfCondition(both(udp)), additional_env=profile, **extra),
+            process_action(proc, condition=IfCondition(both(NotSubstitution(udp))), **extra)]
+
+
 def layout_actions(specs):
-    """Both layouts, each under its condition; processes common to both unconditionally."""
+    """Both layouts, each under its condition; processes common to both unconditionally (an observer
+    under its transport's condition)."""
     compose = LaunchConfiguration("compose")
     separate, composed = processes(specs, compose=False), processes(specs, compose=True)
-    actions = [process_action(p) if p in composed else process_action(p, condition=UnlessCondition(compose))
-               for p in separate]
+    actions = []
+    for p in separate:
+        if p in composed:
+            actions += observer_actions(p) if p.executable in OBSERVERS else [process_action(p)]
+        else:
+            actions.append(process_action(p, condition=UnlessCondition(compose)))
     actions += [process_action(p, condition=IfCondition(compose)) for p in composed if p not in separate]
     return actions
 
@@ -71,11 +108,15 @@ def nodes_with_recorder(specs):
         DeclareLaunchArgument("publication_mode", default_value="SYNCHRONOUS",
                               description="the container's RMW_FASTRTPS_PUBLICATION_MODE: ASYNCHRONOUS "
                                           "with a real-time priority, SYNCHRONOUS without"),
+        DeclareLaunchArgument("observer_transport", default_value=DEFAULT_OBSERVER_TRANSPORT,
+                              choices=list(OBSERVER_TRANSPORTS),
+                              description="how stiffness_estimator, arm_markers and the recorder receive: "
+                                          "shm (shared memory) or udp (config/fastdds_udp_loopback.xml)"),
         DeclareLaunchArgument("record", default_value="false", description="record the suite's topics"),
         DeclareLaunchArgument("bag", default_value="compliant_arm_bag", description="output bag path"),
         *layout_actions(specs),
-        process_action(separate_process(recorder_node()), arguments=["-o", LaunchConfiguration("bag")],
-                       condition=IfCondition(LaunchConfiguration("record"))),
+        *observer_actions(separate_process(recorder_node()), when=LaunchConfiguration("record"),
+                          arguments=["-o", LaunchConfiguration("bag")]),
     ]
 
 

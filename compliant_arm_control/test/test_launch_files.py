@@ -14,7 +14,14 @@ from pathlib import Path
 
 import pytest
 
-from compliant_arm_control.suite_layout import CONTROL_PROCESS, arm_nodes, processes, simulated_arm_nodes
+from compliant_arm_control.suite_layout import (
+    CONTROL_PROCESS,
+    DEFAULT_OBSERVER_TRANSPORT,
+    OBSERVERS,
+    arm_nodes,
+    processes,
+    simulated_arm_nodes,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 LAUNCH_FILES = {
@@ -36,6 +43,18 @@ class _Unless(_Recorded):
     pass
 
 
+class _And(_Recorded):
+    pass
+
+
+class _Equals(_Recorded):
+    pass
+
+
+class _Not(_Recorded):
+    pass
+
+
 @pytest.fixture
 def launch_stand_ins(monkeypatch):
     """Stand-in modules for launch, launch_ros and ament_index_python (share dir = source tree)."""
@@ -43,7 +62,8 @@ def launch_stand_ins(monkeypatch):
         "launch": {"LaunchDescription": lambda actions: list(actions)},
         "launch.actions": {"DeclareLaunchArgument": _Recorded},
         "launch.conditions": {"IfCondition": _If, "UnlessCondition": _Unless},
-        "launch.substitutions": {"LaunchConfiguration": _Recorded, "EnvironmentVariable": _Recorded},
+        "launch.substitutions": {"LaunchConfiguration": _Recorded, "EnvironmentVariable": _Recorded,
+                                 "AndSubstitution": _And, "EqualsSubstitution": _Equals, "NotSubstitution": _Not},
         "launch_ros": {},
         "launch_ros.actions": {"Node": _Recorded},
         "ament_index_python": {},
@@ -67,26 +87,41 @@ def _console_scripts(package: str) -> set[str]:
     return set(re.findall(r'"(\w+) = [\w.]+:\w+"', text))
 
 
-def _started(actions, compose: bool, record: bool = False):
+def _value(substitution, values: dict):
+    """What a stand-in substitution evaluates to with launch arguments `values`."""
+    if isinstance(substitution, str):
+        return substitution
+    if isinstance(substitution, _And):
+        return all(_value(a, values) in (True, "true") for a in substitution.args)
+    if isinstance(substitution, _Not):
+        return _value(substitution.args[0], values) not in (True, "true")
+    if isinstance(substitution, _Equals):
+        return _value(substitution.args[0], values) == _value(substitution.args[1], values)
+    return values[substitution.args[0]]  # a LaunchConfiguration
+
+
+def _started(actions, compose: bool, record: bool = False, observer_transport: str = DEFAULT_OBSERVER_TRANSPORT):
     """The Node actions that run with those launch arguments."""
-    values = {"compose": compose, "record": record}
+    values = {"compose": compose, "record": record, "observer_transport": observer_transport}
     started = []
     for action in actions:
         if "executable" not in action.kwargs:
             continue
         condition = action.kwargs.get("condition")
         if condition is not None:
-            value = values[condition.args[0].args[0]]
+            value = _value(condition.args[0], values) in (True, "true")
             if (isinstance(condition, _If) and not value) or (isinstance(condition, _Unless) and value):
                 continue
         started.append(action)
     return started
 
 
+@pytest.mark.parametrize("transport", ["shm", "udp"])
 @pytest.mark.parametrize("compose", [False, True])
 @pytest.mark.parametrize("which, expected", [("arm", arm_nodes), ("simulated", simulated_arm_nodes)])
-def test_launch_file_starts_the_layouts_processes_with_existing_files(launch_stand_ins, which, expected, compose):
-    nodes = _started(_evaluate(LAUNCH_FILES[which]), compose, record=True)
+def test_launch_file_starts_the_layouts_processes_with_existing_files(launch_stand_ins, which, expected, compose,
+                                                                      transport):
+    nodes = _started(_evaluate(LAUNCH_FILES[which]), compose, record=True, observer_transport=transport)
     layout = processes(expected(), compose)
     assert sorted(n.kwargs["executable"] for n in nodes) == sorted([p.executable for p in layout] + ["recorder"])
     for node in nodes:
@@ -109,10 +144,35 @@ def test_composed_simulated_layout_is_one_control_process_and_the_observers():
     assert files == ["arm.yaml", "limb_driver.yaml", "stiffness_controller.yaml", "wrench_estimator.yaml"]
 
 
-def test_recorder_only_runs_when_asked(launch_stand_ins):
+@pytest.mark.parametrize("transport", ["shm", "udp"])
+def test_recorder_only_runs_when_asked(launch_stand_ins, transport):
     actions = _evaluate(LAUNCH_FILES["arm"])
-    recorder = next(a for a in actions if a.kwargs.get("executable") == "recorder")
-    assert recorder.kwargs["condition"].args[0].args == ("record",)
+    for record in (False, True):
+        started = _started(actions, compose=True, record=record, observer_transport=transport)
+        assert [a.kwargs["executable"] for a in started].count("recorder") == int(record)
+
+
+@pytest.mark.parametrize("which", ["arm", "simulated"])
+def test_observer_transport_udp_gives_the_observers_only_the_udp_profile(launch_stand_ins, which):
+    """observer_transport:=udp: stiffness_estimator, arm_markers and the recorder get
+    config/fastdds_udp_loopback.xml as the default of an EnvironmentVariable substitution (the value
+    of `ros2 launch`'s environment wins); no other process gets a profile; the default is the suite's."""
+    actions = _evaluate(LAUNCH_FILES[which])
+    declared = {a.args[0]: a.kwargs for a in actions if "executable" not in a.kwargs and a.args}
+    assert declared["observer_transport"]["default_value"] == DEFAULT_OBSERVER_TRANSPORT
+    assert declared["observer_transport"]["choices"] == ["shm", "udp"]
+    profile = str(ROOT / "compliant_arm_control" / "config" / "fastdds_udp_loopback.xml")
+    for compose in (False, True):
+        for transport in ("shm", "udp"):
+            started = _started(actions, compose, record=True, observer_transport=transport)
+            profiles = {a.kwargs["executable"]: a.kwargs.get("additional_env", {}).get("FASTRTPS_DEFAULT_PROFILES_FILE")
+                        for a in started}
+            given = {e for e, v in profiles.items() if v is not None}
+            assert given == (set(OBSERVERS) if transport == "udp" else set()), profiles
+            for executable in given:
+                value = profiles[executable]
+                assert value.args == ("FASTRTPS_DEFAULT_PROFILES_FILE",) and value.kwargs["default_value"] == profile
+                assert Path(profile).is_file()
 
 
 @pytest.mark.parametrize("which", ["arm", "simulated"])

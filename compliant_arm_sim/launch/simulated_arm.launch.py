@@ -2,8 +2,10 @@
 
     ros2 launch compliant_arm_sim simulated_arm.launch.py [namespace:=arm] [compose:=true|false]
                                                           [record:=true bag:=run1]
+                                                          [observer_transport:=shm|udp]
 
 compose:=true (default): limb_driver, stiffness_controller and wrench_estimator in one arm_container.
+The other arguments are arm.launch.py's.
 """
 import importlib.util
 import os
