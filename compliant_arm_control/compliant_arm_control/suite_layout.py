@@ -6,7 +6,8 @@ Composed layout (`compose:=true`): the nodes of the 1 kHz loop and its direct co
 `arm_container` process (CONTROL_PROCESS); the observers (stiffness_estimator, whose fits take
 milliseconds of the interpreter lock, arm_markers and the recorder) keep processes of their own, so they never
 delay the loop. The control process publishes asynchronously at a real-time priority
-(CONTROL_PROCESS_ENVIRONMENT).
+(CONTROL_PROCESS_ENVIRONMENT); the observers receive over UDP loopback (OBSERVERS,
+DEFAULT_OBSERVER_TRANSPORT), the control process over shared memory.
 """
 from __future__ import annotations
 
@@ -18,19 +19,21 @@ SHARED_ARM_PARAMS = ("compliant_arm_control", "arm.yaml")
 # Nodes that share the control process in the composed layout, in start order.
 CONTROL_PROCESS = ("limb_driver", "stiffness_controller", "wrench_estimator")
 CONTAINER = ("compliant_arm_control", "arm_container")
-# An optional Fast DDS profile (a file of config/, for FASTRTPS_DEFAULT_PROFILES_FILE): user data over
-# UDP on 127.0.0.1 instead of shared memory, so that no publish() waits on a reader process's
-# shared-memory port. Not the default: in the soak's faults it cost the loop more than it saved
-# (docs/soak.md).
+# A Fast DDS profile (a file of config/, for FASTRTPS_DEFAULT_PROFILES_FILE): user data over UDP on
+# 127.0.0.1 instead of shared memory, so that no publish() waits on a reader process's shared-memory
+# port. For the observers only (below): for every process, the soak's parameter flood cost the loop
+# more than it saved (docs/soak.md).
 UDP_LOOPBACK_PROFILE = ("compliant_arm_control", "fastdds_udp_loopback.xml")
 PROFILE_VARIABLE = "FASTRTPS_DEFAULT_PROFILES_FILE"
 # The observers: processes that read the loop's topics and are no part of the loop. Given the UDP
 # profile (observer transport "udp"), they announce UDP locators only, so the loop's writers reach them
 # by sendto() (no reader's port mutex, no port check when one joins), while the container and the
-# parameter clients keep shared memory among themselves.
+# parameter clients keep shared memory among themselves. The default since the 3-minute soaks of
+# 2026-12-18 (docs/soak.md): no 329 ms join stall, no answer over 2 ms, against one stall and 2 with
+# the observers on shared memory.
 OBSERVERS = ("stiffness_estimator", "arm_markers", "recorder")
 OBSERVER_TRANSPORTS = ("shm", "udp")
-DEFAULT_OBSERVER_TRANSPORT = "shm"
+DEFAULT_OBSERVER_TRANSPORT = "udp"
 # The environment of the control process. rmw_fastrtps's asynchronous publication: publish() queues
 # the sample and Fast DDS's sender thread (dds.asyn.*, at the process's priority) delivers it, to the
 # in-process readers and to other processes' shared-memory ports. A synchronous publish() waited, in

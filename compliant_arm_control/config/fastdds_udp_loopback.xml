@@ -1,8 +1,9 @@
 <?xml version="1.0" encoding="UTF-8" ?>
 <!--
-  An optional Fast DDS profile (FASTRTPS_DEFAULT_PROFILES_FILE=<this file>; the suite does not set it):
-  a process started with it takes its user data (topics, services) over UDP on 127.0.0.1, not through
-  a shared-memory port.
+  A Fast DDS profile (FASTRTPS_DEFAULT_PROFILES_FILE=<this file>; the suite gives it to its observer
+  processes, stiffness_estimator, arm_markers and the recorder, observer_transport:=udp): a process
+  started with it takes its user data (topics, services) over UDP on 127.0.0.1, not through a
+  shared-memory port.
 
   rmw_fastrtps (Jazzy) builds the transports itself under ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
   (shared memory and UDPv4; a transport set here is ignored), but a participant's locator lists are
@@ -11,8 +12,9 @@
   process, without priority inheritance, that a 1 kHz writer waited on for milliseconds, and opening
   the port of a reader process that joined could wait 333 ms (docs/soak.md). Readers in the same
   process are served in-process, as before. The readers' locators decide: give it to the processes
-  that read the loop's topics. In the soak with it in every process the parameter flood cost the loop
-  more than shared memory did (docs/soak.md). For loopback-only use (the address); on a robot whose
+  that read the loop's topics and are no part of it. In the soak with it in every process the
+  parameter flood cost the loop more than shared memory did (docs/soak.md); for the observers only, it
+  measured better. For loopback-only use (the address); on a robot whose
   nodes talk across machines, list the machine's interface here instead.
 -->
 <profiles xmlns="http://www.eprosima.com/XMLSchemas/fastRTPS_Profiles">

@@ -189,4 +189,5 @@ def test_the_containers_publication_mode_is_a_launch_argument_synchronous_by_def
     assert value.kwargs["default_value"].args == ("publication_mode",)
     others = [a for a in _started(actions, compose=False, record=True)]
     others += [a for a in _started(actions, compose=True) if a.kwargs["executable"] != "arm_container"]
-    assert [a.kwargs["executable"] for a in others if "additional_env" in a.kwargs] == []
+    assert [a.kwargs["executable"] for a in others
+            if "RMW_FASTRTPS_PUBLICATION_MODE" in a.kwargs.get("additional_env", {})] == []
