@@ -8,8 +8,10 @@ them (GC frozen, spin_once loop). Over --seconds the driver's own timing monitor
 lateness) records how late each limb_states publication was, in four cases measured in turn in one run:
 - quiet: no updates (the baseline of this run);
 - services: valid and invalid cartesian_stiffness updates sent to the controller's parameter services as
-  fast as it answers (--in-flight requests outstanding, as the soak's flood fault): today's container,
-  where every request is validated on the loop's executor thread between its callbacks;
+  fast as it answers (--in-flight requests outstanding, as the soak's flood fault): the controller as
+  shipped, which takes set_parameters requests in its cycles' slack (ros.slack_parameter_updates);
+- services_rclpy: the same flood answered by rclpy's own parameter services, each request validated on
+  the loop's executor thread as soon as it arrives (the controller before that change: the baseline);
 - thread: the same validation work (StiffnessControllerCore.request_update of the same values, on a
   private core) in a second Python thread of the loop's process, the default interpreter switch
   interval (5 ms): what a second executor thread for the parameter services would do under the GIL;
@@ -30,7 +32,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
-CASES = ("quiet", "services", "thread", "thread_switch_0.5ms", "thread_paced_switch_0.5ms")
+CASES = ("quiet", "services", "services_rclpy", "thread", "thread_switch_0.5ms", "thread_paced_switch_0.5ms")
 PACED_RATE = 1300.0  # [updates/s]: what the services flood reached in the soak
 WARM_UP_S = 3.0
 FILES = [ROOT / "compliant_arm_control" / "config" / "arm.yaml", ROOT / "compliant_arm_sim" / "config" / "limb_driver.yaml",
@@ -61,6 +63,19 @@ def flood_in_thread(stop: threading.Event, counter: list[int], rate: float | Non
             time.sleep(max(0.0, start + counter[0] / rate - time.monotonic()))
 
 
+class _RclpyParameterUpdates:
+    """Leaves rclpy's set_parameters services in place: nothing is answered in the slack."""
+
+    def __init__(self, _node) -> None:
+        pass
+
+    def serve_next(self, _now=None) -> bool:
+        return False
+
+    def serve_all(self) -> int:
+        return 0
+
+
 def run_loop(case: str, seconds: float) -> None:
     """The composed loop; prints 'ready' after the warm-up, then JSON of the window's lateness."""
     import rclpy
@@ -72,6 +87,9 @@ def run_loop(case: str, seconds: float) -> None:
     from compliant_arm_sim.driver_core import TimingMonitor
     from compliant_arm_sim.limb_driver_node import LimbDriver
 
+    if case == "services_rclpy":  # the baseline: rclpy answers set_parameters on the executor
+        import compliant_arm_control.stiffness_controller_node as controller_node
+        controller_node.SlackParameterUpdates = _RclpyParameterUpdates
     args = ["bench_container_parameters", "--ros-args"]
     for f in FILES:
         args += ["--params-file", str(f)]
@@ -153,7 +171,7 @@ def measure(case: str, seconds: float, in_flight: int) -> dict:
         line = proc.stdout.readline()
         if line.strip() != "ready":
             raise RuntimeError(f"{case}: the loop did not start ({line!r})")
-        service_rate = flood_services(seconds, in_flight) if case == "services" else 0.0
+        service_rate = flood_services(seconds, in_flight) if case.startswith("services") else 0.0
         result = json.loads(proc.stdout.readline())
         proc.wait(30.0)
     finally:
@@ -168,6 +186,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seconds", type=float, default=5.0, help="measurement window per case [5]")
     parser.add_argument("--in-flight", type=int, default=20, help="outstanding requests of the services flood [20]")
+    parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES), help="cases to run, in order [all]")
     parser.add_argument("--role", choices=CASES, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args([] if argv is None else argv)
     if args.role:
@@ -175,7 +194,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     print(f"limb_driver + stiffness_controller on one EventsExecutor, {args.seconds:.0f} s per case; load average "
           f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
-    for case in CASES:
+    for case in args.cases:
         r = measure(case, args.seconds, args.in_flight)
         late = r["lateness"]
         rate = r["service_updates_per_s"] or r["thread_updates_per_s"]

@@ -5,7 +5,8 @@ Subscribes  limb_states (sensor_msgs/JointState: l [m], F [N]); target_pose, tar
 Publishes   actuator_setpoints (JointState, position = r_des [m], stamped with the input's stamp),
             controller_status (compliant_arm_msgs/ControllerStatus, status_rate), /diagnostics.
 Parameters  controller_parameters.STIFFNESS_CONTROLLER_PARAMETERS and arm.* (config/arm.yaml);
-            cartesian_stiffness etc. change at runtime through the parameter services, validated whole.
+            cartesian_stiffness etc. change at runtime through the parameter services, validated whole,
+            answered in the loop's slack (ros.slack_parameter_updates).
 The control law runs in the subscription callback (no timer); a timer checks for stale input.
 """
 
@@ -29,13 +30,14 @@ from .joint_state_cdr import JointStateDecodeError, JointStateDecoder, JointStat
 from .ros.parameters import declare_arm_config, declare_parameters
 from .ros.qos import PUBLISHER_HISTORY, limb_qos
 from .ros.raw_publish import raw_publisher
+from .ros.slack_parameter_updates import SlackParameterUpdates
 from .ros.spin import spin_node
 from .ros.target_stream_inputs import TargetStreamInputs
 from .ros.update_log import UpdateLog
 from .safety import LIMB_NAMES, InvalidLimbState, LimbStateCheck, plausible_actuator_range
 
 DIAGNOSTICS_PERIOD = 1.0  # [s] between /diagnostics reports unless the level changes
-# [s] without a cycle after which the status timer validates streamed messages itself
+# [s] without a cycle after which the status timer does the slack's work itself (streams, parameter updates)
 STREAMS_IDLE_AFTER = 0.02
 
 
@@ -74,6 +76,8 @@ class StiffnessControllerNode(Node):
         self._decode = JointStateDecoder()
         self._update_log = UpdateLog(self.get_logger())
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        # set_parameters answered in the cycle's slack, at a bounded rate: a flood cannot take the loop
+        self._parameter_updates = SlackParameterUpdates(self)
         self._streams = TargetStreamInputs(self, self.core)  # target_pose, target_wrench, stiffness_command
         self.create_timer(1.0 / float(values["status_rate"]), self._on_timer)
         self._last_level = -1
@@ -100,8 +104,9 @@ class StiffnessControllerNode(Node):
             return
         self._publish_setpoints(self._encode_setpoints(msg.stamp_ns, out.setpoints))
         self._last_cycle = now
-        if self._streams.waiting:  # in the cycle's slack: the setpoint is out, the next state 1 ms away
-            self._streams.handle_waiting()
+        # in the cycle's slack (the setpoint is out, the next state 1 ms away): one piece of work at most
+        if not (self._streams.waiting and self._streams.handle_waiting()):
+            self._parameter_updates.serve_next(now)
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         changes = {p.name: p.value for p in parameters if p.name in self._names}
@@ -120,8 +125,9 @@ class StiffnessControllerNode(Node):
     def _on_timer(self) -> None:
         now = time.monotonic()
         self._update_log.flush(now)
-        if now - self._last_cycle >= STREAMS_IDLE_AFTER:  # no cycle runs: validate streamed messages here
+        if now - self._last_cycle >= STREAMS_IDLE_AFTER:  # no cycle runs: the slack's work is done here
             self._streams.handle_waiting()
+            self._parameter_updates.serve_all()
         stale = self.core.check_input(now)
         hold = self.core.hold_setpoints() if stale else None
         clock = self.get_clock().now()

@@ -73,21 +73,24 @@ class TargetStreamInputs:
         """A message waits to be validated, or a stiffness_command's commit (cheap: the cycle asks every time)."""
         return self._stage is not None or self._coalescer.waiting
 
-    def handle_waiting(self) -> None:
+    def handle_waiting(self) -> bool:
         """Run the next stage of the work waiting (a stiffness_command's commit, else the validation of the
         messages whose turn has come) in a task queued on the node's executor behind the events already
         waiting (the setpoint just published, in one process); all of it at once if the node is on no
-        executor."""
-        if self._queued or (self._stage is None and not self._coalescer.ready(time.monotonic())):
-            return
+        executor. True if this slack has stream work (queued now or before)."""
+        if self._queued:
+            return True
+        if self._stage is None and not self._coalescer.ready(time.monotonic()):
+            return False
         executor = self._node.executor
         if executor is None:
             self.validate_waiting()
             while self._stage is not None:
                 self._advance()
-            return
+            return True
         self._queued = True
         executor.create_task(self._next_stage)
+        return True
 
     def _next_stage(self) -> None:
         """One slack's work: a stiffness_command checked in the last one is committed, alone."""
