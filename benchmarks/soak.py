@@ -39,10 +39,16 @@ from pathlib import Path
 import numpy as np
 from soak_bag import analyse_recording, read_streams, recorder_counts
 from soak_fault_runner import FaultRunner, recorder_bag
-from soak_faults import excused_intervals, fault_schedule, implied_actuator_positions, judge_fault
+from soak_faults import (
+    JOIN_SETTLE_S,
+    excused_intervals,
+    fault_schedule,
+    implied_actuator_positions,
+    judge_fault,
+)
 from soak_monitor import MemorySeries, Monitor, bootstrapped_in_place, load_average
 from soak_report import print_counts, print_faults, print_gaps, print_memory
-from soak_verdict import failures, lateness_outside
+from soak_verdict import failures, judged_reports
 
 import suite_processes
 from compliant_arm_analysis.paper_table1 import TABLE1
@@ -100,7 +106,7 @@ def verify_pids(procs) -> None:
 # timeout) whenever one of the port's idle listeners was verified since its last wake-up. So a process
 # that joins can stall the 1 kHz loop by 333 ms once; the window starts after every one has joined.
 LIMB_STATES_READERS = ("stiffness_controller", "wrench_estimator", "stiffness_estimator", "arm_markers", "recorder")
-JOIN_SETTLE_S = 2.0  # after the last reader is in the graph: the writer has matched it and sent to it
+# JOIN_SETTLE_S (soak_faults): after the last reader is in the graph, the writer has matched it and sent to it
 
 
 def missing_readers(node, readers=LIMB_STATES_READERS) -> list[str]:
@@ -289,16 +295,28 @@ class SoakRun:
 
 # ----------------------------------------------------------------------------- the summary
 
-def memory_summary(series, warmup: float, half: float) -> dict:
+# After a fault, every process's memory steps once (the restarted process's participant discovered,
+# the killed one's dropped when its 20 s DDS lease expires): the slope is fitted between the faults.
+MEMORY_SETTLE_S = 25.0
+
+
+def memory_breaks(events, window_start_ns: int) -> list[tuple[float, float]]:
+    """(from, to) seconds into the soak that the memory fit leaves out: each fault and its settling."""
+    return [((e.start_ns - window_start_ns) * 1e-9, (e.end_ns - window_start_ns) * 1e-9 + MEMORY_SETTLE_S)
+            for e in events]
+
+
+def memory_summary(series, warmup: float, half: float, breaks=()) -> dict:
     memory = {}
     for s in series:
         if len(s.t) < 2:
             continue
         memory[s.name] = {"pid": s.pid, "judged": s.judged, "start_mb": s.rss_kb[0] / 1024,
                           "after_warmup_mb": s.rss_at(min(warmup, s.t[-1])), "end_mb": s.rss_kb[-1] / 1024,
-                          "peak_mb": max(s.rss_kb) / 1024, "slope_mb_per_min": s.slope_mb_per_min(warmup),
-                          "second_half_slope_mb_per_min": s.slope_mb_per_min(half), "samples": len(s.t),
-                          "cpu_percent": s.cpu_percent()}
+                          "peak_mb": max(s.rss_kb) / 1024, "slope_mb_per_min": s.slope_mb_per_min(warmup, breaks=breaks),
+                          "second_half_slope_mb_per_min": s.slope_mb_per_min(half, breaks=breaks),
+                          "step_effect_mb_per_min": s.step_effect_mb_per_min(warmup, breaks=breaks),
+                          "samples": len(s.t), "cpu_percent": s.cpu_percent()}
     return memory
 
 
@@ -326,19 +344,28 @@ def build_summary(result: dict, args) -> dict:
     say(f"reading the bag{'s' if len(result['bags']) > 1 else ''}")
     data, streams = read_streams(result["bags"])
     faults = judge_faults(result, streams) if result["fault_events"] else []
-    excused = excused_intervals(result["fault_events"], faults)
+    excused = excused_intervals(result["fault_events"], faults)  # the bag's criteria
+    loop_stops = excused_intervals(result["fault_events"], faults, recording=False)  # the wall-clock ones
     driver_starts = [e.end_ns for e in result["fault_events"] if e.fault.kind == "kill" and "limb_driver" in e.nodes]
     recording = analyse_recording(data, result["window"], result["skipped"], result["monitor_stamps"],
-                                  driver_starts, excused)
+                                  driver_starts, excused, loop_stops)
     last = data if len(result["bags"]) == 1 else read_streams(result["bags"][-1:])[0]
     recording["last_bag_counts"] = {t: len(last[t]) for t in ("limb_states", "actuator_setpoints")}
     keys = ("k_updates", "layout", "observer_transport", "shm_listeners", "scheduling", "machine_cpu", "soak_process_cpu_percent", "load_average",
             "recorder_exit", "recorder_counts", "driver", "controller", "published", "overruns", "driver_rate_min",
             "monitor_gaps")
+    reports = judged_reports(result["driver_reports"], result["window"], loop_stops)
+    worst = sorted(reports, key=lambda r: -r[1])[:5]
     return {"minutes": args.minutes, **{k: result[k] for k in keys}, "recording": recording, "faults": faults,
-            "memory": memory_summary(result["series"], warmup, 0.5 * (warmup + args.minutes * 60.0)),
-            "driver_lateness_max_us": lateness_outside(result["driver_reports"], result["window"], excused),
+            "memory": memory_summary(result["series"], warmup, 0.5 * (warmup + args.minutes * 60.0),
+                                     memory_breaks(result["fault_events"], result["window"][0])),
+            "driver_lateness_max_us": max((v for _t, v in reports), default=float("nan")),
+            "driver_lateness": {"reports": len(result["driver_reports"]), "judged": len(reports),
+                                "over_2ms": sum(v > 2000 for _t, v in reports),
+                                "worst": [{"t_s": (t - result["window"][0]) * 1e-9, "lateness_max_us": v} for t, v in worst],
+                                "all": [[(t - result["window"][0]) * 1e-9, v] for t, v in result["driver_reports"]]},
             "bags": len(result["bags"]), "excused_s": sum(b - a for a, b in excused) * 1e-9,
+            "loop_stops_s": sum(b - a for a, b in loop_stops) * 1e-9,
             "suite_cpu_percent": suite_cpu_percent(result["series"], (result["window"][1] - result["window"][0]) * 1e-9)}
 
 

@@ -4,7 +4,8 @@ A run's recording is one bag, or several when the recorder was killed and restar
 their files are read together. limb_driver's stamps lie on a 1 ms grid from its start (a restarted
 driver starts a grid of its own: `driver_starts` splits the analysis there). Intervals listed as
 `excused` (faults that stop the loop or the recording, judged per fault in soak_faults) are left
-out of the gaps, the missing slots and the latency.
+out of the gaps and the missing slots; the answer latency leaves out its own list (the faults that
+stop the loop: what the bag holds around a recorder's restart is judged).
 """
 from __future__ import annotations
 
@@ -139,9 +140,11 @@ def _sum_segments(parts: list[dict]) -> dict:
 
 
 def analyse_recording(data, window: tuple[int, int], skipped_in_window: int, seen_stamps: dict[str, np.ndarray],
-                      driver_starts: Sequence[int] = (), excused: Sequence[tuple[int, int]] = ()) -> dict:
+                      driver_starts: Sequence[int] = (), excused: Sequence[tuple[int, int]] = (),
+                      latency_excused: Sequence[tuple[int, int]] | None = None) -> dict:
     """Gaps, completeness and answer latency of limb_states / actuator_setpoints stamped within
-    `window` (ns); `data` from read_bag; `seen_stamps`: limb state stamps other subscribers got."""
+    `window` (ns); `data` from read_bag; `seen_stamps`: limb state stamps other subscribers got;
+    `excused` left out of the gaps and slots, `latency_excused` (default: the same) of the latency."""
     limb_all, set_all = data["limb_states"], data["actuator_setpoints"]
     ls, ss = stamps_ns(limb_all), stamps_ns(set_all)
     keep_l, keep_s = (ls >= window[0]) & (ls <= window[1]), (ss >= window[0]) & (ss <= window[1])
@@ -169,7 +172,8 @@ def analyse_recording(data, window: tuple[int, int], skipped_in_window: int, see
             "stamp_gaps": interval_stats(set_stamps[set_on], excused),
             "recorder_receive_gaps": interval_stats(set_log, excused),
         },
-        "answer_latency": answer_latency(limb_stamps, limb_log, set_stamps, set_log, excused),
+        "answer_latency": answer_latency(limb_stamps, limb_log, set_stamps, set_log,
+                                         excused if latency_excused is None else latency_excused),
         "monitor_seen": seg["seen"], "driver_skipped_steps": skipped_in_window,
         "proven_drops": seg["proven_drops"], "unexplained_missing": unexplained,
         "bag_seconds": (int(limb_stamps.max()) - origin) * 1e-9 if limb_stamps.size else 0.0,

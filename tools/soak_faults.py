@@ -284,17 +284,43 @@ def judge_fault(event: FaultEvent, streams: Streams, processes: Sequence[tuple[s
     return result
 
 
-def excused_intervals(events: Sequence[FaultEvent], judged: Sequence[dict]) -> list[tuple[int, int]]:
-    """Where the whole-window criteria do not apply (ns): from the start of each fault that stops the
-    loop or the recording until a second after it was back (each such fault is judged on its own)."""
+# after a reader process joins (or a restarted one has its state back) until the writers have matched
+# it and sent to it: the soak's window starts that long after the last reader joined
+JOIN_SETTLE_S = 2.0
+
+
+def stops_loop(event: FaultEvent) -> bool:
+    """A pause or kill of the process that runs limb_driver or stiffness_controller."""
+    return event.fault.kind in ("kill", "pause") and (
+        "limb_driver" in event.nodes or "stiffness_controller" in event.nodes)
+
+
+def _restored_ns(event: FaultEvent) -> int:
+    """When a restarted process had its runtime state back (its last restore answered), else its end."""
+    restored = event.details.get("restored") or {}
+    return event.end_ns + int(1e9 * max((r[2] for r in restored.values()), default=0.0))
+
+
+def excused_intervals(events: Sequence[FaultEvent], judged: Sequence[dict], recording: bool = True
+                      ) -> list[tuple[int, int]]:
+    """Where the whole-window criteria do not apply (ns), each such fault being judged on its own:
+    - faults that stop the loop (stops_loop): from 0.1 s before the fault until a second after the
+      loop was back, and for a restart until JOIN_SETTLE_S after its state was restored (the start-up
+      that the soak's window leaves out at the first start too): a pause makes the driver late by
+      design (it catches up 5 steps), a restarted process starts late;
+    - with `recording`, a killed recorder too: from its open chunk's length before the kill until a
+      second after the new one recorded (the bag's criteria cannot see that time; the driver's
+      timing monitor and the answers can, so the wall-clock criteria take recording=False)."""
     out = []
     for event, verdict in zip(events, judged, strict=True):
-        stops = event.fault.kind in ("kill", "pause") and (
-            "limb_driver" in event.nodes or "stiffness_controller" in event.nodes or _is_recorder(event))
-        if stops:
-            back = event.end_ns + int(1e9 * (verdict["recovery_s"] if verdict["recovery_s"] is not None else 60.0))
-            lead = RECORDER_LOSS_LIMIT_S if _is_recorder(event) else 0.1  # a killed recorder's lost tail
-            out.append((event.start_ns - int(lead * 1e9), back + int(1e9)))
+        if not (stops_loop(event) or (recording and _is_recorder(event))):
+            continue
+        back = event.end_ns + int(1e9 * (verdict["recovery_s"] if verdict["recovery_s"] is not None else 60.0))
+        end = back + int(1e9)
+        if event.fault.kind == "kill" and not _is_recorder(event):
+            end = max(end, _restored_ns(event) + int(JOIN_SETTLE_S * 1e9))
+        lead = RECORDER_LOSS_LIMIT_S if _is_recorder(event) else 0.1  # a killed recorder's lost tail
+        out.append((event.start_ns - int(lead * 1e9), end))
     return out
 
 

@@ -1,7 +1,7 @@
 """What the soak watches while it runs: memory and CPU of every process (/proc), and a monitoring node.
 
 The monitoring node keeps limb_driver's and the controller's /diagnostics (every limb_driver report's
-publication lateness with its receive time, so the verdict can judge each window), and with
+publication lateness with its header stamp, so the verdict can judge each report's window), and with
 `watch_topics` the header stamps and receive gaps of limb_states / actuator_setpoints. It publishes
 the soak's malformed limb states too (soak --faults).
 """
@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import os
 import threading
-import time
 from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -24,6 +23,19 @@ MAX_GAP_MS = 2.0
 
 
 # ----------------------------------------------------------------------------- processes and memory
+
+ALLOCATOR_STEP_MB = 0.25  # one step of a process's RSS by allocation granularity (largest seen: 256 kB)
+
+
+def pooled_slope(t_segments, kb_segments) -> float:
+    """Least-squares slope [MB/min] of kB samples at seconds `t_segments` (one array per segment),
+    each segment with its own intercept."""
+    num = den = 0.0
+    for t, y in zip(t_segments, kb_segments, strict=True):
+        x = (np.asarray(t, float) - np.mean(t)) / 60.0
+        den += float(x @ x)
+        num += float(x @ ((np.asarray(y, float) - np.mean(y)) / 1024.0))
+    return num / den if den > 0 else float("nan")
 
 def proc_status_kb(pid: int) -> dict[str, int]:
     """VmRSS, RssAnon, VmHWM of `pid` in kB (from /proc/<pid>/status)."""
@@ -106,13 +118,40 @@ class MemorySeries:
         self.rss_kb.append(status["VmRSS"])
         self.anon_kb.append(status.get("RssAnon", 0))
 
-    def slope_mb_per_min(self, after: float, until: float = float("inf")) -> float:
-        """Least-squares slope of VmRSS over the samples taken from `after` to `until` seconds [MB/min]."""
-        t = np.array(self.t)
+    def slope_mb_per_min(self, after: float, until: float = float("inf"), breaks=()) -> float:
+        """VmRSS slope over the samples taken from `after` to `until` seconds [MB/min]: least squares
+        with one intercept per segment between `breaks` ((from, to) seconds left out), so a step at a
+        fault (a restarted process's discovery) is no slope; nan without 3 samples in a segment."""
+        t, rss = self._kept(after, until, breaks)
+        return pooled_slope(t, rss) if t else float("nan")
+
+    def step_effect_mb_per_min(self, after: float, until: float = float("inf"), breaks=(),
+                               step_mb: float = ALLOCATOR_STEP_MB) -> float:
+        """How far one allocator step of `step_mb` in the middle of a segment can move that slope
+        [MB/min], the segment where it moves it most: the resolution of the memory criterion."""
+        t, _ = self._kept(after, until, breaks)
+        effects = []
+        for k, seg in enumerate(t):
+            steps = [np.zeros(len(other)) for other in t]
+            steps[k] = (seg > np.median(seg)) * step_mb * 1024.0
+            effects.append(abs(pooled_slope(t, steps)))
+        return max(effects, default=float("inf"))
+
+    def _kept(self, after: float, until: float, breaks) -> tuple[list, list]:
+        """The samples from `after` to `until` outside `breaks`, as segments of >= 3 samples (t, rss)."""
+        t, rss = np.array(self.t), np.array(self.rss_kb, float)
         keep = (t >= after) & (t <= until)
-        if keep.sum() < 3:
-            return float("nan")
-        return float(np.polyfit(t[keep] / 60.0, np.array(self.rss_kb)[keep] / 1024.0, 1)[0])
+        edges = sorted(breaks)
+        for a, b in edges:
+            keep &= (t < a) | (t > b)
+        segment = np.searchsorted([a for a, _b in edges], t)
+        ts, ys = [], []
+        for k in np.unique(segment[keep]):
+            m = keep & (segment == k)
+            if m.sum() >= 3:
+                ts.append(t[m])
+                ys.append(rss[m])
+        return ts, ys
 
     def cpu_percent(self) -> float:
         """Mean CPU use between the first and the last sample [% of one core]."""
@@ -180,7 +219,7 @@ class Monitor:
         self.gaps = {t: GapTracker(MAX_GAP_MS * 1e-3) for t in self.TOPICS}
         self.driver: dict[str, str] = {}
         self.controller: dict[str, str] = {}
-        self.driver_reports: list[tuple[int, int]] = []  # (receive time [ns], lateness_max_us)
+        self.driver_reports: list[tuple[int, int]] = []  # (the report's header stamp [ns], lateness_max_us)
         self.driver_rate_min = float("inf")
         self.driver_totals = RunningTotals(("sim_time", "skipped_time_s", "overruns"))
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -206,7 +245,8 @@ class Monitor:
             if status.name.startswith("limb_driver"):
                 self.driver = values
                 self.driver_totals.update(values)
-                self.driver_reports.append((time.time_ns(), int(values.get("lateness_max_us", 0))))
+                stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec  # when it was computed
+                self.driver_reports.append((stamp, int(values.get("lateness_max_us", 0))))
                 rate = float(values.get("rate_hz", 0.0))
                 if rate > 0.0:
                     self.driver_rate_min = min(self.driver_rate_min, rate)

@@ -4,22 +4,23 @@ from __future__ import annotations
 import os
 
 import numpy as np
-from soak_verdict import MAX_GAP_MS
+from soak_verdict import MAX_GAP_MS, memory_judged
 
 
 def print_memory(summary: dict, max_slope: float, warmup: float) -> None:
-    print(f"\nMemory (VmRSS; slope = least-squares line over the samples after the {warmup:.0f} s warm-up; "
-          f"flat = |slope| <= {max_slope:g} MB/min; a leak grows as fast in the second half, a filling "
-          f"buffer slower; processes a fault killed or restarted are not judged)")
+    print(f"\nMemory (VmRSS; slope = least-squares line over the samples after the {warmup:.0f} s warm-up, one "
+          f"intercept per stretch between faults; flat = |slope| <= {max_slope:g} MB/min; a leak grows as fast in "
+          f"the second half, a filling buffer slower; step = how far one 256 kB allocator step moves the fit, "
+          f"judged only where <= {0.5 * max_slope:g}; processes a fault killed or restarted are not judged)")
     print(f"  {'process':30s} {'pid':>7s} {'start MB':>9s} {'warm MB':>8s} {'end MB':>8s} {'peak MB':>8s} "
-          f"{'MB/min':>8s} {'2nd half':>8s} {'CPU %':>6s}  verdict")
+          f"{'MB/min':>8s} {'2nd half':>8s} {'step':>6s} {'CPU %':>6s}  verdict")
     for name, m in summary["memory"].items():
         flat = abs(m["slope_mb_per_min"]) <= max_slope
-        verdict = ("not judged" if not m["judged"] else "flat" if flat
-                   else "GROWING" if m["slope_mb_per_min"] > 0 else "SHRINKING")
+        verdict = ("not judged" if not m["judged"] else "too short to judge" if not memory_judged(m, max_slope)
+                   else "flat" if flat else "GROWING" if m["slope_mb_per_min"] > 0 else "SHRINKING")
         print(f"  {name:30s} {m['pid']:7d} {m['start_mb']:9.1f} {m['after_warmup_mb']:8.1f} {m['end_mb']:8.1f} "
               f"{m['peak_mb']:8.1f} {m['slope_mb_per_min']:+8.3f} {m['second_half_slope_mb_per_min']:+8.3f} "
-              f"{m['cpu_percent']:6.1f}  {verdict}")
+              f"{m.get('step_effect_mb_per_min', 0.0):6.2f} {m['cpu_percent']:6.1f}  {verdict}")
     print(f"  layout: {summary['layout']}; scheduling: "
           + "; ".join(f"{name} {how}" for name, how in summary["scheduling"].items()))
     machine, loads = summary["machine_cpu"], summary["load_average"]
@@ -47,8 +48,11 @@ def print_gaps(summary: dict) -> None:
               f"{g['received_elsewhere']} of them received by the controller or the monitor; the recorder "
               f"received the two messages {g['recorder_waited_ms']:.1f} ms apart")
     lat = rec["answer_latency"]
+    dl = summary.get("driver_lateness", {})
+    worst = ", ".join(f"{w['lateness_max_us'] / 1000:.2f} ms at {w['t_s']:.0f} s" for w in dl.get("worst", [])[:3])
     print(f"\nWall clock: limb_driver's publication lateness max {summary['driver_lateness_max_us'] / 1000:.3f} ms "
-          f"(its timing monitor, every report of the window); controller answer latency (setpoint minus limb "
+          f"(its timing monitor: {dl.get('judged', '?')} reports whose 2 s lie in the window outside the loop's "
+          f"stops, {dl.get('over_2ms', '?')} over {MAX_GAP_MS:g} ms; largest {worst or '-'}); controller answer latency (setpoint minus limb "
           f"state, DDS receive times at the recorder) p50 {lat['p50_ms']:.3f} ms, p99 {lat['p99_ms']:.3f} ms, "
           f"max {lat['max_ms']:.3f} ms, {lat['over_2ms']} of {lat['answers']} over {MAX_GAP_MS:g} ms")
 

@@ -1,17 +1,21 @@
 """The soak's criteria (pure): what in a run's summary fails, one sentence each.
 
-- memory: every process's |VmRSS slope| <= the limit after the warm-up (processes killed or
-  restarted by a fault are not judged: their series are too short);
+- memory: every process's |VmRSS slope| <= the limit after the warm-up, one intercept per stretch
+  between faults (a restart's discovery steps every process's memory once); not judged for processes
+  a fault killed or restarted, nor where one allocator step would move the fit by more than half the
+  limit (a run too short: under about 4 minutes after the warm-up);
 - the loop, in simulated time: no interval over 2 ms between consecutive header stamps of
   limb_states nor of actuator_setpoints in the bag;
 - the loop, in wall-clock time: limb_driver's publication lateness (its timing monitor) at most 2 ms
-  in every report of the window, and the controller's answer latency (setpoint receive time minus
-  limb state receive time, at the recorder) at most 2 ms;
+  in every report whose 2 s lie in the window, and the controller's answer latency (setpoint receive
+  time minus limb state receive time, at the recorder) at most 2 ms;
 - the recording: nothing the controller or the monitor received is missing from the bag, no 1 ms
   slot is empty beyond limb_driver's skipped steps, no duplicate, the recorder's printed count equals
   the bag's, it exits 0 on SIGINT;
 - every K update accepted; with --faults, every fault's own verdict (soak_faults.judge_fault).
-Intervals of faults that stop the loop or the recording are left out of the whole-window figures.
+Intervals of faults that stop the loop (soak_faults.excused_intervals) are left out of every
+whole-window figure, a killed recorder's only out of the bag's (the driver's monitor and the answers
+still see that time); the flood, the malformed input and the observers' kills are judged throughout.
 """
 from __future__ import annotations
 
@@ -21,10 +25,16 @@ MAX_GAP_MS = 2.0
 MAX_LATENESS_MS = 2.0
 
 
+def memory_judged(m: dict, max_slope: float) -> bool:
+    """A process's memory is judged when no fault killed or restarted it and its fit can resolve the
+    limit: one allocator step moves its slope by at most half the limit (soak_monitor.step_effect)."""
+    return m["judged"] and m.get("step_effect_mb_per_min", 0.0) <= 0.5 * max_slope
+
+
 def memory_failures(memory: dict, max_slope: float) -> list[str]:
     out = []
     for name, m in memory.items():
-        if m["judged"] and not abs(m["slope_mb_per_min"]) <= max_slope:
+        if memory_judged(m, max_slope) and not abs(m["slope_mb_per_min"]) <= max_slope:
             out.append(f"memory of {name} not flat: {m['slope_mb_per_min']:+.3f} MB/min (limit {max_slope:g})")
     return out
 
@@ -83,11 +93,21 @@ def failures(summary: dict, max_slope: float) -> list[str]:
     return out
 
 
-def lateness_outside(reports, window: tuple[int, int], excused, covers_s: float = 3.0) -> float:
-    """Largest lateness_max_us of limb_driver's reports (received at ns, value) in `window` whose
-    2 s timing window (`covers_s` before receipt, with a second of slack) overlaps no excused interval."""
+REPORT_COVERS_S = 2.5  # limb_driver's timing monitor: its last 2000 steps (2 s at 1 kHz), with room for skipped steps
+
+
+def judged_reports(reports, window: tuple[int, int], excused, covers_s: float = REPORT_COVERS_S) -> list:
+    """The (stamp [ns], lateness_max_us) reports of limb_driver whose timing window, the `covers_s`
+    before the report's header stamp, lies inside `window` and overlaps no excused interval: the
+    same wall-clock time that the answer latency judges (the last second of the window, which no
+    such report covers whole, only by the answers)."""
     lo, hi = window
-    values = [v for t, v in reports
-              if lo + covers_s * 1e9 <= t <= hi + 1.5e9
-              and all(t < a or t - covers_s * 1e9 > b for a, b in excused)]
+    cover = int(covers_s * 1e9)
+    return [(t, v) for t, v in reports
+            if lo <= t - cover and t <= hi and all(t < a or t - cover > b for a, b in excused)]
+
+
+def lateness_outside(reports, window: tuple[int, int], excused, covers_s: float = REPORT_COVERS_S) -> float:
+    """Largest lateness_max_us of the judged reports (judged_reports); nan if none."""
+    values = [v for _t, v in judged_reports(reports, window, excused, covers_s)]
     return max(values) if values else math.nan

@@ -21,7 +21,8 @@ from soak_faults import (
     recovered_at,
     setpoint_step_at_recovery,
 )
-from soak_verdict import failures, lateness_outside, wall_clock_failures
+from soak_monitor import MemorySeries, pooled_slope
+from soak_verdict import failures, judged_reports, lateness_outside, wall_clock_failures
 
 S = 1_000_000_000
 COMPOSED = [("arm_container", ("limb_driver", "stiffness_controller", "wrench_estimator")),
@@ -207,3 +208,59 @@ def test_a_stall_of_the_loop_during_a_flood_fails_the_flood():
     v = judge_fault(flood, s, SEPARATE, 19 * S)
     assert v["loop_gap_ms"] == pytest.approx(7.0)
     assert "flood limb_driver: limb_states stamp gap 7.0 ms during the fault (limit 2 ms)" in v["failures"]
+
+
+KILL_RECORDER = FaultEvent(Fault("kill", "recorder", 30.0), 30 * S, 30 * S + 1000, ())
+KILL_ESTIMATOR = FaultEvent(Fault("kill", "stiffness_estimator", 40.0), 40 * S, 40 * S + 1000, ("stiffness_estimator",))
+PAUSE_DRIVER = FaultEvent(Fault("pause", "arm_container", 50.0), 50 * S, int(50.2 * S),
+                          ("limb_driver", "stiffness_controller", "wrench_estimator"))
+KILL_CONTAINER = FaultEvent(Fault("kill", "arm_container", 60.0), 60 * S, 60 * S + 1000,
+                            ("limb_driver", "stiffness_controller", "wrench_estimator"),
+                            {"restored": {"limb_driver": (True, "", 2.0), "stiffness_controller": (True, "", 2.9)}})
+
+
+def test_the_wall_clock_criteria_excuse_only_the_faults_that_stop_the_loop():
+    events = [KILL_RECORDER, KILL_ESTIMATOR, PAUSE_DRIVER, KILL_CONTAINER]
+    judged = [{"recovery_s": 2.5}, {"recovery_s": 3.0}, {"recovery_s": 0.001}, {"recovery_s": 0.7}]
+    loop = excused_intervals(events, judged, recording=False)
+    # the pause: 0.1 s before it until a second after the loop was back; the restart: until its
+    # state was restored (2.9 s after the kill) and the readers had JOIN_SETTLE_S to match it
+    assert loop == [(int(49.9 * S), pytest.approx(51.201 * S, abs=1e4)), (int(59.9 * S), pytest.approx(64.9 * S, abs=1e4))]
+    bag = excused_intervals(events, judged)
+    assert bag[0] == (30 * S - int(RECORDER_LOSS_LIMIT_S * S), pytest.approx(33.5 * S, abs=1e4))
+    assert bag[1:] == loop  # an observer's kill (the estimator) is excused from nothing
+
+
+def test_lateness_reports_are_judged_on_the_seconds_they_cover():
+    # header stamps of reports each covering the 2.5 s before it; window 0-30 s, the loop stopped 10-11 s
+    reports = [(t * S, us) for t, us in ((2, 7000), (3, 900), (12.4, 8000), (13.6, 1200), (30.0, 1300), (30.5, 6000))]
+    assert judged_reports(reports, (0, 30 * S), [(10 * S, 11 * S)]) == [(3 * S, 900), (int(13.6 * S), 1200),
+                                                                        (30 * S, 1300)]
+    # before the window (the start-up) and after its end (the recorder's stop) nothing is judged
+    assert lateness_outside(reports, (0, 30 * S), [(10 * S, 11 * S)]) == 1300
+    assert lateness_outside(reports, (0, 30 * S), []) == 8000
+
+
+def test_a_memory_step_at_a_fault_is_no_slope_and_a_leak_is_one_in_every_stretch():
+    s = MemorySeries("x", 1)
+    s.t = [5.0 * i for i in range(121)]  # 10 minutes, a sample every 5 s
+    s.rss_kb = [80_000 + (192 if t > 302 else 0) for t in s.t]  # one 192 kB step just after a fault at 300 s
+    assert s.slope_mb_per_min(60.0) == pytest.approx(1.5 * 0.1875 / 9, abs=1e-3)  # 1.5 step / span
+    assert s.slope_mb_per_min(60.0, breaks=[(300.0, 325.0)]) == 0.0
+    s.rss_kb = [80_000 + round(t / 60.0 * 0.46 * 1024) + (192 if t > 302 else 0) for t in s.t]  # 8 B per 1 kHz message
+    assert s.slope_mb_per_min(60.0, breaks=[(300.0, 325.0)]) == pytest.approx(0.46, abs=2e-3)
+    assert pooled_slope([np.array([0.0, 60.0, 120.0])], [np.array([0.0, 1024.0, 2048.0])]) == pytest.approx(1.0)
+
+
+def test_memory_is_judged_only_where_one_allocator_step_cannot_fake_the_limit():
+    s = MemorySeries("x", 1)
+    s.t = [5.0 * i for i in range(121)]
+    s.rss_kb = [80_000] * 121
+    # a 256 kB step moves a 9-minute fit by 1.5 * 0.25 / 9 MB/min, a 1.5-minute fit by six times that
+    assert s.step_effect_mb_per_min(60.0) == pytest.approx(0.041, abs=2e-3)
+    assert s.step_effect_mb_per_min(30.0, until=120.0) == pytest.approx(0.24, abs=0.02)
+    summary = _summary()
+    summary["memory"]["limb_driver"].update(slope_mb_per_min=0.378, step_effect_mb_per_min=0.24)
+    assert failures(summary, 0.3) == []  # a 2-minute run: 0.378 MB/min is within two allocator steps
+    summary["memory"]["limb_driver"]["step_effect_mb_per_min"] = 0.041
+    assert failures(summary, 0.3) == ["memory of limb_driver not flat: +0.378 MB/min (limit 0.3)"]
