@@ -363,7 +363,7 @@ def build_summary(result: dict, args) -> dict:
             "driver_lateness": {"reports": len(result["driver_reports"]), "judged": len(reports),
                                 "over_2ms": sum(v > 2000 for _t, v in reports),
                                 "worst": [{"t_s": (t - result["window"][0]) * 1e-9, "lateness_max_us": v} for t, v in worst],
-                                "all": [[(t - result["window"][0]) * 1e-9, v] for t, v in result["driver_reports"]]},
+                                "all": [[(t - result["window"][0]) * 1e-9, v] for t, v, *_ in result["driver_reports"]]},
             "bags": len(result["bags"]), "excused_s": sum(b - a for a, b in excused) * 1e-9,
             "loop_stops_s": sum(b - a for a, b in loop_stops) * 1e-9,
             "suite_cpu_percent": suite_cpu_percent(result["series"], (result["window"][1] - result["window"][0]) * 1e-9)}

@@ -219,7 +219,8 @@ class Monitor:
         self.gaps = {t: GapTracker(MAX_GAP_MS * 1e-3) for t in self.TOPICS}
         self.driver: dict[str, str] = {}
         self.controller: dict[str, str] = {}
-        self.driver_reports: list[tuple[int, int]] = []  # (the report's header stamp [ns], lateness_max_us)
+        # (the report's header stamp [ns], lateness_max_us, the worst step's stamp [ns] or None)
+        self.driver_reports: list[tuple[int, int, int | None]] = []
         self.driver_rate_min = float("inf")
         self.driver_totals = RunningTotals(("sim_time", "skipped_time_s", "overruns"))
         qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000, reliability=ReliabilityPolicy.RELIABLE)
@@ -246,7 +247,9 @@ class Monitor:
                 self.driver = values
                 self.driver_totals.update(values)
                 stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec  # when it was computed
-                self.driver_reports.append((stamp, int(values.get("lateness_max_us", 0))))
+                worst = values.get("lateness_max_stamp_ns")  # the worst step's own stamp, where the driver says it
+                self.driver_reports.append((stamp, int(values.get("lateness_max_us", 0)),
+                                            int(worst) if worst and worst.isdigit() else None))
                 rate = float(values.get("rate_hz", 0.0))
                 if rate > 0.0:
                     self.driver_rate_min = min(self.driver_rate_min, rate)

@@ -97,14 +97,22 @@ REPORT_COVERS_S = 2.5  # limb_driver's timing monitor: its last 2000 steps (2 s 
 
 
 def judged_reports(reports, window: tuple[int, int], excused, covers_s: float = REPORT_COVERS_S) -> list:
-    """The (stamp [ns], lateness_max_us) reports of limb_driver whose timing window, the `covers_s`
-    before the report's header stamp, lies inside `window` and overlaps no excused interval: the
-    same wall-clock time that the answer latency judges (the last second of the window, which no
-    such report covers whole, only by the answers)."""
+    """The (stamp [ns], lateness_max_us[, worst step's stamp]) reports of limb_driver judged as the
+    answer latency is: a report that says when its worst step was (`lateness_max_stamp_ns`) by that
+    step (in the window, in no excused interval); one that does not by its timing window, the
+    `covers_s` before its header stamp, which must lie inside the window and overlap no excused
+    interval (the window's last second is then judged by the answers only). As (stamp, value)."""
     lo, hi = window
     cover = int(covers_s * 1e9)
-    return [(t, v) for t, v in reports
-            if lo <= t - cover and t <= hi and all(t < a or t - cover > b for a, b in excused)]
+    out = []
+    for t, v, *worst in reports:
+        at = worst[0] if worst else None
+        if at is not None:
+            if lo <= at <= hi and all(at < a or at > b for a, b in excused):
+                out.append((t, v))
+        elif lo <= t - cover and t <= hi and all(t < a or t - cover > b for a, b in excused):
+            out.append((t, v))
+    return out
 
 
 def lateness_outside(reports, window: tuple[int, int], excused, covers_s: float = REPORT_COVERS_S) -> float:

@@ -264,3 +264,11 @@ def test_memory_is_judged_only_where_one_allocator_step_cannot_fake_the_limit():
     assert failures(summary, 0.3) == []  # a 2-minute run: 0.378 MB/min is within two allocator steps
     summary["memory"]["limb_driver"]["step_effect_mb_per_min"] = 0.041
     assert failures(summary, 0.3) == ["memory of limb_driver not flat: +0.378 MB/min (limit 0.3)"]
+
+
+def test_a_report_that_says_when_its_worst_step_was_is_judged_by_that_step():
+    # (header stamp, lateness_max_us, the worst step's stamp): the pause's own lateness at 10.5 s is
+    # excused, a 2.6 ms step at 11.5 s (covered by the same reports) and one at 29.9 s are judged
+    reports = [(12 * S, 5200, int(10.5 * S)), (13 * S, 2600, int(11.5 * S)), (30 * S, 2100, int(29.9 * S)),
+               (31 * S, 2100, int(29.9 * S) + 1 * S), (1 * S, 9000, int(0.5 * S) - 1 * S)]
+    assert judged_reports(reports, (0, 30 * S), [(10 * S, 11 * S)]) == [(13 * S, 2600), (30 * S, 2100)]

@@ -20,6 +20,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.signals import SignalHandlerOptions
 
+from . import callback_trace
 from .parameters import refuse_undeclared_names
 from .shutdown import StopRequest, stop_on_signals
 
@@ -64,7 +65,11 @@ def spin_nodes(factories: Sequence[tuple[str, Callable[[], Any]]], args: list[st
                 print(f"{label}: configuration error: {exc}", file=sys.stderr)
                 return 2
         freeze_gc()
-        _spin_until_stopped(nodes, stop)
+        trace = callback_trace.install(nodes)  # off unless COMPLIANT_ARM_CALLBACK_TRACE is set
+        try:
+            _spin_until_stopped(nodes, stop)
+        finally:
+            callback_trace.write(trace)
     finally:
         for node in reversed(nodes):
             node.destroy_node()
