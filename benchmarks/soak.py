@@ -11,7 +11,7 @@ caller's RMW_FASTRTPS_PUBLICATION_MODE / FASTRTPS_DEFAULT_PROFILES_FILE apply wh
 the variants in docs/soak.md were compared), switches K among the Table 1 matrices every
 --k-period seconds, and measures:
 - memory: VmRSS of every process every --sample-period seconds (/proc/<pid>/status), with the slope
-  of a least-squares line after the warm-up;
+  of a least-squares line after the warm-up (one intercept per stretch between faults);
 - control gaps: intervals between consecutive limb_states and actuator_setpoints, from the bag's
   header stamps (limb_driver's simulated time; the controller echoes its input's stamp), from the
   recorder's receive times (the bag's log_time) and, with --watch-topics, from a monitoring node in
@@ -66,8 +66,9 @@ ROOT = Path(__file__).resolve().parent.parent
 # A leak of one pointer (8 B) per 1 kHz message grows 0.46 MB/min, of one Python object (>= 24 B)
 # >= 1.4 MB/min; 0.3 MB/min catches both. Below it stays the growth that is by design: the recorder
 # keeps an index entry per MCAP chunk for the summary written at close (about 1 kB per chunk, some
-# 100 chunks/min here: ~0.1 MB/min). One allocator step (256 kB arena) moves a 9-minute fit by
-# < 0.05 MB/min; runs much shorter than 10 minutes cannot judge memory this finely.
+# 100 chunks/min here: ~0.1 MB/min). One allocator step (256 kB) moves a 9-minute fit by
+# < 0.05 MB/min, a 1.5-minute one by 0.25: memory is judged only where one step moves the fit by at
+# most half the limit (soak_verdict.memory_judged; docs/soak.md, "Memory: what a slope ... can show").
 DEFAULT_MAX_RSS_SLOPE_MB_PER_MIN = 0.3
 _T0 = time.monotonic()
 
