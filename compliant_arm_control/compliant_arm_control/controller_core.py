@@ -31,7 +31,11 @@ from .controller_streams import StreamedTargets
 from .damping_channel import DampingChannel  # issue 18
 from .kinematics import KinematicsError
 from .stiffness_ramp import Rows, StiffnessRamp
-from .transmission import SingularityError, condition_number, force_transmission_matrix
+from .transmission import (
+    SingularityError,
+    condition_number_of_rows,
+    force_transmission_matrix,
+)
 from .update_checks import HomePoseChecker, HomeTerms, PrevalidatedUpdate, plain_value
 
 _SPECS = spec_table(STIFFNESS_CONTROLLER_PARAMETERS)
@@ -186,7 +190,7 @@ class StiffnessControllerCore(StreamedTargets):
         if self._cond_pose != self._pose:
             try:
                 rows = self._fk.transmission_rows(*self._pose)  # scalar B: the status asks at 50 Hz
-                self._cond = condition_number(np.array(rows))
+                self._cond = condition_number_of_rows(rows)
             except (KinematicsError, ZeroDivisionError):
                 self._cond = math.inf
             self._cond_pose = self._pose

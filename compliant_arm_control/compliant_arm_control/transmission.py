@@ -7,6 +7,7 @@ are B^T times the end-effector twist, and the Jacobian is J = B^-T (eq 44).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -16,6 +17,11 @@ from .kinematics import KinematicsError, as_pose, limb_unit_vectors, moving_pivo
 
 # Default margin: poses with cond(B) above this count as singular.
 DEFAULT_MAX_CONDITION = 100.0
+# condition_number_of_rows gives the closed form's value up to this cond(B), the SVD's above it. The
+# closed form agrees with the SVD to 1e-7 relative there (the acos loses half the digits where the two
+# largest eigenvalues meet), so a decision against max_condition_number moves only within 1e-7 of the
+# limit.
+CLOSED_FORM_MAX_CONDITION = 1e3
 
 
 class SingularityError(KinematicsError):
@@ -64,6 +70,45 @@ def condition_number(B: np.ndarray, length_scale: float = 1.0) -> float:
         return float("inf")
     s = np.linalg.svd(scaled, compute_uv=False)
     return float("inf") if s[-1] <= 0.0 else float(s[0] / s[-1])
+
+
+def condition_number_of_rows(rows: Sequence[Sequence[float]]) -> float:
+    """condition_number of a 3x3 B given as rows of floats, in plain floats where that is accurate.
+
+    With singular values s1 >= s2 >= s3: s1^2 is the largest eigenvalue of B^T B, (s1 s2)^2 the largest of
+    adj(B) adj(B)^T, and s1 s2 s3 = |det B|, so cond(B) = s1 / s3 = s1 (s1 s2) / |det B|. Only largest
+    eigenvalues are needed, which the closed form of a symmetric 3x3 gives to about 1e-8 everywhere, and
+    the adjugate keeps the small singular values' digits. The status reports cond(B) at the arm's pose at
+    50 Hz, a new pose each time the arm moves, and numpy's SVD of a 3x3 costs ten times this in call
+    overhead. Above CLOSED_FORM_MAX_CONDITION, or for input the closed form cannot take, the SVD decides."""
+    (b00, b01, b02), (b10, b11, b12), (b20, b21, b22) = rows
+    # the adjugate's rows: the cofactors of B's columns
+    g00, g01, g02 = b11 * b22 - b12 * b21, b02 * b21 - b01 * b22, b01 * b12 - b02 * b11
+    g10, g11, g12 = b12 * b20 - b10 * b22, b00 * b22 - b02 * b20, b02 * b10 - b00 * b12
+    g20, g21, g22 = b10 * b21 - b11 * b20, b01 * b20 - b00 * b21, b00 * b11 - b01 * b10
+    det_b = b00 * g00 + b01 * g10 + b02 * g20
+    s1_squared = _largest_eigenvalue(
+        b00 * b00 + b10 * b10 + b20 * b20, b01 * b01 + b11 * b11 + b21 * b21, b02 * b02 + b12 * b12 + b22 * b22,
+        b00 * b01 + b10 * b11 + b20 * b21, b00 * b02 + b10 * b12 + b20 * b22, b01 * b02 + b11 * b12 + b21 * b22)
+    s1s2_squared = _largest_eigenvalue(
+        g00 * g00 + g01 * g01 + g02 * g02, g10 * g10 + g11 * g11 + g12 * g12, g20 * g20 + g21 * g21 + g22 * g22,
+        g00 * g10 + g01 * g11 + g02 * g12, g00 * g20 + g01 * g21 + g02 * g22, g10 * g20 + g11 * g21 + g12 * g22)
+    cond = math.sqrt(s1_squared) * math.sqrt(s1s2_squared) / abs(det_b) if det_b != 0.0 else math.inf
+    if not cond <= CLOSED_FORM_MAX_CONDITION:  # near-singular, non-finite input, or overflow
+        return condition_number(np.array(rows, dtype=float))
+    return cond
+
+
+def _largest_eigenvalue(a00: float, a11: float, a22: float, a01: float, a02: float, a12: float) -> float:
+    """The largest eigenvalue of the symmetric 3x3 [[a00 a01 a02] [a01 a11 a12] [a02 a12 a22]] (Smith 1961)."""
+    q = (a00 + a11 + a22) / 3.0
+    p = math.sqrt(((a00 - q) ** 2 + (a11 - q) ** 2 + (a22 - q) ** 2
+                   + 2.0 * (a01 * a01 + a02 * a02 + a12 * a12)) / 6.0)
+    if not p > 0.0:
+        return q  # a multiple of the identity (or NaN, which the caller's comparison refuses)
+    c00, c11, c22, c01, c02, c12 = (a00 - q) / p, (a11 - q) / p, (a22 - q) / p, a01 / p, a02 / p, a12 / p
+    half_det = (c00 * (c11 * c22 - c12 * c12) - c01 * (c01 * c22 - c12 * c02) + c02 * (c01 * c12 - c11 * c02)) / 2.0
+    return q + 2.0 * p * math.cos(math.acos(min(1.0, max(-1.0, half_det))) / 3.0)
 
 
 def singular_motion(B: np.ndarray) -> tuple[np.ndarray, str]:
