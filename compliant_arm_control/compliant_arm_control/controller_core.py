@@ -498,7 +498,6 @@ class StiffnessControllerCore(StreamedTargets):
         """Status of the controller at `now`."""
         stale = safety.is_stale(self._last_input_time, now, self._timeout)
         cond = self.current_condition_number()
-        applied = self._ramp.value(self._t)
         fault, level = "", 0
         if self._last_input_time is None:
             fault, level = "waiting for limb_states: no valid sample received yet", 1
@@ -517,8 +516,9 @@ class StiffnessControllerCore(StreamedTargets):
             )
         return ControllerSnapshot(
             mode="hold" if self._holding else self._mode,
-            target_stiffness=self._ramp.target.ravel().tolist(),
-            applied_stiffness=applied.ravel().tolist(),
+            # rows of plain floats flattened: the status asks at 50 Hz, arrays cost more than the rest
+            target_stiffness=[v for row in self._ramp.target_rows for v in row],
+            applied_stiffness=[v for row in self._ramp.rows(self._t) for v in row],
             joint_stiffness=[float(v) for row in self._k for v in row],
             actuator_setpoints=list(self._prev) if self._prev is not None else [math.nan] * 3,
             limb_lengths=list(self._lengths),
@@ -532,5 +532,5 @@ class StiffnessControllerCore(StreamedTargets):
             fault=fault,
             level=level,
             drops=dict(self._drops),
-            target_damping=self._damping.D.ravel().tolist(),
+            target_damping=self._damping.damping_values(),
         )

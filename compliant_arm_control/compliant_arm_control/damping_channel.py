@@ -155,6 +155,10 @@ class DampingChannel:
         """The Cartesian damping in force (the ramp's target) [SI], 3x3."""
         return np.array(self._D)
 
+    def damping_values(self) -> list[float]:
+        """D as 9 floats, row-major (the status reports it at 50 Hz: no array)."""
+        return [v for row in self._D for v in row]
+
     def check(self, candidate: Mapping[str, Any], changes: Mapping[str, Any]) -> tuple[bool, str]:
         """Validate the damping of `candidate` (K already accepted); remember it for accept().
 

@@ -34,6 +34,10 @@ class StiffnessRamp:
     def target(self) -> np.ndarray:
         return np.array(self._target_rows)
 
+    @property
+    def target_rows(self) -> Rows:
+        return self._target_rows
+
     def retarget(self, K: Any, now: float, duration: float) -> None:
         """Start ramping from the K applied at `now` to `K` over `duration` seconds."""
         self._start_rows, self._target_rows = self.rows(now), _rows(K)
