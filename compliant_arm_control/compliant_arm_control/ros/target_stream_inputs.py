@@ -10,8 +10,8 @@ ROS glue of the controller node (the checks and ramps are in controller_streams 
   are left as they are, so a K-only command does not disturb a streamed pose or wrench; its damping, when
   empty, leaves the D in force (9 values set cartesian_damping in the same update).
 Each refusal is counted per topic and its reason kept for controller_status and /diagnostics.
-A subscription callback only stores its message, raw (its bytes: the Python message is built only for
-the messages validated, in the slack). Right after a cycle's setpoint is published the node calls
+A subscription callback only stores its message, raw (its bytes, read only for the messages validated,
+in the slack, as plain floats by stream_cdr; rclpy's deserializer only for bytes out of the common case). Right after a cycle's setpoint is published the node calls
 `handle_waiting`, which queues the validation as a task of the node's executor behind the events already
 waiting: in one process with the loop's other nodes (arm_container) the setpoint reaches its reader
 first, and between processes the validation runs in the slack before the next limb state. So a stream
@@ -32,6 +32,7 @@ from rclpy.serialization import deserialize_message
 
 from compliant_arm_msgs.msg import CartesianStiffness
 
+from .. import stream_cdr
 from ..damping_channel import command_damping_changes
 from ..target_streams import STREAMS, Coalescer, StreamRefused, check_frame
 
@@ -39,11 +40,21 @@ QUEUE_DEPTH = 10
 LOG_PERIOD = 1.0  # [s] between log lines about refused stream messages
 # [s] between two validations of one topic: 100 Hz, each a parameter check (0.2-0.3 ms measured)
 MIN_INTERVAL = 0.01
+# [s] a validation is not started while one of the node's own timers (the status report: ~0.6 ms in the
+# running node) is due within this: a stiffness_command's two stages take this slack and the next, and a
+# timer firing in one of them made that slack overrun the next limb state. A timer this frequent or more
+# (period <= TIMER_CLEARANCE_MIN_PERIOD) is not waited for: the stream would never get its turn.
+TIMER_CLEARANCE = 0.002
+TIMER_CLEARANCE_MIN_PERIOD = 0.01
 _DONE = object()  # the end of a staged command
 
 
-def _stamp_ns(header) -> int:
-    return header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
+# per topic: the plain reader of the common case, and the fields of what rclpy deserializes otherwise
+_READERS = {
+    "target_pose": (stream_cdr.read_pose_target, stream_cdr.pose_target_of),
+    "target_wrench": (stream_cdr.read_wrench_target, stream_cdr.wrench_target_of),
+    "stiffness_command": (stream_cdr.read_stiffness_command, stream_cdr.stiffness_command_of),
+}
 
 
 class TargetStreamInputs:
@@ -61,7 +72,7 @@ class TargetStreamInputs:
         self._types = {"target_pose": PoseStamped, "target_wrench": WrenchStamped,
                        "stiffness_command": CartesianStiffness}
         for topic, kind in self._types.items():
-            # raw: deserializing a CartesianStiffness costs ~25 us, and a superseded message never needs it
+            # raw: reading a message costs, and a superseded message never needs it
             node.create_subscription(kind, topic, lambda data, topic=topic: self._offer(topic, data), QUEUE_DEPTH,
                                      raw=True)
 
@@ -88,9 +99,20 @@ class TargetStreamInputs:
             while self._stage is not None:
                 self._advance()
             return True
+        if self._stage is None and self._timer_due_soon():  # (a commit is never put off: its verdict is fresh)
+            return False
         self._queued = True
         executor.create_task(self._next_stage)
         return True
+
+    def _timer_due_soon(self) -> bool:
+        """One of the node's timers (period above TIMER_CLEARANCE_MIN_PERIOD) is due within TIMER_CLEARANCE."""
+        for timer in self._node.timers:
+            due = timer.time_until_next_call()  # [ns], None when cancelled
+            if (due is not None and due < TIMER_CLEARANCE * 1e9
+                    and timer.timer_period_ns > TIMER_CLEARANCE_MIN_PERIOD * 1e9):
+                return True
+        return False
 
     def _next_stage(self) -> None:
         """One slack's work: a stiffness_command checked in the last one is committed, alone."""
@@ -109,46 +131,43 @@ class TargetStreamInputs:
         the commit following in the next slack)."""
         self._queued = False
         for topic, data in self._coalescer.take(time.monotonic()):
-            try:
-                msg = deserialize_message(data, self._types[topic])
-            except Exception as exc:  # (rclpy raises its own types) a message must never take the node down
-                self._core.streams[topic].refuse(f"could not be deserialized: {exc}")
-                self._log_refusal(topic, exc)
-                continue
+            read, fields_of = _READERS[topic]
+            msg = read(data)  # plain floats (rclpy's deserializer cost ~0.2 ms a message in the running node)
+            if msg is None:  # not the common case: rclpy reads it, or refuses it in its own words
+                try:
+                    msg = fields_of(deserialize_message(data, self._types[topic]))
+                except Exception as exc:  # (rclpy raises its own types) a message must never take the node down
+                    self._core.streams[topic].refuse(f"could not be deserialized: {exc}")
+                    self._log_refusal(topic, exc)
+                    continue
             if topic == "stiffness_command":
                 self._stage = self._stiffness_command_stages(msg)
                 self._advance()
             else:
                 self._handlers[topic](msg)
 
-    def _on_target_pose(self, msg: PoseStamped) -> None:
-        p, q = msg.pose.position, msg.pose.orientation
-        result = self._core.request_target_pose(
-            msg.header.frame_id, (p.x, p.y, p.z), (q.x, q.y, q.z, q.w), _stamp_ns(msg.header)
-        )
+    def _on_target_pose(self, msg: stream_cdr.PoseTarget) -> None:
+        result = self._core.request_target_pose(msg.frame_id, msg.position, msg.orientation, msg.stamp_ns)
         self._log_refusal("target_pose", result)
 
-    def _on_target_wrench(self, msg: WrenchStamped) -> None:
-        f, m = msg.wrench.force, msg.wrench.torque
-        result = self._core.request_target_wrench(
-            msg.header.frame_id, (f.x, f.y, f.z), (m.x, m.y, m.z), _stamp_ns(msg.header)
-        )
+    def _on_target_wrench(self, msg: stream_cdr.WrenchTarget) -> None:
+        result = self._core.request_target_wrench(msg.frame_id, msg.force, msg.torque, msg.stamp_ns)
         self._log_refusal("target_wrench", result)
 
-    def _on_stiffness_command(self, msg: CartesianStiffness) -> None:
+    def _on_stiffness_command(self, msg: stream_cdr.StiffnessCommand) -> None:
         """A stiffness_command in one go (its stages run back to back)."""
         for _ in self._stiffness_command_stages(msg):
             pass
 
-    def _stiffness_command_stages(self, msg: CartesianStiffness):
+    def _stiffness_command_stages(self, msg: stream_cdr.StiffnessCommand):
         """A stiffness_command in two stages, each fitting a cycle's slack (~0.9 ms together in a running node
         did not): the checks, including the core's verdict for exactly these changes (prevalidate); then,
         after the next cycle, the commit through set_parameters_atomically, whose callback commits that
         verdict without checking twice if nothing it depends on changed (else it checks again, in full)."""
         counters = self._core.streams["stiffness_command"]
-        stamp = _stamp_ns(msg.header)
+        stamp = msg.stamp_ns
         try:
-            check_frame(msg.header.frame_id)
+            check_frame(msg.frame_id)
             counters.check_stamp(stamp)
             parameters = self._command_parameters(msg)
         except StreamRefused as exc:
@@ -178,7 +197,7 @@ class TargetStreamInputs:
         counters.refuse(reason)
         self._log_refusal("stiffness_command", result)
 
-    def _command_parameters(self, msg: CartesianStiffness) -> list[Parameter]:
+    def _command_parameters(self, msg: stream_cdr.StiffnessCommand) -> list[Parameter]:
         params = self._core.params
         out = [Parameter("cartesian_stiffness", value=[float(v) for v in msg.stiffness])]
         preload = [float(v) for v in msg.preload_wrench]
