@@ -93,30 +93,28 @@ def read_stiffness_command(data: bytes) -> StiffnessCommand | None:
     return StiffnessCommand(frame_id, stamp_ns, values[0:9], values[9:12], values[12:15], damping)
 
 
-def read_pose_target(data: bytes) -> PoseTarget | None:
-    """A PoseStamped's fields from its CDR bytes, or None (not the common case: ask rclpy)."""
+def _fixed_after_header(data: bytes, layout: struct.Struct) -> tuple[str, int, tuple[float, ...]] | None:
+    """(frame_id, stamp [ns], the float64 fields) of a header followed by `layout`, or None."""
     head = _header(data)
     if head is None:
         return None
     frame_id, stamp_ns, offset = head
     offset = _aligned(offset, 8)
-    if offset + _POSE.size > len(data):
+    if offset + layout.size > len(data):
         return None
-    v = _POSE.unpack_from(data, offset)
-    return PoseTarget(frame_id, stamp_ns, v[0:3], v[3:7])
+    return frame_id, stamp_ns, layout.unpack_from(data, offset)
+
+
+def read_pose_target(data: bytes) -> PoseTarget | None:
+    """A PoseStamped's fields from its CDR bytes, or None (not the common case: ask rclpy)."""
+    read = _fixed_after_header(data, _POSE)
+    return None if read is None else PoseTarget(read[0], read[1], read[2][0:3], read[2][3:7])
 
 
 def read_wrench_target(data: bytes) -> WrenchTarget | None:
     """A WrenchStamped's fields from its CDR bytes, or None (not the common case: ask rclpy)."""
-    head = _header(data)
-    if head is None:
-        return None
-    frame_id, stamp_ns, offset = head
-    offset = _aligned(offset, 8)
-    if offset + _WRENCH.size > len(data):
-        return None
-    v = _WRENCH.unpack_from(data, offset)
-    return WrenchTarget(frame_id, stamp_ns, v[0:3], v[3:6])
+    read = _fixed_after_header(data, _WRENCH)
+    return None if read is None else WrenchTarget(read[0], read[1], read[2][0:3], read[2][3:6])
 
 
 def _stamp_ns(header) -> int:
