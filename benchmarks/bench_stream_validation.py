@@ -10,7 +10,8 @@ set_parameters_atomically around it adds about 100 us here and about 280 us in t
 every call costs about three times what it does in this hot loop: docs/stream_cost.md). The baseline is one
 control cycle (core.step) at a pose off home. Every streamed value is new (a pose along a circle, a wrench
 and a K that vary), so no cache of the checks flatters the figure; then the same with a Cartesian damping D
-in force, which each target re-checks where the arm will hold (docs/damping.md).
+in force, which each target re-checks where the arm will hold (docs/damping.md). Last, reading one
+stiffness_command's bytes: rclpy's deserialize_message against stream_cdr's plain reader (the node's).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ import numpy as np
 from compliant_arm_control.arm_config import ArmConfig
 from compliant_arm_control.controller_core import StiffnessControllerCore, default_parameters
 from compliant_arm_control.kinematics import inverse_kinematics
+from compliant_arm_control.stream_cdr import read_stiffness_command
 
 CALLS = 400
 # Within what the limbs deliver passively at 0.8 x the motors-still K (about a quarter of the limit there)
@@ -91,6 +93,22 @@ def main(argv: list[str] | None = None) -> None:
         print(f"  one {'repeated target_pose':21s} message  {cost:7.1f} us  ({cost / base:.1f} control cycles)")
         refused = sum(c.refused for c in core.streams.values())
         assert refused == 0, f"{refused} benchmark messages were refused: {[c.last_refusal for c in core.streams.values()]}"
+    _reading(K0)
+
+
+def _reading(K0) -> None:
+    """One stiffness_command's bytes read: by rclpy (a Python message) and by stream_cdr (plain floats)."""
+    from rclpy.serialization import deserialize_message, serialize_message
+
+    from compliant_arm_msgs.msg import CartesianStiffness
+
+    msg = CartesianStiffness(stiffness=K0.ravel().tolist())
+    msg.header.frame_id = "arm_base"
+    data = serialize_message(msg)
+    print("reading one stiffness_command's bytes")
+    for name, read in (("rclpy deserialize_message", lambda i: deserialize_message(data, CartesianStiffness)),
+                       ("stream_cdr (the node's)", lambda i: read_stiffness_command(data))):
+        print(f"  {name:27s} {_best_per_call(read):7.1f} us")
 
 
 if __name__ == "__main__":

@@ -16,7 +16,8 @@ in the slack, as plain floats by stream_cdr; rclpy's deserializer only for bytes
 waiting: in one process with the loop's other nodes (arm_container) the setpoint reaches its reader
 first, and between processes the validation runs in the slack before the next limb state. So a stream
 never delays a limb state's answer (benchmarks/bench_control_latency.py --stream measures it). The
-node's timer calls it too while no cycle runs. A topic is validated at most every MIN_INTERVAL: a faster
+node's timer calls it too while no cycle runs. A validation is not started while that timer is due within
+TIMER_CLEARANCE: the timer's work and a stage in one slack overran the next limb state. A topic is validated at most every MIN_INTERVAL: a faster
 stream is coalesced to its latest message (the replaced ones counted as superseded), so no stream rate
 can take the control thread over.
 """
