@@ -10,14 +10,15 @@ ROS glue of the controller node (the checks and ramps are in controller_streams 
   are left as they are, so a K-only command does not disturb a streamed pose or wrench; its damping, when
   empty, leaves the D in force (9 values set cartesian_damping in the same update).
 Each refusal is counted per topic and its reason kept for controller_status and /diagnostics.
-A subscription callback only stores its message, raw (its bytes, read only for the messages validated,
-in the slack, as plain floats by stream_cdr; rclpy's deserializer only for bytes out of the common case). Right after a cycle's setpoint is published the node calls
-`handle_waiting`, which queues the validation as a task of the node's executor behind the events already
-waiting: in one process with the loop's other nodes (arm_container) the setpoint reaches its reader
-first, and between processes the validation runs in the slack before the next limb state. So a stream
-never delays a limb state's answer (benchmarks/bench_control_latency.py --stream measures it). The
-node's timer calls it too while no cycle runs. A validation is not started while that timer is due within
-TIMER_CLEARANCE: the timer's work and a stage in one slack overran the next limb state. A topic is validated at most every MIN_INTERVAL: a faster
+A subscription callback only stores its message, raw (its bytes, read only for the messages validated, in
+the slack, as plain floats by stream_cdr; rclpy's deserializer only for bytes out of the common case).
+Right after a cycle's setpoint is published the node calls `handle_waiting`, which queues the validation
+as a task of the node's executor behind the events already waiting: in one process with the loop's other
+nodes (arm_container) the setpoint reaches its reader first, and between processes the validation runs in
+the slack before the next limb state. So a stream never delays a limb state's answer
+(benchmarks/bench_control_latency.py --stream measures it). The node's timer calls it too while no cycle
+runs. A validation is not started while that timer is due within TIMER_CLEARANCE: the timer's work and a
+stage in one slack overran the next limb state. A topic is validated at most every MIN_INTERVAL: a faster
 stream is coalesced to its latest message (the replaced ones counted as superseded), so no stream rate
 can take the control thread over.
 """
