@@ -64,7 +64,7 @@ def joint_preload(config: ArmConfig, home_pose: Sequence[float], wrench: Sequenc
     return tuple(float(v) for v in stiffness.limb_forces_for_wrench(B, wrench))
 
 
-@dataclass
+@dataclass(slots=True)
 class ControlOutput:
     """One control cycle's result."""
 
@@ -399,7 +399,8 @@ class StiffnessControllerCore(StreamedTargets):
         """One cycle: setpoints for a validated limb state (None when it was dropped and counted).
 
         `stamp_ns` times the ramps, blends and speed clamp; `now` (wall clock) the stale-input check."""
-        if safety.is_out_of_order(stamp_ns, self._last_stamp):
+        last = self._last_stamp
+        if last is not None and stamp_ns < last:  # safety.is_out_of_order, written out (1 kHz)
             self.drop("out_of_order")
             return None
         dt = self._sample_step(stamp_ns, now)
@@ -431,8 +432,8 @@ class StiffnessControllerCore(StreamedTargets):
                 self._blend_from = None
             else:
                 law = safety.blend_setpoints(self._blend_from, law, s)
-        r, self._stroke_hit = safety.clamp_to_stroke(law, self._stroke[0], self._stroke[1])
-        r, self._speed_hit = safety.limit_speed(r, self._prev, self._max_speed * dt)
+        lo, hi = self._stroke
+        r, self._stroke_hit, self._speed_hit = safety.clamp_and_limit(law, self._prev, lo, hi, self._max_speed * dt)
         self._prev = r
         self.cycles += 1
         return ControlOutput(r, self._stroke_hit, self._speed_hit)
@@ -451,7 +452,7 @@ class StiffnessControllerCore(StreamedTargets):
         self._prev = present
         return present
 
-    def _law(self, lengths: Sequence[float], t: float) -> tuple[list[float], tuple[float, float, float]]:
+    def _law(self, lengths: Sequence[float], t: float) -> tuple[Sequence[float], tuple[float, float, float]]:
         """Unclamped r_des of the current mode at sample time `t` and the pose (forward kinematics)."""
         mode = self._mode
         if mode == "cartesian_stiffness" or mode == "force":
@@ -459,7 +460,7 @@ class StiffnessControllerCore(StreamedTargets):
             r, self._k, _, pose = self._stiffness_law.setpoints_from_rows(
                 lengths, self._ramp.rows(t), preload, self._home_lengths
             )
-            return list(r), pose
+            return r, pose
         pose = self._fk.solve(lengths[0], lengths[1], lengths[2])
         if mode == "passive":
             return [0.0, 0.0, 0.0], pose

@@ -61,13 +61,18 @@ class JointStateDecoder:
 
     def __init__(self) -> None:
         self._layout: _FastLayout | None = None
+        self._read = _no_layout
 
     def __call__(self, data: bytes | memoryview) -> JointStateSample:
-        layout = self._layout
-        if layout is not None and layout.matches(data):
-            return layout.read(data)
-        sample, self._layout = _decode(data)
+        sample = self._read(data)  # the last layout's matches + read in one call, None when it does not match
+        if sample is None:
+            sample, self._layout = _decode(data)
+            self._read = self._layout.read_if_matches
         return sample
+
+
+def _no_layout(_data: bytes | memoryview) -> None:
+    return None
 
 
 class _FastLayout:
@@ -104,6 +109,23 @@ class _FastLayout:
         self.numbers = struct.Struct(fmt)
         self.frame_id = layout.constants["header.frame_id"]
         self.name = tuple(layout.constants["name"])
+        self.read_if_matches = self._build_read_if_matches()
+
+    def _build_read_if_matches(self):
+        """matches() then read() as one function with the layout in closure cells (every sample, 1 kHz)."""
+        size, pick, words, unpack_from, frame_id, name = (
+            self.size, self._pick, self._words, self.numbers.unpack_from, self.frame_id, self.name)
+        n_pos, n_vel, n_eff = self.lengths
+        a, b, c = 2 + n_pos, 2 + n_pos + n_vel, 2 + n_pos + n_vel + n_eff
+        new = tuple.__new__  # JointStateSample's own __new__ without its Python frame
+
+        def read_if_matches(data: bytes | memoryview) -> JointStateSample | None:
+            if len(data) == size and pick(data) == words:
+                v = unpack_from(data, _ENCAPSULATION)
+                return new(JointStateSample, (v[0] * 1_000_000_000 + v[1], frame_id, name, v[2:a], v[a:b], v[b:c]))
+            return None
+
+        return read_if_matches
 
     def matches(self, data: bytes | memoryview) -> bool:
         return len(data) == self.size and self._pick(data) == self._words
@@ -139,17 +161,16 @@ def encode_joint_state(stamp_ns: int, frame_id: str, names, position=(), velocit
 class JointStateEncoder:
     """encode_joint_state, fast for a stream of one layout (frame, names, array lengths).
 
-    The layout is encoded once; each message writes only the stamp and the numbers into it.
+    The layout is encoded once; each message is its bytes and the stamp and numbers, packed by one struct call.
     """
 
     def __init__(self, names, frame_id: str = "", lengths: tuple[int, int, int] = (0, 0, 0)) -> None:
         template = encode_joint_state(0, frame_id, names, *([0.0] * n for n in lengths))
         layout = _decode(template)[1]
-        self._buffer = bytearray(template)
         self._lengths = tuple(lengths)
-        # one struct from the stamp to the end: the bytes between the arrays (frame, names, counts,
-        # padding) are constants of the layout, passed as the template's own bytes
-        fmt, pos, gaps = "<iI", _ENCAPSULATION + 8, []
+        # one struct for the whole message: the bytes around the numbers (encapsulation, frame, names,
+        # counts, padding) are constants of the layout, passed as the template's own bytes
+        fmt, pos, gaps = f"<{_ENCAPSULATION}siI", _ENCAPSULATION + 8, [template[:_ENCAPSULATION]]
         for start, n in zip(layout.starts, lengths, strict=True):
             start = start if n else pos + (-(pos - _ENCAPSULATION) % 4) + 4  # an empty array: its count only
             gaps.append(template[pos:start])
@@ -157,7 +178,7 @@ class JointStateEncoder:
             pos = start + 8 * n
         gaps.append(template[pos:])
         fmt += f"{len(template) - pos}s"
-        self._struct = struct.Struct(fmt)
+        self._pack = struct.Struct(fmt).pack
         self._gaps = gaps
 
     def __call__(self, stamp_ns: int, position=(), velocity=(), effort=()) -> bytes:
@@ -166,8 +187,6 @@ class JointStateEncoder:
         if len(position) != n_pos or len(velocity) != n_vel or len(effort) != n_eff:
             raise ValueError(f"arrays of {len(position)}, {len(velocity)}, {len(effort)} values for a layout of "
                              f"{n_pos}, {n_vel}, {n_eff}")
-        g0, g1, g2, g3 = self._gaps
+        head, g0, g1, g2, g3 = self._gaps
         sec, nanosec = divmod(stamp_ns, 1_000_000_000)
-        self._struct.pack_into(self._buffer, _ENCAPSULATION, sec, nanosec, g0, *position, g1, *velocity, g2,
-                               *effort, g3)
-        return bytes(self._buffer)
+        return self._pack(head, sec, nanosec, g0, *position, g1, *velocity, g2, *effort, g3)

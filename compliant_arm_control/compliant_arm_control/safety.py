@@ -189,6 +189,28 @@ def limit_speed(
     return out, hit
 
 
+def clamp_and_limit(
+    setpoints: Sequence[float], previous: Sequence[float], stroke_min: float, stroke_max: float, max_step: float
+) -> tuple[list[float], list[bool], list[bool]]:
+    """clamp_to_stroke then limit_speed in one call: (r, stroke hit, speed hit), the same lists they give.
+
+    The 1 kHz case (three setpoints within the stroke, each within max_step of the previous) is one test;
+    any other goes through the two general functions."""
+    if len(setpoints) == 3:
+        r0, r1, r2 = setpoints
+        p0, p1, p2 = previous
+        # a NaN fails every comparison: it takes the general path, which passes it through unflagged
+        if (
+            stroke_min <= r0 <= stroke_max and stroke_min <= r1 <= stroke_max and stroke_min <= r2 <= stroke_max
+            and r0 - p0 <= max_step and p0 - r0 <= max_step and r1 - p1 <= max_step and p1 - r1 <= max_step
+            and r2 - p2 <= max_step and p2 - r2 <= max_step
+        ):
+            return [r0, r1, r2], [False, False, False], [False, False, False]
+    r, stroke_hit = clamp_to_stroke(setpoints, stroke_min, stroke_max)
+    r, speed_hit = limit_speed(r, previous, max_step)
+    return r, stroke_hit, speed_hit
+
+
 def blend_setpoints(start: Sequence[float], law: Sequence[float], fraction: float) -> list[float]:
     """Bumpless transfer: (1 - s) start + s law with s = fraction clipped to [0, 1]."""
     s = 0.0 if fraction < 0.0 else 1.0 if fraction > 1.0 else fraction

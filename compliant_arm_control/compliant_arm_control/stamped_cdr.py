@@ -35,7 +35,8 @@ WRENCH_STAMPED_SCHEMA = ("std_msgs/Header header\ngeometry_msgs/Wrench wrench\n"
 
 class _StampedEncoder:
     """A stamped message with a fixed frame_id: the stamp and the float64 leaves after the header,
-    in field order, packed by one struct into a template (the frame and padding bytes never change)."""
+    in field order, packed with the template's other bytes (encapsulation, frame, padding: they never
+    change) by one struct call that returns the message."""
 
     def __init__(self, type_name: str, schema: str, frame_id: str) -> None:
         defs = parse_schema(type_name, schema)
@@ -45,16 +46,17 @@ class _StampedEncoder:
         first = numbers[0].offset
         if any(leaf.offset != first + 8 * i for i, leaf in enumerate(numbers)):
             raise ValueError(f"{type_name}: the numbers after the header are not contiguous")
-        self._buffer = bytearray(template)
-        self._stamp = struct.Struct("<iI")
-        self._numbers = struct.Struct(f"<{len(numbers)}d")
-        self._offset = first
+        stamp_end = ENCAPSULATION_SIZE + 8  # header.stamp.sec, .nanosec
+        end = first + 8 * len(numbers)
+        self._head = template[:ENCAPSULATION_SIZE]
+        self._gap = template[stamp_end:first]
+        self._tail = template[end:]
+        self._pack = struct.Struct(
+            f"<{ENCAPSULATION_SIZE}siI{first - stamp_end}s{len(numbers)}d{len(template) - end}s").pack
 
     def _encode(self, stamp_ns: int, *values: float) -> bytes:
-        buffer = self._buffer
-        self._stamp.pack_into(buffer, ENCAPSULATION_SIZE, *divmod(stamp_ns, 1_000_000_000))
-        self._numbers.pack_into(buffer, self._offset, *values)
-        return bytes(buffer)
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        return self._pack(self._head, sec, nanosec, self._gap, *values, self._tail)
 
 
 class PoseStampedEncoder(_StampedEncoder):
@@ -64,7 +66,9 @@ class PoseStampedEncoder(_StampedEncoder):
         super().__init__(POSE_STAMPED, POSE_STAMPED_SCHEMA, frame_id)
 
     def __call__(self, stamp_ns: int, x: float, y: float, theta: float) -> bytes:
-        return self._encode(stamp_ns, x, y, 0.0, 0.0, 0.0, math.sin(0.5 * theta), math.cos(0.5 * theta))
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)  # _encode written out: one call a message
+        return self._pack(self._head, sec, nanosec, self._gap, x, y, 0.0, 0.0, 0.0, math.sin(0.5 * theta),
+                          math.cos(0.5 * theta), self._tail)
 
 
 class WrenchStampedEncoder(_StampedEncoder):
@@ -74,4 +78,5 @@ class WrenchStampedEncoder(_StampedEncoder):
         super().__init__(WRENCH_STAMPED, WRENCH_STAMPED_SCHEMA, frame_id)
 
     def __call__(self, stamp_ns: int, fx: float, fy: float, mz: float) -> bytes:
-        return self._encode(stamp_ns, fx, fy, 0.0, 0.0, 0.0, mz)
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)  # _encode written out: one call a message
+        return self._pack(self._head, sec, nanosec, self._gap, fx, fy, 0.0, 0.0, 0.0, mz, self._tail)

@@ -21,7 +21,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from .controller_parameters import WRENCH_ESTIMATOR_PARAMETERS
-from .joint_state_cdr import JointStateDecoder
+from .joint_state_cdr import JointStateDecodeError, JointStateDecoder
 from .pose_wrench import PoseWrenchEstimator
 from .ros.diagnostics import OK, WARN, create_diagnostics_publisher, diagnostic_array
 from .ros.drops import InputDrops
@@ -30,6 +30,7 @@ from .ros.polled_subscription import PolledSubscription
 from .ros.qos import PUBLISHER_HISTORY, limb_qos
 from .ros.raw_publish import raw_publisher
 from .ros.spin import spin_node
+from .safety import InvalidLimbState
 from .stamped_cdr import PoseStampedEncoder, WrenchStampedEncoder
 
 BATCH_QUEUE = 1000  # limb_states held between batches [messages]
@@ -43,6 +44,7 @@ class WrenchEstimatorNode(Node):
         config = declare_arm_config(self)
         values = declare_parameters(self, WRENCH_ESTIMATOR_PARAMETERS)
         self._estimator = PoseWrenchEstimator(config)
+        self._from_limb_state = self._estimator.from_limb_state
         self._decode = JointStateDecoder()
         self._encode_pose = PoseStampedEncoder(values["frame_id"])
         self._encode_wrench = WrenchStampedEncoder(values["frame_id"])
@@ -64,8 +66,9 @@ class WrenchEstimatorNode(Node):
         self._drops_reported = 0
 
     def _on_batch(self) -> None:
+        on_sample = self._on_limb_states
         for data, _info in self._batched.take_all():
-            self._on_limb_states(data)
+            on_sample(data)
 
     def destroy_node(self) -> None:
         if self._batched is not None:
@@ -73,12 +76,18 @@ class WrenchEstimatorNode(Node):
         super().destroy_node()
 
     def _on_limb_states(self, data: bytes) -> None:
-        accepted = self._drops.accept(data, self._decode, self._pose_and_wrench)
-        if accepted is None:
-            return
-        msg, ((x, y, theta), (fx, fy, mz)) = accepted
-        self._publish_pose(self._encode_pose(msg.stamp_ns, x, y, theta))
-        self._publish_wrench(self._encode_wrench(msg.stamp_ns, fx, fy, mz))
+        try:  # InputDrops.accept written out for the sample that passes (every one, 1 kHz)
+            msg = self._decode(data)
+            (x, y, theta), (fx, fy, mz) = self._from_limb_state(msg.name, msg.position, msg.effort)
+        except (JointStateDecodeError, InvalidLimbState):
+            # refused: once more through accept, which counts it and keeps its reason (decoding is pure)
+            accepted = self._drops.accept(data, self._decode, self._pose_and_wrench)
+            if accepted is None:
+                return
+            msg, ((x, y, theta), (fx, fy, mz)) = accepted
+        stamp_ns = msg.stamp_ns
+        self._publish_pose(self._encode_pose(stamp_ns, x, y, theta))
+        self._publish_wrench(self._encode_wrench(stamp_ns, fx, fy, mz))
         self._published += 1
 
     def _pose_and_wrench(self, msg):

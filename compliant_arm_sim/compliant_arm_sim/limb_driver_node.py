@@ -73,6 +73,7 @@ class LimbDriver(Node):
         self.substeps = values["substeps"]
         self.frame_id = values["frame_id"]
         self.pose_every = max(1, round(values["rate"] / values["pose_rate"]))
+        self._stroke = (self.config.limbs.stroke_min, self.config.limbs.stroke_max)
         self.sim = self._new_simulator()
 
         self.counters = {"setpoints_received": 0, "setpoints_rejected": 0, "setpoints_clamped": 0,
@@ -118,7 +119,8 @@ class LimbDriver(Node):
 
     # --- loop ---------------------------------------------------------------------------------------
     def _run_due_steps(self) -> None:
-        count = self.pacer.due(time.monotonic())
+        pacer, monotonic = self.pacer, time.monotonic
+        count = pacer.due(monotonic())
         if count:
             self._take_setpoints()
         for _ in range(count):
@@ -130,10 +132,10 @@ class LimbDriver(Node):
                 self.get_logger().error(f"{exc}; restarting the simulation at home")
                 self._restart_simulation()
                 reading = self.sim.reading
-            self.pacer.done()
-            stamp_ns = self._start_ros_ns + round((reading.t + self.pacer.slip) * 1e9)
+            pacer.done()
+            stamp_ns = self._start_ros_ns + round((reading.t + pacer.slip) * 1e9)
             self._publish_state(self._encode_state(stamp_ns, reading.lengths, reading.velocities, reading.forces))
-            self.timing.record(time.monotonic(), self.pacer.ideal_time(self.pacer.steps))
+            self.timing.record(monotonic(), pacer.ideal_time(pacer.steps))
             if self.sim.steps % self.pose_every == 0:
                 self._publish_pose(stamp_ns)
 
@@ -149,9 +151,10 @@ class LimbDriver(Node):
     # --- inputs -------------------------------------------------------------------------------------
     def _take_setpoints(self) -> None:
         """Apply every actuator_setpoints message queued since the last step, in order (the last one holds)."""
+        decode = self._decode_setpoints
         for data, _info in self._setpoints.take_all():
             try:
-                sample = self._decode_setpoints(data)
+                sample = decode(data)
             except JointStateDecodeError as exc:
                 self.counters["setpoints_received"] += 1
                 self._reject("setpoints_rejected", f"actuator_setpoints refused: {exc}")
@@ -160,13 +163,13 @@ class LimbDriver(Node):
 
     def _on_setpoints(self, names, positions) -> None:
         self.counters["setpoints_received"] += 1
-        lp = self.config.limbs
-        fast = in_stroke_setpoints(names, positions, lp.stroke_min, lp.stroke_max)
+        lo, hi = self._stroke
+        fast = in_stroke_setpoints(names, positions, lo, hi)
         if fast is not None:  # every cycle: limb order, within the stroke, nothing to clamp or report
             self.stroke_saturated = _NONE_CLAMPED
             self.sim.set_checked_setpoints(fast)
             return
-        decision = parse_setpoints(names, positions, lp.stroke_min, lp.stroke_max)
+        decision = parse_setpoints(names, positions, lo, hi)
         if not decision.accepted:
             self._reject("setpoints_rejected", f"actuator_setpoints refused: {decision.reason}")
             return

@@ -79,6 +79,13 @@ class ServoBank:
             self.setpoints[i] = limited
         return clamped[0], clamped[1], clamped[2]
 
+    def set_in_stroke(self, r1: float, r2: float, r3: float) -> None:
+        """set_setpoints for three floats already known finite and within the stroke (nothing to clamp)."""
+        setpoints = self.setpoints
+        setpoints[0] = r1
+        setpoints[1] = r2
+        setpoints[2] = r3
+
     def advance(self) -> tuple[list[float], list[float], list[float], list[float]]:
         """Advance one step; return (r, r') at mid-step and at the end (new lists; the end state is kept)."""
         p11, p12, p21, p22 = self._phi

@@ -32,6 +32,8 @@ from .mechanism import Mechanism
 from .sensors import LimbSensors, SensorReading, SensorSettings
 from .servo import ServoBank
 
+_NONE_CLAMPED = (False, False, False)
+
 
 class SimulationError(RuntimeError):
     """The simulated state became invalid (non-finite, or a limb of zero length)."""
@@ -114,7 +116,13 @@ class Simulator:
 
     def set_checked_setpoints(self, setpoints: tuple[float, float, float]) -> tuple[bool, bool, bool]:
         """set_actuator_setpoints for three finite floats, checked by the caller (the driver's 1 kHz path)."""
-        return self.servos.set_setpoints(setpoints)
+        servos = self.servos
+        r1, r2, r3 = setpoints
+        lo, hi = servos.stroke_min, servos.stroke_max
+        if lo <= r1 <= hi and lo <= r2 <= hi and lo <= r3 <= hi:  # the servos' stroke: nothing to clamp
+            servos.set_in_stroke(r1, r2, r3)
+            return _NONE_CLAMPED
+        return servos.set_setpoints(setpoints)
 
     def set_external_wrench(self, wrench: Sequence[float]) -> None:
         """Wrench (fx, fy, mz) [N, N, N m] on the end effector at the reference point, arm_base, held."""

@@ -63,3 +63,18 @@ def test_in_stroke_setpoints_are_the_accepted_unclamped_ones(names, positions):
         assert sim.servos.setpoints == general.servos.setpoints
     else:
         assert tuple(names) != LIMB_NAMES or len(positions) != 3 or not decision.accepted or any(decision.clamped)
+
+
+@settings(max_examples=300, deadline=None)
+@given(st.tuples(st.floats(-0.05, 0.05), st.floats(-0.05, 0.05), st.floats(-0.05, 0.05)),
+       st.floats(0.0, 0.03))
+def test_checked_setpoints_hold_what_the_general_setter_holds(setpoints, servo_limit):
+    """set_checked_setpoints against set_actuator_setpoints on finite floats, with a servo stroke that may be
+    narrower than the driver's (then the servos clamp, as the general setter does)."""
+    sim, general = Simulator(), Simulator()
+    for s in (sim, general):
+        s.servos.stroke_min, s.servos.stroke_max = -servo_limit, servo_limit
+    assert sim.set_checked_setpoints(setpoints) == general.set_actuator_setpoints(setpoints)
+    assert sim.servos.setpoints == general.servos.setpoints
+    for _ in range(3):
+        assert sim.step() == general.step()

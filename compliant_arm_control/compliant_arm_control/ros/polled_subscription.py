@@ -38,10 +38,11 @@ class PolledSubscription:
     def take_all(self) -> list[tuple[Any, dict]]:
         """Every message queued since the last call, oldest first (at most `depth`)."""
         taken = []
-        take = self._handle.take_message
+        append, take, msg_type, raw = taken.append, self._handle.take_message, self.msg_type, self.raw
+        # the loop ends on an empty take: rclpy tells neither how many are queued nor when one arrives
         with self._handle:
-            while (item := take(self.msg_type, self.raw)) is not None:
-                taken.append(item)
+            while (item := take(msg_type, raw)) is not None:
+                append(item)
         return taken
 
     def destroy(self) -> None:
