@@ -196,7 +196,7 @@ def clamp_and_limit(
 
     The 1 kHz case (three setpoints within the stroke, each within max_step of the previous) is one test;
     any other goes through the two general functions."""
-    if len(setpoints) == 3:
+    if len(setpoints) == 3 and len(previous) == 3:
         r0, r1, r2 = setpoints
         p0, p1, p2 = previous
         # a NaN fails every comparison: it takes the general path, which passes it through unflagged
