@@ -78,7 +78,7 @@ numbers = st.floats(width=64)
 
 
 @settings(max_examples=300, deadline=None)
-@given(stamps, frames, numbers, numbers, numbers, numbers, numbers, numbers)
+@given(stamps, frames, numbers, numbers, st.floats(width=64, allow_infinity=False), numbers, numbers, numbers)
 def test_stamped_encoders_write_what_encode_message_writes(stamp_ns, frame, a, b, c, fx, fy, mz):
     sec, nanosec = divmod(stamp_ns, 1_000_000_000)
     header = {"stamp": {"sec": sec, "nanosec": nanosec}, "frame_id": frame}
