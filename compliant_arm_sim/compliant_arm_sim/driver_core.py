@@ -10,6 +10,8 @@ from collections import deque
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from compliant_arm_control.safety import LIMB_NAMES  # the joint names of limb_states
 
 WRENCH_FRAMES = ("", "arm_base")
@@ -132,24 +134,31 @@ class TimingMonitor:
         self._lateness.append(now - ideal)
 
     def summary(self) -> dict[str, float]:
-        """rate [Hz], interval_p99_dev [s] (|interval - period|), lateness_p50/p99/max [s]."""
-        times = list(self._times)
-        if len(times) < 3:
+        """rate [Hz], interval_p99_dev [s] (|interval - period|), lateness_p50/p99/max [s], and
+        lateness_max_ideal: the monotonic time the worst step was due (NaN with fewer than 3 steps).
+
+        In numpy: once a second on the loop's thread, sorting 2 x 2000 Python floats took 0.4-0.5 ms."""
+        n = len(self._times)
+        if n < 3:
             return {"rate": 0.0, "interval_p99_dev": 0.0, "lateness_p50": 0.0, "lateness_p99": 0.0,
-                    "lateness_max": 0.0}
-        intervals = sorted(abs(b - a - self.period) for a, b in zip(times, times[1:], strict=False))
-        late = sorted(self._lateness)
+                    "lateness_max": 0.0, "lateness_max_ideal": math.nan}
+        times = np.fromiter(self._times, float, n)
+        late = np.fromiter(self._lateness, float, n)
+        worst = int(np.argmax(late))
+        intervals = np.sort(np.abs(np.diff(times) - self.period))
+        ordered = np.sort(late)
         return {
-            "rate": (len(times) - 1) / (times[-1] - times[0]) if times[-1] > times[0] else 0.0,
+            "rate": (n - 1) / (times[-1] - times[0]) if times[-1] > times[0] else 0.0,
             "interval_p99_dev": _percentile(intervals, 0.99),
-            "lateness_p50": _percentile(late, 0.5),
-            "lateness_p99": _percentile(late, 0.99),
-            "lateness_max": late[-1],
+            "lateness_p50": _percentile(ordered, 0.5),
+            "lateness_p99": _percentile(ordered, 0.99),
+            "lateness_max": float(ordered[-1]),
+            "lateness_max_ideal": float(times[worst] - late[worst]),
         }
 
 
 def _percentile(sorted_values: Sequence[float], q: float) -> float:
-    if not sorted_values:
+    if len(sorted_values) == 0:
         return 0.0
     index = min(len(sorted_values) - 1, max(0, int(math.ceil(q * len(sorted_values))) - 1))
     return float(sorted_values[index])

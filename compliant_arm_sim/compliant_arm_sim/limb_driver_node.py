@@ -25,6 +25,7 @@ consecutive limb_states stamps are exactly one step apart.
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -239,6 +240,9 @@ class LimbDriver(Node):
             "lateness_p50_us": f"{timing['lateness_p50'] * 1e6:.0f}",
             "lateness_p99_us": f"{timing['lateness_p99'] * 1e6:.0f}",
             "lateness_max_us": f"{timing['lateness_max'] * 1e6:.0f}",
+            # the worst step's limb_states stamp (as the step stamps it: start + due time since the pacer's start)
+            "lateness_max_stamp_ns": "" if math.isnan(timing["lateness_max_ideal"]) else
+            str(self._start_ros_ns + round((timing["lateness_max_ideal"] - self.pacer.start) * 1e9)),
             "overruns": str(self.pacer.overruns),
             "skipped_time_s": f"{self.pacer.slip:.3f}",
             **{k: str(v) for k, v in self.counters.items()},

@@ -6,7 +6,8 @@ with the driver, a flood of updates (20 in flight) cut the 1 kHz loop to 574 ste
 delayed the next limb state (docs/loop_cpu.md). The validation must stay on the loop's thread (it reads
 and commits the state the loop uses), so instead the two services are taken from DDS by the loop itself:
 right after a cycle's setpoint is published, at most one request, answered in a task queued behind the
-events already waiting, and at most every MIN_INTERVAL. A flood is then answered at that rate, each
+events already waiting, and at most every MIN_INTERVAL (DDS is asked every POLL_INTERVAL while none
+waits). A flood is then answered at that rate, each
 request in turn (the services' queue is rclpy's, depth 1000), and the loop keeps its time. While no cycle
 runs, the node's timer answers every waiting request (`serve_all`).
 
@@ -30,6 +31,9 @@ from rclpy.validate_topic_name import TOPIC_SEPARATOR_STRING
 # [s] between two answered updates in the loop: 1 per 2 cycles at 1 kHz; an update's validation takes
 # 0.3-0.9 ms of the thread (benchmarks/bench_container_parameters.py measures the flood)
 MIN_INTERVAL = 0.002
+# [s] between two asks of DDS while no request waits: an ask is two service takes, about 5 us of every
+# 1 kHz cycle; a request then waits at most this much longer before it is taken
+POLL_INTERVAL = 0.01
 
 
 class SlackParameterUpdates:
@@ -42,6 +46,7 @@ class SlackParameterUpdates:
         self._node = node
         self._min_interval = float(min_interval)
         self._last = -float("inf")
+        self._next_poll = -float("inf")
         self._pending: tuple | None = None  # (service, request, header) taken, its answer queued
         self._services = []
         callbacks = {"set_parameters": (SetParameters, parameter_service._set_parameters_callback),
@@ -61,10 +66,11 @@ class SlackParameterUpdates:
         """In a cycle's slack: take one waiting request, if its turn has come, and queue its answer behind
         the events waiting on the node's executor (at once without an executor). True if one was taken."""
         now = time.monotonic() if now is None else now
-        if self._pending is not None or now - self._last < self._min_interval:
+        if self._pending is not None or now - self._last < self._min_interval or now < self._next_poll:
             return False
         taken = self._take_one()
         if taken is None:
+            self._next_poll = now + POLL_INTERVAL
             return False
         self._last = now
         executor = self._node.executor
