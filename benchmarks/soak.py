@@ -186,6 +186,7 @@ class SoakRun:
 
     def _restore(self, nodes, timeout: float) -> dict:
         """A restarted node's runtime state back: the driver's operator mode, the controller's K.
+        Per node (accepted, reason, s until answered, s until last asked), from the restart.
         Asked again every 2 s: a request can go to the killed process's service, which DDS still
         lists until its lease expires, and is then never answered."""
         wanted = {"limb_driver": ("environment.mode", "operator"),
@@ -193,10 +194,12 @@ class SoakRun:
         done = {}
         deadline = time.monotonic() + timeout
         for node in (n for n in nodes if n in wanted):
-            ok, reason = False, "not asked"
+            ok, reason, asked = False, "not asked", 0.0
             while not ok and time.monotonic() < deadline:
+                asked = timeout - (deadline - time.monotonic())
                 ok, reason = self.params.set_parameter(node, *wanted[node], timeout=2.0)
-            done[node] = (ok, reason, round(timeout - (deadline - time.monotonic()), 2))
+            # (ok, reason, answered, asked for the last time): seconds after the restart
+            done[node] = (ok, reason, round(timeout - (deadline - time.monotonic()), 2), round(asked, 3))
         return done
 
     def _switch_k(self) -> None:

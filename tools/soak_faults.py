@@ -126,10 +126,11 @@ def recovered_at(times_ns: np.ndarray, end_ns: int, limit_s: float, until_ns: in
 
 
 def setpoint_step_at_recovery(set_log: np.ndarray, set_pos: np.ndarray, start_ns: int, back_ns: int,
-                              reference: np.ndarray | None) -> float:
+                              reference: np.ndarray | None, until_ns: int | None = None) -> float:
     """Largest setpoint change [m] at recovery: from `reference` (the actuators' position or held
     setpoint, None: the last setpoint before `start_ns`) to the first setpoint received at or after
-    `back_ns`, and between consecutive setpoints over the RECOVERY_STEPS_S after it."""
+    `back_ns`, and between consecutive setpoints over the RECOVERY_STEPS_S after it, or until `until_ns`
+    if that comes first (when the soak changed the arm's environment itself: not the restart's step)."""
     order = np.argsort(set_log, kind="stable")
     log, pos = set_log[order], set_pos[order]
     i = int(np.searchsorted(log, back_ns))
@@ -138,7 +139,10 @@ def setpoint_step_at_recovery(set_log: np.ndarray, set_pos: np.ndarray, start_ns
     if reference is None:
         before = np.flatnonzero(log < start_ns)
         reference = pos[before[-1]] if before.size else pos[i]
-    j = int(np.searchsorted(log, log[i] + RECOVERY_STEPS_S * 1e9))
+    end_ns = log[i] + RECOVERY_STEPS_S * 1e9
+    if until_ns is not None and until_ns > log[i]:
+        end_ns = min(end_ns, until_ns)
+    j = int(np.searchsorted(log, end_ns))
     steps = [np.abs(pos[i] - reference).max()]
     if j > i + 1:
         steps.append(np.abs(np.diff(pos[i:j], axis=0)).max())
@@ -256,7 +260,8 @@ def judge_fault(event: FaultEvent, streams: Streams, processes: Sequence[tuple[s
     elif "stiffness_controller" in event.nodes:
         interrupted = event.fault.kind in ("kill", "pause")
         step = setpoint_step_at_recovery(streams.log["actuator_setpoints"], streams.setpoints, event.start_ns,
-                                         back if interrupted else event.start_ns, reference if interrupted else None)
+                                         back if interrupted else event.start_ns, reference if interrupted else None,
+                                         environment_restore_ns(event))
         result["setpoint_step_mm"] = step * 1e3
         if not step < BUMPLESS_M:
             failures.append(f"{event.fault.label}: setpoint step {step * 1e3:.3f} mm at recovery "
@@ -293,6 +298,16 @@ def stops_loop(event: FaultEvent) -> bool:
     """A pause or kill of the process that runs limb_driver or stiffness_controller."""
     return event.fault.kind in ("kill", "pause") and (
         "limb_driver" in event.nodes or "stiffness_controller" in event.nodes)
+
+
+def environment_restore_ns(event: FaultEvent) -> int | None:
+    """When the soak last asked a restarted limb_driver for its operator mode back (the environment
+    then pushes the arm: its setpoints follow, which is no step of the restart), else None."""
+    restore = (event.details.get("restored") or {}).get("limb_driver")
+    if not restore:
+        return None
+    asked = restore[3] if len(restore) > 3 else restore[2]
+    return event.end_ns + int(1e9 * asked)
 
 
 def _restored_ns(event: FaultEvent) -> int:

@@ -11,6 +11,7 @@ from soak_faults import (
     Fault,
     FaultEvent,
     Streams,
+    environment_restore_ns,
     excused_intervals,
     fault_schedule,
     implied_actuator_positions,
@@ -77,6 +78,27 @@ def test_setpoint_step_from_the_held_setpoint_and_along_the_first_100_ms():
     pos[150, 1] += 2e-4  # within the first 100 ms after recovery: a 0.2 mm kink
     assert setpoint_step_at_recovery(log, pos, 100 * 1_000_000, 300 * 1_000_000, None) == pytest.approx(2.01e-4)
     assert setpoint_step_at_recovery(log, pos, 0, 300 * 1_000_000, np.array([0.0, 5e-5, 0.0])) == pytest.approx(2.01e-4)
+
+
+def test_the_soaks_own_environment_restore_ends_the_step_window():
+    """The restarted driver's operator mode, asked back 20 ms after the loop is, pushes the arm: the
+    setpoints' kink after that is the environment's, not the restart's step."""
+    log = np.arange(0, 500) * 1_000_000
+    pos = np.zeros((log.size, 3))
+    pos[330:, 0] = 4.6e-3  # the operator's push, 30 ms after the first setpoint at 300 ms
+    back, restore = 300 * 1_000_000, 320 * 1_000_000
+    assert setpoint_step_at_recovery(log, pos, 100 * 1_000_000, back, None) == pytest.approx(4.6e-3)
+    assert setpoint_step_at_recovery(log, pos, 100 * 1_000_000, back, None, until_ns=restore) == 0.0
+    # asked before the loop was back: the whole window is judged
+    assert setpoint_step_at_recovery(log, pos, 100 * 1_000_000, back, None, until_ns=200 * 1_000_000) == \
+        pytest.approx(4.6e-3)
+    event = FaultEvent(Fault("kill", "arm_container", 10.0), 0, 1_000_000_000, ("limb_driver", "stiffness_controller"),
+                       {"restored": {"limb_driver": (True, "", 3.51, 1.5), "stiffness_controller": (True, "", 3.52, 3.5)}})
+    assert environment_restore_ns(event) == 1_000_000_000 + 1_500_000_000
+    old_form = FaultEvent(Fault("kill", "arm_container", 10.0), 0, 0, ("limb_driver",),
+                          {"restored": {"limb_driver": (True, "", 2.0)}})
+    assert environment_restore_ns(old_form) == 2_000_000_000
+    assert environment_restore_ns(FaultEvent(Fault("kill", "recorder", 1.0), 0, 0, (), {})) is None
 
 
 def test_implied_actuator_positions_invert_eq_23():
