@@ -7,9 +7,9 @@ delayed the next limb state (docs/loop_cpu.md). The validation must stay on the 
 and commits the state the loop uses), so instead the two services are taken from DDS by the loop itself:
 right after a cycle's setpoint is published, at most one request, answered in a task queued behind the
 events already waiting, and at most every MIN_INTERVAL (DDS is asked every POLL_INTERVAL while none
-waits). A flood is then answered at that rate, each
-request in turn (the services' queue is rclpy's, depth 1000), and the loop keeps its time. While no cycle
-runs, the node's timer answers every waiting request (`serve_all`).
+waits). A flood is then answered at that rate, each request in turn (the services' queue is rclpy's,
+depth 1000), and the loop keeps its time. While no cycle runs, the node's timer answers every waiting
+request (`serve_all`).
 
 The services keep their names, types and QoS and are made on the node's own handle, so `ros2 param`,
 `ros2 service list` and `ros2 node info` see them as before; the get/list/describe services stay on the
@@ -47,7 +47,7 @@ class SlackParameterUpdates:
         self._min_interval = float(min_interval)
         self._last = -float("inf")
         self._next_poll = -float("inf")
-        self._pending: tuple | None = None  # (service, request, header) taken, its answer queued
+        self._pending: tuple | None = None  # a request taken (as _take_one returns it), its answer queued
         self._services = []
         callbacks = {"set_parameters": (SetParameters, parameter_service._set_parameters_callback),
                      "set_parameters_atomically": (SetParametersAtomically,
