@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -27,6 +26,7 @@ from .controller_parameters import (
     check_value,
     spec_table,
 )
+from .controller_results import ControllerSnapshot, ControlOutput, UpdateResult
 from .controller_streams import StreamedTargets
 from .damping_channel import DampingChannel  # issue 18
 from .kinematics import KinematicsError
@@ -66,49 +66,6 @@ def joint_preload(config: ArmConfig, home_pose: Sequence[float], wrench: Sequenc
     # Sugar & Kumar 2002, eq 41 inverted; eq 47
     B = force_transmission_matrix(config.geometry, home_pose)
     return tuple(float(v) for v in stiffness.limb_forces_for_wrench(B, wrench))
-
-
-@dataclass(slots=True)
-class ControlOutput:
-    """One control cycle's result."""
-
-    setpoints: list[float]
-    stroke_saturated: list[bool]
-    speed_saturated: list[bool]
-
-
-@dataclass
-class UpdateResult:
-    """Outcome of a parameter update: refused updates carry a reason a user can act on.
-
-    `internal_error` is set (to the exception) only when the last-line guard caught one: a bug."""
-
-    successful: bool
-    reason: str = ""
-    internal_error: str = ""
-
-
-@dataclass
-class ControllerSnapshot:
-    """Everything ControllerStatus reports."""
-
-    mode: str
-    target_stiffness: list[float]
-    applied_stiffness: list[float]
-    joint_stiffness: list[float]
-    actuator_setpoints: list[float]
-    limb_lengths: list[float]
-    limb_forces: list[float]
-    condition_number: float
-    stroke_saturated: list[bool]
-    speed_saturated: list[bool]
-    input_stale: bool
-    cycles: int
-    dropped_inputs: int
-    fault: str
-    level: int  # 0 OK, 1 WARN, 2 ERROR (diagnostic_msgs levels)
-    drops: dict[str, int] = field(default_factory=dict)
-    target_damping: list[float] = field(default_factory=lambda: [0.0] * 9)  # issue 18: D in force
 
 
 class StiffnessControllerCore(StreamedTargets):
