@@ -6,6 +6,7 @@ from __future__ import annotations
 import re
 import signal
 import threading
+import time
 from pathlib import Path
 
 import pytest
@@ -150,6 +151,9 @@ def test_udp_observers_have_no_shared_memory_port_and_the_container_keeps_its_ow
         assert listeners["arm_container"] != [] and all(
             listeners[n] == [] for n in ("stiffness_estimator", "arm_markers", "recorder")), listeners
         recorder = procs[-1]
+        # a UDP reader is matched later than the node appears: record 1.5 s from its first limb state on
+        assert ros_node.wait_for(lambda: "recording /limb_states" in recorder.output(), 20.0), recorder.output()
+        time.sleep(1.5)
         assert udp.stop(recorder) == 0, recorder.output()
         recorded = re.search(r"^\s+\S*limb_states: (\d+) \(", recorder.output(), re.M)
         assert recorded and int(recorded.group(1)) > 1000, recorder.output()  # > 1 s of the 1 kHz loop
