@@ -2,10 +2,10 @@ rosbag2_bagfile_information:
   version: 9
   storage_identifier: mcap
   duration:
-    nanoseconds: 20649603371
+    nanoseconds: 20145671824
   starting_time:
-    nanoseconds_since_epoch: 1797583047646430720
-  message_count: 42351
+    nanoseconds_since_epoch: 1798175820591536687
+  message_count: 41703
   topics_with_message_count:
     - topic_metadata:
         name: /parameter_events
@@ -50,7 +50,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_86cb8800b6fb05b5eff1abd7a56f62a5641d3ae9a1c29e78e67e704f1d067dcf
-      message_count: 620
+      message_count: 605
     - topic_metadata:
         name: /diagnostics
         type: diagnostic_msgs/msg/DiagnosticArray
@@ -71,45 +71,8 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-          - history: unknown
-            depth: 0
-            reliability: reliable
-            durability: volatile
-            deadline:
-              sec: 9223372036
-              nsec: 854775807
-            lifespan:
-              sec: 9223372036
-              nsec: 854775807
-            liveliness: automatic
-            liveliness_lease_duration:
-              sec: 9223372036
-              nsec: 854775807
-            avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_5a8a36efb05fb25070fa0fb3810290c0e6cd4862b54a8fb975a1ee8dc55a333e
-      message_count: 61
-    - topic_metadata:
-        name: /limb_states
-        type: sensor_msgs/msg/JointState
-        serialization_format: cdr
-        offered_qos_profiles:
-          - history: unknown
-            depth: 0
-            reliability: reliable
-            durability: volatile
-            deadline:
-              sec: 9223372036
-              nsec: 854775807
-            lifespan:
-              sec: 9223372036
-              nsec: 854775807
-            liveliness: automatic
-            liveliness_lease_duration:
-              sec: 9223372036
-              nsec: 854775807
-            avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-      message_count: 20650
+      message_count: 59
     - topic_metadata:
         name: /actuator_setpoints
         type: sensor_msgs/msg/JointState
@@ -131,7 +94,7 @@ rosbag2_bagfile_information:
               nsec: 854775807
             avoid_ros_namespace_conventions: false
         type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
-      message_count: 20019
+      message_count: 20031
     - topic_metadata:
         name: /controller_status
         type: compliant_arm_msgs/msg/ControllerStatus
@@ -152,8 +115,30 @@ rosbag2_bagfile_information:
               sec: 9223372036
               nsec: 854775807
             avoid_ros_namespace_conventions: false
-        type_description_hash: RIHS01_d5fcfaac442fd55e24383442c2b75a0f57537e2219b02a90f5f1e1d415e3cae4
+        type_description_hash: RIHS01_b578e4c069d9f68eb54ed63383e6dda71535726939d6d2cb23f11e51b0d1b454
       message_count: 1001
+    - topic_metadata:
+        name: /limb_states
+        type: sensor_msgs/msg/JointState
+        serialization_format: cdr
+        offered_qos_profiles:
+          - history: unknown
+            depth: 0
+            reliability: reliable
+            durability: volatile
+            deadline:
+              sec: 9223372036
+              nsec: 854775807
+            lifespan:
+              sec: 9223372036
+              nsec: 854775807
+            liveliness: automatic
+            liveliness_lease_duration:
+              sec: 9223372036
+              nsec: 854775807
+            avoid_ros_namespace_conventions: false
+        type_description_hash: RIHS01_a13ee3a330e346c9d87b5aa18d24e11690752bd33a0350f11c5882bc9179260e
+      message_count: 20007
   compression_format: ""
   compression_mode: ""
   relative_file_paths:
@@ -161,9 +146,9 @@ rosbag2_bagfile_information:
   files:
     - path: table1_experiment_2_0.mcap
       starting_time:
-        nanoseconds_since_epoch: 1797583047646430720
+        nanoseconds_since_epoch: 1798175820591536687
       duration:
-        nanoseconds: 20649603371
-      message_count: 42351
+        nanoseconds: 20145671824
+      message_count: 41703
   custom_data: ~
   ros_distro: jazzy

@@ -87,3 +87,22 @@ def test_rosbags_opens_every_bag_and_agrees_with_our_reader(bag):
     assert counts == {topic: len(data) for topic, data in ours.items()}
     assert types == {topic: data.type_name for topic, data in ours.items()}
     np.testing.assert_array_equal(np.array(lengths), ours["/limb_states"].position)
+
+
+@pytest.mark.parametrize("bag", ALL_BAGS, ids=lambda p: p.name)
+def test_every_bag_carries_todays_message_definitions(bag):
+    """A bag recorded before a message gained a field cannot be replayed to today's nodes (its bytes are
+    the old layout under the same type name): `make bags` must be rerun when an interface changes."""
+    import yaml
+    from mcap.reader import make_reader
+
+    from compliant_arm_analysis import ros2_schemas
+
+    with open(next(bag.glob("*.mcap")), "rb") as f:
+        schemas = make_reader(f).get_summary().schemas.values()
+    stale = [s.name for s in schemas if s.data.decode() != ros2_schemas.message_definition(s.name)]
+    assert not stale, f"{bag.name}: recorded with older definitions of {stale}; rerun make bags"
+    topics = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]["topics_with_message_count"]
+    hashes = {t["topic_metadata"]["type"]: t["topic_metadata"]["type_description_hash"] for t in topics}
+    stale = [t for t, h in hashes.items() if ros2_schemas.type_hash(t) != h]
+    assert not stale, f"{bag.name}: metadata.yaml's type hashes of {stale} are not today's; rerun make bags"
