@@ -5,9 +5,10 @@ one control cycle, in the same run.
 Each streamed message is validated where it arrives, in the controller's executor thread, between two
 limb-state samples: this is how long it holds the 1 kHz loop up. target_pose / target_wrench: the core's
 request_target_* (the parameters' validation plus the stroke and singularity checks); stiffness_command:
-the core's request_update of a new K, which the node's parameter callback runs (rclpy's
-set_parameters_atomically around it adds about 100 us here and about 280 us in the running node, where
-every call costs about three times what it does in this hot loop: docs/stream_cost.md). The baseline is one
+the core's request_update of a new K, which the node's parameter callback runs, and the node's two stages
+(prevalidate, then request_update committing its verdict). rclpy's set_parameters_atomically around the
+callback adds about 50 us in a hot loop and about 300 us in the running node, where every call costs three
+to five times what it does in this hot loop (docs/stream_cost.md). The baseline is one
 control cycle (core.step) at a pose off home. Every streamed value is new (a pose along a circle, a wrench
 and a K that vary), so no cache of the checks flatters the figure; then the same with a Cartesian damping D
 in force, which each target re-checks where the arm will hold (docs/damping.md). Last, reading one
@@ -78,6 +79,11 @@ def main(argv: list[str] | None = None) -> None:
         def stiffness(i, core=core):
             core.request_update({"cartesian_stiffness": (K0 * (1.0 - 0.1 * abs(math.sin(angle(i))))).tolist()}, 0.0)
 
+        def stiffness_stages(i, core=core):  # the node's two stages: the verdict, then its commit
+            changes = {"cartesian_stiffness": (K0 * (1.0 - 0.1 * abs(math.sin(angle(i))))).tolist()}
+            core.prevalidate(changes)
+            core.request_update(changes, 0.0)
+
         def steady_pose(i, core=core):  # a steady stream: the target in force, repeated
             core.request_target_pose("arm_base", (home[0], home[1], 0.0), (0.0, 0.0, 0.0, 1.0), next(stamps))
 
@@ -85,7 +91,7 @@ def main(argv: list[str] | None = None) -> None:
         base = _best_per_call(cycle)
         print(f"  one control cycle (core.step)   {base:7.1f} us")
         for name, run in (("target_pose", target_pose), ("target_wrench", target_wrench),
-                          ("stiffness_command", stiffness)):
+                          ("stiffness_command", stiffness), ("stiffness_command, 2 stages", stiffness_stages)):
             cost = _best_per_call(run)
             print(f"  one {name:21s} message  {cost:7.1f} us  ({cost / base:.1f} control cycles)")
         core.request_target_pose("arm_base", (home[0], home[1], 0.0), (0.0, 0.0, 0.0, 1.0), next(stamps))

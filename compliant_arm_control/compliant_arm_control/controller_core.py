@@ -93,7 +93,7 @@ class StiffnessControllerCore(StreamedTargets):
         if not result.successful:
             raise ValueError(result.reason)
         self._t = 0.0  # sample clock [s]: advanced by each accepted limb state (see step)
-        self._ramp = StiffnessRamp(np.reshape(params["cartesian_stiffness"], (3, 3)))
+        self._ramp = StiffnessRamp(params["cartesian_stiffness"])
         self._commit(params, params, terms)
         # ---- issue 18: Cartesian damping beside K (damping_channel.py) ----
         self._damping = DampingChannel(config)
@@ -138,7 +138,7 @@ class StiffnessControllerCore(StreamedTargets):
         self._ramp_time = float(params["stiffness_ramp_time"])
         self._timeout = float(params["input_timeout"])
         if "cartesian_stiffness" in changes:
-            self._ramp.retarget(np.reshape(params["cartesian_stiffness"], (3, 3)), self._t, self._ramp_time)
+            self._ramp.retarget(params["cartesian_stiffness"], self._t, self._ramp_time)
         if law_changed and self._prev is not None:
             self._start_blend(list(self._prev), self._t)
 
@@ -201,7 +201,7 @@ class StiffnessControllerCore(StreamedTargets):
         if candidate["mode"] in ("cartesian_stiffness", "force") and any(name in changes for name in rechecks):
             preload = terms.preload if terms is not None else self._joint_preload  # terms at construction
             return self._validate_stiffness(
-                np.reshape(candidate["cartesian_stiffness"], (3, 3)), candidate,
+                candidate["cartesian_stiffness"], candidate,  # 9 floats (check_value, plain_value): no array
                 preload if candidate["mode"] == "force" else None, self._equilibrium_for(candidate, changes),
             ), terms
         return UpdateResult(True), terms
@@ -212,7 +212,7 @@ class StiffnessControllerCore(StreamedTargets):
         return candidate["home_pose"] if "home_pose" in changes or streamed is None else streamed.target
 
     def _validate_stiffness(
-        self, K: np.ndarray, candidate: Mapping[str, Any], preload: Sequence[float] | None,
+        self, K: Sequence[float], candidate: Mapping[str, Any], preload: Sequence[float] | None,
         equilibrium: Sequence[float],
     ) -> UpdateResult:
         """K must pass the arm's achievability check at the current pose (its stroke envelope about the
@@ -234,7 +234,8 @@ class StiffnessControllerCore(StreamedTargets):
         limit = float(candidate["max_condition_number"])
         if self.params and not self._condition_certainly_within(limit):  # (else: compare with the K in force)
             cond = self.current_condition_number()
-            if safety.is_near_singular(cond, limit) and safety.raises_stiffness(K, self._ramp.target):
+            if safety.is_near_singular(cond, limit) and safety.raises_stiffness(np.reshape(K, (3, 3)),
+                                                                                self._ramp.target):
                 return UpdateResult(
                     False,
                     f"the arm is near a singular pose (cond(B) = {cond:.4g} > max_condition_number {limit:.4g}); "

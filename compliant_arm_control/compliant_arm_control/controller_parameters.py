@@ -220,6 +220,8 @@ def _finite_number(value: Any) -> bool:
 
 def check_value(spec: ParameterSpec, value: Any) -> str | None:
     """Reason why `value` is not acceptable for `spec` (None when it is)."""
+    if spec.type == "double_array" and type(value) is list and _plain_array_within(spec, value):
+        return None  # the common case of a stream (a K per message), decided without the general loop
     if spec.type == "string":
         if not isinstance(value, str):
             return f"{spec.name} must be a string, got {value!r}."
@@ -253,6 +255,19 @@ def check_value(spec: ParameterSpec, value: Any) -> str | None:
         if spec.max_value is not None and v > spec.max_value:
             return f"{where} = {v} is above the maximum {spec.max_value}{units}."
     return None
+
+
+def _plain_array_within(spec: ParameterSpec, values: list) -> bool:
+    """True when the general checks below certainly accept `values`: plain floats, the length, every value
+    finite and inside both bounds (False sends it to them, which word the refusal;
+    test_update_check_fast_paths.py)."""
+    low, high = spec.min_value, spec.max_value
+    if low is None or high is None or (spec.length is not None and len(values) != spec.length):
+        return False
+    for v in values:  # (a NaN fails both comparisons; +-inf is outside any finite bound)
+        if type(v) is not float or not low <= v <= high or not math.isfinite(v):
+            return False
+    return True
 
 
 def spec_table(specs: Iterable[ParameterSpec]) -> dict[str, ParameterSpec]:

@@ -24,6 +24,14 @@ def matmul(a: Sequence[Sequence[float]], b: Sequence[Sequence[float]]) -> Rows:
             (a6 * b0 + a7 * b3 + a8 * b6, a6 * b1 + a7 * b4 + a8 * b7, a6 * b2 + a7 * b5 + a8 * b8))
 
 
+def all_finite(a: Sequence[Sequence[float]]) -> bool:
+    """Every entry of a finite (written out: a generator over the rows costs more than the test)."""
+    (a0, a1, a2), (a3, a4, a5), (a6, a7, a8) = a
+    isfinite = math.isfinite
+    return (isfinite(a0) and isfinite(a1) and isfinite(a2) and isfinite(a3) and isfinite(a4) and isfinite(a5)
+            and isfinite(a6) and isfinite(a7) and isfinite(a8))
+
+
 def transpose(a: Sequence[Sequence[float]]) -> Rows:
     (a0, a1, a2), (a3, a4, a5), (a6, a7, a8) = a
     return ((a0, a3, a6), (a1, a4, a7), (a2, a5, a8))
@@ -91,7 +99,7 @@ def condition_within(a: Sequence[Sequence[float]], limit: float) -> bool | None:
     """Whether the 2-norm condition number of a is at most `limit`: True or False when certain (a relative
     margin of 1e-9 on cond^2, far above rounding), None when too close to call or a is not finite (ask
     numpy's SVD, transmission.condition_number). From the eigenvalues of a^T a, the squared singular values."""
-    if not all(math.isfinite(v) for row in a for v in row):
+    if not all_finite(a):
         return None
     if limit == math.inf:
         return True

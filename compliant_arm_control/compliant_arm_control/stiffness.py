@@ -229,7 +229,10 @@ def _checked_plain_stiffness(K: tuple[float, ...], symmetry_tolerance: float) ->
 
 
 def _own_checks(K: Any, symmetry_tolerance: float) -> tuple[Rows3 | None, str]:
-    rows, reason = _stiffness_rows(K, symmetry_tolerance)
+    rows = _plain_stiffness_rows(K, symmetry_tolerance) if type(K) is list else None
+    reason = ""
+    if rows is None:  # not 9 plain floats, or refused: the general code decides and words it
+        rows, reason = _stiffness_rows(K, symmetry_tolerance)
     reason = reason or _definiteness_reason(rows)
     return (None, reason) if reason else (rows, "")
 
@@ -257,6 +260,27 @@ def _stiffness_rows(K: Any, symmetry_tolerance: float) -> tuple[Rows3 | None, st
             return None, f"K[{i}][{i}] = {rows[i][i]:.6g} must be > 0: the arm must resist motion along {AXES[i]}"
     # the symmetric part is what is mapped (as 0.5 (K + K^T), the same rounding as the array formulation)
     return tuple(tuple(0.5 * (rows[i][j] + rows[j][i]) for j in range(3)) for i in range(3)), ""  # type: ignore[return-value]
+
+
+def _plain_stiffness_rows(K: list, symmetry_tolerance: float) -> Rows3 | None:
+    """_stiffness_rows of 9 plain floats when it accepts them (the same rows, bit for bit, without numpy), else
+    None: the general code then refuses them in its words (test_update_check_fast_paths.py pins it)."""
+    if len(K) != 9:
+        return None
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = K
+    if not (type(a0) is float and type(a1) is float and type(a2) is float and type(a3) is float
+            and type(a4) is float and type(a5) is float and type(a6) is float and type(a7) is float
+            and type(a8) is float):
+        return None
+    given = ((a0, a1, a2), (a3, a4, a5), (a6, a7, a8))
+    if not matrix3.all_finite(given) or first_asymmetry(given, symmetry_tolerance) is not None:
+        return None
+    if not (a0 > 0.0 and a4 > 0.0 and a8 > 0.0):
+        return None
+    # the symmetric part, as _stiffness_rows forms it (0.5 (K_ij + K_ji): the diagonal 0.5 (a + a))
+    x01, x02, x12 = 0.5 * (a1 + a3), 0.5 * (a2 + a6), 0.5 * (a5 + a7)
+    return ((0.5 * (a0 + a0), x01, x02), (0.5 * (a3 + a1), 0.5 * (a4 + a4), x12),
+            (0.5 * (a6 + a2), 0.5 * (a7 + a5), 0.5 * (a8 + a8)))
 
 
 def _definiteness_reason(K: Rows3) -> str:
@@ -304,7 +328,7 @@ def _mapping_at(geometry, x, K: Rows3, kinematics: ForwardKinematics | None, max
     # Sugar & Kumar 2002, eq 6 and eq 34
     try:
         B = _transmission(geometry, x, kinematics)
-        if not (max_condition == math.inf and all(math.isfinite(v) for row in B for v in row)):
+        if not (max_condition == math.inf and matrix3.all_finite(B)):
             check_singularity(np.array(B), max_condition)  # cond(B) is only needed against a finite limit
         try:
             k = matrix3.joint_stiffness_rows(B, K)
@@ -312,7 +336,7 @@ def _mapping_at(geometry, x, K: Rows3, kinematics: ForwardKinematics | None, max
             k = tuple(map(tuple, joint_stiffness(np.array(B), np.array(K)).tolist()))
     except (KinematicsError, np.linalg.LinAlgError) as exc:
         return f"cannot control stiffness at pose {_fmt(x)}: {exc}"
-    if not all(math.isfinite(v) for row in k for v in row):
+    if not matrix3.all_finite(k):
         return f"cannot control stiffness at pose {_fmt(x)}: B is singular there (k is not finite)"
     return B, k
 

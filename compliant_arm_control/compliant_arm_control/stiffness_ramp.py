@@ -14,8 +14,11 @@ Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float
 
 
 def _rows(matrix: Any) -> Rows:
-    """3x3 (array or rows) -> rows of plain floats (for the scalar hot path)."""
-    flat = np.asarray(matrix, dtype=float).ravel().tolist()
+    """3x3 (array, rows or 9 values row-major) -> rows of plain floats (for the scalar hot path)."""
+    if type(matrix) is list and len(matrix) == 9 and all(type(v) is float for v in matrix):
+        flat = matrix  # the controller's parameter value: what numpy would give back, without it
+    else:
+        flat = np.asarray(matrix, dtype=float).ravel().tolist()
     return (tuple(flat[0:3]), tuple(flat[3:6]), tuple(flat[6:9]))  # type: ignore[return-value]
 
 

@@ -94,7 +94,9 @@ def condition_number_of_rows(rows: Sequence[Sequence[float]]) -> float:
         g00 * g00 + g01 * g01 + g02 * g02, g10 * g10 + g11 * g11 + g12 * g12, g20 * g20 + g21 * g21 + g22 * g22,
         g00 * g10 + g01 * g11 + g02 * g12, g00 * g20 + g01 * g21 + g02 * g22, g10 * g20 + g11 * g21 + g12 * g22)
     cond = math.sqrt(s1_squared) * math.sqrt(s1s2_squared) / abs(det_b) if det_b != 0.0 else math.inf
-    if not cond <= CLOSED_FORM_MAX_CONDITION:  # near-singular, non-finite input, or overflow
+    # near-singular, non-finite input, overflow, or underflow (cond(B) >= 1 always: below it, the products of
+    # tiny entries rounded to 0, e.g. s1 s2 of a B with a 1e-219 entry)
+    if not 1.0 <= cond <= CLOSED_FORM_MAX_CONDITION:
         return condition_number(np.array(rows, dtype=float))
     return cond
 

@@ -181,6 +181,8 @@ def plain_value(value: Any, *, keep_integers: bool = False) -> Any:
     The controller core's checks and arithmetic want floats (the default). keep_integers=True keeps the ints
     (and bools) of a sequence as they came, as rclpy typed them: what a start-up type check and its refusal
     must show (ros.parameters: "write each value with a decimal point")."""
+    if type(value) is list and all(type(v) is float for v in value):
+        return value.copy()  # the common case (a K of a stream): what the general loop below gives
     if isinstance(value, (str, bytes, bytearray, bool, int, float)) or value is None:
         return value
     if isinstance(value, Real) and not isinstance(value, np.bool_):  # a numpy scalar

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from compliant_arm_control.arm_config import ArmConfig
@@ -38,6 +38,8 @@ def test_the_closed_form_is_the_svds_number(rows, scale):
 
 @settings(max_examples=300, deadline=None)
 @given(rows=matrices, column=st.integers(0, 2), mix=st.floats(-2.0, 2.0), eps=st.floats(0.0, 1e-9))
+@example(rows=[[0.0, 1.0, 0.0], [1.492913190049765e-219, 0.0, 0.0], [0.0, 479.0, 0.0]], column=2,
+         mix=3.2405829253137756e-08, eps=0.0)  # the closed form underflowed to cond 0 (found by hypothesis)
 def test_near_singular_matrices_get_the_svds_number(rows, column, mix, eps):
     """A column made (nearly) a combination of the others: cond(B) huge, the SVD decides."""
     B = np.array(rows)
