@@ -1,6 +1,6 @@
 """What a parameter flood does to the composed loop's timing: on the loop's executor, or in a second thread.
 
-    python benchmarks/bench_container_parameters.py [--seconds 5] [--in-flight 20]
+    python benchmarks/bench_container_parameters.py [--seconds 5] [--in-flight 20] [--target NODE]
 (inside tools/isolated.sh with the workspace environment).
 
 limb_driver and stiffness_controller run in one process on one EventsExecutor, as arm_container runs
@@ -18,6 +18,10 @@ lateness) records how late each limb_states publication was, in four cases measu
 - thread_switch_0.5ms: the same with sys.setswitchinterval(0.0005);
 - thread_paced_switch_0.5ms: that, paced to PACED_RATE updates/s (the services flood's rate), a sleep
   between updates (what a thread answering the same client would do).
+--target limb_driver floods the driver's services instead (environment.mode set to free, its default,
+every fourth request an unknown mode, refused); the services cases then compare the driver as shipped
+(requests taken after a step's publication) with rclpy's services on the driver. The thread cases
+always do the controller's work.
 Prints per case the lateness p50/p99/max and the updates handled per second.
 """
 from __future__ import annotations
@@ -32,6 +36,7 @@ import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
+TARGETS = ("stiffness_controller", "limb_driver")
 CASES = ("quiet", "services", "services_rclpy", "thread", "thread_switch_0.5ms", "thread_paced_switch_0.5ms")
 PACED_RATE = 1300.0  # [updates/s]: what the services flood reached in the soak
 WARM_UP_S = 3.0
@@ -45,6 +50,24 @@ def updates(k: list[float]):
     while True:
         yield [-v for v in k] if i % 4 == 3 else [v * (1.01 if i % 2 else 1.0) for v in k]
         i += 1
+
+
+def mode_updates(mode: str):
+    """limb_driver's flood values: the mode in force, every fourth an unknown one (refused)."""
+    i = 0
+    while True:
+        yield "no_such_mode" if i % 4 == 3 else mode
+        i += 1
+
+
+def flood_parameters(target: str):
+    """The (name, values) a flood sends to `target`."""
+    from compliant_arm_control.arm_config import ArmConfig
+    from compliant_arm_control.controller_core import default_parameters
+
+    if target == "limb_driver":  # the driver's default mode, free: accepted, nothing changes
+        return "environment.mode", mode_updates("free")
+    return "cartesian_stiffness", updates(default_parameters(ArmConfig.default())["cartesian_stiffness"])
 
 
 def flood_in_thread(stop: threading.Event, counter: list[int], rate: float | None) -> None:
@@ -75,8 +98,11 @@ class _RclpyParameterUpdates:
     def serve_all(self) -> int:
         return 0
 
+    def destroy(self) -> None:
+        pass
 
-def run_loop(case: str, seconds: float) -> None:
+
+def run_loop(case: str, seconds: float, target: str) -> None:
     """The composed loop; prints 'ready' after the warm-up, then JSON of the window's lateness."""
     import rclpy
     from rclpy.experimental import EventsExecutor
@@ -87,9 +113,10 @@ def run_loop(case: str, seconds: float) -> None:
     from compliant_arm_sim.driver_core import TimingMonitor
     from compliant_arm_sim.limb_driver_node import LimbDriver
 
-    if case == "services_rclpy":  # the baseline: rclpy answers set_parameters on the executor
+    if case == "services_rclpy":  # the baseline: rclpy answers the target's set_parameters on the executor
         import compliant_arm_control.stiffness_controller_node as controller_node
-        controller_node.SlackParameterUpdates = _RclpyParameterUpdates
+        import compliant_arm_sim.limb_driver_node as driver_node
+        (driver_node if target == "limb_driver" else controller_node).SlackParameterUpdates = _RclpyParameterUpdates
     args = ["bench_container_parameters", "--ros-args"]
     for f in FILES:
         args += ["--params-file", str(f)]
@@ -129,31 +156,28 @@ def run_loop(case: str, seconds: float) -> None:
     rclpy.try_shutdown()
 
 
-def flood_services(seconds: float, in_flight: int) -> float:
-    """Updates to stiffness_controller's parameter services, `in_flight` outstanding; answers per second."""
+def flood_services(seconds: float, in_flight: int, target: str) -> float:
+    """Updates to `target`'s parameter services, `in_flight` outstanding; answers per second."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.parameter import Parameter
     from rclpy.parameter_client import AsyncParameterClient
-
-    from compliant_arm_control.arm_config import ArmConfig
-    from compliant_arm_control.controller_core import default_parameters
 
     context = rclpy.Context()
     rclpy.init(context=context)
     node = rclpy.create_node("parameter_flood", context=context)
     executor = SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    client = AsyncParameterClient(node, "stiffness_controller")
+    client = AsyncParameterClient(node, target)
     if not client.wait_for_services(10.0):
-        raise SystemExit("stiffness_controller's parameter services not found in 10 s")
-    values = updates(default_parameters(ArmConfig.default())["cartesian_stiffness"])
+        raise SystemExit(f"{target}'s parameter services not found in 10 s")
+    name, values = flood_parameters(target)
     pending, answered = [], 0
     end = time.monotonic() + seconds
     start = time.monotonic()
     while time.monotonic() < end:
         while len(pending) < in_flight:
-            pending.append(client.set_parameters([Parameter("cartesian_stiffness", value=next(values))]))
+            pending.append(client.set_parameters([Parameter(name, value=next(values))]))
         executor.spin_once(timeout_sec=0.005)
         done = [f for f in pending if f.done()]
         answered += len(done)
@@ -164,14 +188,14 @@ def flood_services(seconds: float, in_flight: int) -> float:
     return rate
 
 
-def measure(case: str, seconds: float, in_flight: int) -> dict:
-    proc = subprocess.Popen([sys.executable, __file__, "--role", case, "--seconds", str(seconds)],
+def measure(case: str, seconds: float, in_flight: int, target: str) -> dict:
+    proc = subprocess.Popen([sys.executable, __file__, "--role", case, "--seconds", str(seconds), "--target", target],
                             stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, start_new_session=True)
     try:
         line = proc.stdout.readline()
         if line.strip() != "ready":
             raise RuntimeError(f"{case}: the loop did not start ({line!r})")
-        service_rate = flood_services(seconds, in_flight) if case.startswith("services") else 0.0
+        service_rate = flood_services(seconds, in_flight, target) if case.startswith("services") else 0.0
         result = json.loads(proc.stdout.readline())
         proc.wait(30.0)
     finally:
@@ -187,15 +211,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=5.0, help="measurement window per case [5]")
     parser.add_argument("--in-flight", type=int, default=20, help="outstanding requests of the services flood [20]")
     parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES), help="cases to run, in order [all]")
+    parser.add_argument("--target", choices=TARGETS, default=TARGETS[0], help="the node the services cases flood [stiffness_controller]")
     parser.add_argument("--role", choices=CASES, default=None, help=argparse.SUPPRESS)
     args = parser.parse_args([] if argv is None else argv)
     if args.role:
-        run_loop(args.role, args.seconds)
+        run_loop(args.role, args.seconds, args.target)
         return 0
     print(f"limb_driver + stiffness_controller on one EventsExecutor, {args.seconds:.0f} s per case; load average "
-          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+          f"{os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; the services cases flood {args.target}")
     for case in args.cases:
-        r = measure(case, args.seconds, args.in_flight)
+        r = measure(case, args.seconds, args.in_flight, args.target)
         late = r["lateness"]
         rate = r["service_updates_per_s"] or r["thread_updates_per_s"]
         print(f"{case:26s} lateness p50 {late['lateness_p50'] * 1e6:6.0f} us  p99 {late['lateness_p99'] * 1e6:6.0f} us  "

@@ -9,6 +9,8 @@ Publishes   ee_pose (geometry_msgs/PoseStamped, frame arm_base, yaw = theta),
             of filling and publishing the Python messages); /diagnostics every diagnostics_period.
 Limb lengths that no assembly satisfies, lengths and forces that no actuator position within the
 stroke explains, and malformed samples give no output and are counted.
+Parameter services: with batch_period > 0, set_parameters is taken after a batch, one request a batch
+(ros.slack_parameter_updates), so in arm_container a flood of updates cannot take the loop's thread.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ from .ros.parameters import declare_arm_config, declare_parameters
 from .ros.polled_subscription import PolledSubscription
 from .ros.qos import PUBLISHER_HISTORY, limb_qos
 from .ros.raw_publish import raw_publisher
+from .ros.slack_parameter_updates import SlackParameterUpdates
 from .ros.spin import spin_node
 from .safety import InvalidLimbState
 from .stamped_cdr import PoseStampedEncoder, WrenchStampedEncoder
@@ -53,11 +56,15 @@ class WrenchEstimatorNode(Node):
         self._publish_pose, self._publish_wrench = raw_publisher(self._pose_pub), raw_publisher(self._wrench_pub)
         self._diag_pub = create_diagnostics_publisher(self)
         self._batched = None
+        self._parameter_updates = None
         if values["batch_period"] > 0.0:
             # a second of 1 kHz input: headroom for a late timer on a busy machine
             self._batched = PolledSubscription(self, JointState, "limb_states", limb_qos(BATCH_QUEUE), raw=True)
             # on the steady clock: under use_sim_time a paused or ended replay must not hold samples back
             self.create_timer(values["batch_period"], self._on_batch, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            # set_parameters answered after a batch, at most one a batch: in arm_container a flood of
+            # updates sent here must not take the loop's thread (per sample, rclpy answers on arrival)
+            self._parameter_updates = SlackParameterUpdates(self)
         else:
             self.create_subscription(JointState, "limb_states", self._on_limb_states, limb_qos(), raw=True)
         self.create_timer(values["diagnostics_period"], self._publish_diagnostics)
@@ -69,10 +76,12 @@ class WrenchEstimatorNode(Node):
         on_sample = self._on_limb_states
         for data, _info in self._batched.take_all():
             on_sample(data)
+        self._parameter_updates.serve_next()
 
     def destroy_node(self) -> None:
         if self._batched is not None:
             self._batched.destroy()
+            self._parameter_updates.destroy()
         super().destroy_node()
 
     def _on_limb_states(self, data: bytes) -> None:

@@ -66,6 +66,11 @@ def test_composed_control_loop_runs_answers_parameters_and_stops_cleanly(group, 
     result = _set(ros_node, "/stiffness_controller", "stiffness_ramp_time", 0.3)
     assert result.successful, result.reason
     assert _set(ros_node, "/limb_driver", "environment.mode", "clamped").successful
+    # the driver's and wrench_estimator's set_parameters are taken in the loop's slack: answered as rclpy's
+    refused = _set(ros_node, "/limb_driver", "environment.mode", "no_such_mode")
+    assert not refused.successful and "no_such_mode" in refused.reason, refused.reason
+    refused = _set(ros_node, "/wrench_estimator", "batch_period", 0.0)
+    assert not refused.successful and "read-only" in refused.reason, refused.reason
     refused = _set(ros_node, "/stiffness_controller", "stiffness_ramp_time", -1.0)
     assert not refused.successful and "stiffness_ramp_time" in refused.reason
     seen = setpoints[0]

@@ -20,7 +20,9 @@ model runs without ROS in compliant_arm_sim.batch.
 Timing: a 1 ms timer on the EventsExecutor wakes the loop; each wake runs as many simulator steps as the
 monotonic clock says are due (Pacer), so the simulation keeps real time on average even when a wake
 is late. Stamps are simulated time mapped onto the ROS clock at start-up (plus any skipped time), so
-consecutive limb_states stamps are exactly one step apart.
+consecutive limb_states stamps are exactly one step apart. set_parameters requests are taken after
+a step's publication, one at most every 2 ms (compliant_arm_control.ros.slack_parameter_updates), so in
+arm_container a flood of updates sent to the driver cannot take the loop's thread.
 """
 
 from __future__ import annotations
@@ -46,6 +48,7 @@ from compliant_arm_control.ros.diagnostics import (
 from compliant_arm_control.ros.parameters import declare_arm_config, declare_parameters
 from compliant_arm_control.ros.polled_subscription import PolledSubscription
 from compliant_arm_control.ros.raw_publish import raw_publisher
+from compliant_arm_control.ros.slack_parameter_updates import SlackParameterUpdates
 from compliant_arm_control.ros.spin import spin_node
 from compliant_arm_control.stamped_cdr import PoseStampedEncoder
 
@@ -96,6 +99,9 @@ class LimbDriver(Node):
         self._decode_setpoints = JointStateDecoder()
         self.create_subscription(WrenchStamped, "sim/external_wrench", self._on_wrench, qos)
         self.add_on_set_parameters_callback(self._on_set_parameters)
+        # set_parameters answered after a step's publication, at a bounded rate: in arm_container a flood
+        # of updates sent to the driver must not take the loop's thread either
+        self._parameter_updates = SlackParameterUpdates(self)
 
         # published raw (JointStateEncoder): half of rclpy's cost of publishing the message
         self._encode_state = JointStateEncoder(LIMB_NAMES, lengths=(3, 3, 3))
@@ -112,6 +118,7 @@ class LimbDriver(Node):
 
     def destroy_node(self) -> None:
         self._setpoints.destroy()
+        self._parameter_updates.destroy()
         super().destroy_node()
 
     def _new_simulator(self) -> Simulator:
@@ -139,6 +146,8 @@ class LimbDriver(Node):
             self.timing.record(monotonic(), pacer.ideal_time(pacer.steps))
             if self.sim.steps % self.pose_every == 0:
                 self._publish_pose(stamp_ns)
+        if count:  # the step's state is out: the slack until the next one
+            self._parameter_updates.serve_next()
 
     def _restart_simulation(self) -> None:
         sim = self._new_simulator()
