@@ -154,6 +154,7 @@ def main(argv: list[str]) -> int:
     if not argv or unknown:
         print(f"bare_topology: roles are {', '.join(ROLES)}; got {' '.join(argv) or 'none'}", file=sys.stderr)
         return 2
+    from compliant_arm_control.ros import callback_trace
     from compliant_arm_control.ros.shutdown import stop_on_signals
 
     stop = stop_on_signals()  # as the suite's nodes: SIGINT/SIGTERM set a flag the loop reads
@@ -165,16 +166,20 @@ def main(argv: list[str]) -> int:
     executor = EventsExecutor()
     adders = {"driver": add_driver, "controller": add_controller, "wrench": add_wrench,
               "estimator": add_estimator, "recorder": add_recorder}
+    nodes = []
     for role in argv:
         node = rclpy.create_node(f"bare_{role}")
         adders[role](node)
         executor.add_node(node)
+        nodes.append(node)
+    trace = callback_trace.install(nodes)  # off unless COMPLIANT_ARM_CALLBACK_TRACE is set, as in the suite
     try:
         while rclpy.ok() and not stop.requested:  # spin_once in a loop, as the suite's nodes (ros/spin.py)
             executor.spin_once(timeout_sec=0.1)
     except rclpy.executors.ExternalShutdownException:
         pass
     finally:
+        callback_trace.write(trace)
         rclpy.try_shutdown()
     return 0
 

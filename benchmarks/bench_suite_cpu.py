@@ -9,7 +9,10 @@ Layouts (normal scheduling, parameter files of the suite; the default is the fir
 - suite_composed: the same in the chosen layout (suite_layout.processes: limb_driver,
   stiffness_controller and wrench_estimator in one arm_container; the estimator and the recorder alone);
 - floor_separate / floor_composed: the same topology of bare rclpy nodes (benchmarks/bare_topology.py:
-  timer + raw publish of pre-serialized messages + polled subscriptions, no maths) in the same processes;
+  timer + raw publish of pre-serialized messages + polled subscriptions, no maths) in the same processes,
+  its observer processes (estimator, recorder) on the same transport as the suite's (--observer-transport:
+  the loop's process writes to them over UDP loopback or through their shared-memory ports, and that
+  send is a third of the loop thread's time in both);
 - separate / composed: limb_driver and stiffness_controller only, as two processes or in one container;
 - separate_wrench / composed_wrench: the same with wrench_estimator as a third node;
 - composed_all: stiffness_estimator in the same container too (its fits hold the interpreter lock).
@@ -46,6 +49,8 @@ DEFAULT_LAYOUTS = ["suite_separate", "suite_composed", "floor_separate", "floor_
 # the bare roles standing in for the suite's nodes, grouped as the suite's processes are
 FLOOR_PROCESSES = {False: [["driver"], ["controller"], ["wrench"], ["estimator"], ["recorder"]],
                    True: [["driver", "controller", "wrench"], ["estimator"], ["recorder"]]}
+# the suite's observer each bare observer role stands in for: it receives as that one does
+FLOOR_OBSERVERS = {"estimator": "stiffness_estimator", "recorder": "recorder"}
 OWN_FILES = {
     "limb_driver": ROOT / "compliant_arm_sim" / "config" / "limb_driver.yaml",
     "stiffness_controller": ROOT / "compliant_arm_control" / "config" / "stiffness_controller.yaml",
@@ -112,7 +117,8 @@ def start_layout(layout: str, group, sp, bag_dir: Path) -> list:
     plain = sp.Scheduling()
     if layout.startswith("floor_"):
         return [group.start_command("+".join(roles), [sys.executable, str(ROOT / "benchmarks" / "bare_topology.py"),
-                                                      *roles], plain) for roles in FLOOR_PROCESSES[compose]]
+                                                      *roles], plain, floor_environment(roles, sp, group))
+                for roles in FLOOR_PROCESSES[compose]]
     if layout.startswith("suite_"):
         from compliant_arm_control.suite_layout import processes, simulated_arm_nodes
 
@@ -124,8 +130,14 @@ def start_layout(layout: str, group, sp, bag_dir: Path) -> list:
     return [group.start(n, param_files=[OWN_FILES[n]], scheduling=plain) for n in nodes]
 
 
-def measure(layout: str, seconds: float, domain: int, sp, bag_dir: Path) -> dict:
-    group = sp.ProcessGroup(domain)
+def floor_environment(roles: list[str], sp, group) -> tuple[tuple[str, str], ...]:
+    """The observer environment of the suite's process that a bare process of `roles` stands in for."""
+    observers = [FLOOR_OBSERVERS[r] for r in roles if r in FLOOR_OBSERVERS]
+    return sp.observer_environment(observers[0], group.observer_transport) if observers else ()
+
+
+def measure(layout: str, seconds: float, domain: int, sp, bag_dir: Path, transport: str) -> dict:
+    group = sp.ProcessGroup(domain, observer_transport=transport)
     counter = CycleCounter(domain)
     try:
         procs = start_layout(layout, group, sp, bag_dir)
@@ -192,6 +204,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seconds", type=float, default=20.0, help="measurement window per layout [20]")
     parser.add_argument("--layouts", nargs="+", choices=list(LAYOUTS), default=DEFAULT_LAYOUTS)
     parser.add_argument("--repeat", type=int, default=1, help="measure the layouts this many times, in turn")
+    parser.add_argument("--observer-transport", choices=["udp", "shm"], default="udp",
+                        help="how the observer processes receive, suite and floor alike [udp, the suite's default]")
     args = parser.parse_args([] if argv is None else argv)
     import suite_processes as sp  # tools/, on PYTHONPATH through tools/env.sh
 
@@ -200,8 +214,10 @@ def main(argv: list[str] | None = None) -> int:
     with tempfile.TemporaryDirectory(prefix="bench_suite_cpu_") as bags:
         for _ in range(args.repeat):
             for layout in args.layouts:
-                results.append(measure(layout, args.seconds, domain, sp, Path(bags) / str(len(results))))
+                results.append(measure(layout, args.seconds, domain, sp, Path(bags) / str(len(results)),
+                                       args.observer_transport))
                 print(report(results[-1]), flush=True)
+    print(f"observers (stiffness_estimator, recorder and their bare roles) receive over {args.observer_transport}")
     for line in ratios(results, args.layouts):
         print(line)
     return 0
