@@ -28,6 +28,7 @@ beside them, and a verdict line (stream_latency.py, stream_effect.py).
 from __future__ import annotations
 
 import argparse
+import bisect
 import json
 import math
 import os
@@ -65,6 +66,7 @@ class AnswerTimes:
         self.sent: dict[int, tuple[str, int]] = {}
         self.rtt: dict[str, list[float]] = {path: [] for path in paths}
         self.counts: dict[str, list[int]] = {path: [] for path in paths}  # the tick count of each answer
+        self.stamps: dict[str, list[int]] = {path: [] for path in paths}  # the send time [ns] of each answer
 
     def limb_state(self, path: str, count: int) -> tuple[int, bytes]:
         """Limb state `count` for `path`: a slow wobble about home (0.5 mm, 1 Hz) with the spring forces of
@@ -84,6 +86,7 @@ class AnswerTimes:
         if sent is not None:  # (the controller's hold setpoints, between its blocks, are not answers)
             self.rtt[sent[0]].append((now - stamp) * 1e-3)
             self.counts[sent[0]].append(sent[1])
+            self.stamps[sent[0]].append(stamp)
 
 
 def drive_blocks(node, executor, paths, samples: int, block: int, send, discovered) -> float:
@@ -186,14 +189,42 @@ def run_probe(samples: int, block: int) -> None:
     rclpy.try_shutdown()
 
 
+class StatusCalls:
+    """When the controller's status work ran in the composed probe: each call of its timer (a report, or
+    the tick leaving it to a slack) and each report made in a cycle's slack, as (start, end) [ns] on the
+    probe's clock. The wrapped callables are the ones the executor looks up at each call."""
+
+    def __init__(self, controller) -> None:
+        self.calls: dict[str, list[tuple[int, int]]] = {"timer": [], "slack": [], "diagnostics": []}
+        for timer in controller.timers:
+            timer.callback = self._wrap("timer", timer.callback)
+        for kind, name in (("slack", "_report_in_slack"), ("diagnostics", "_publish_diagnostics")):
+            if hasattr(controller, name):  # (a build without reports in the slack has no _report_in_slack)
+                setattr(controller, name, self._wrap(kind, getattr(controller, name)))
+
+    def _wrap(self, kind: str, callback):
+        calls, clock = self.calls[kind], time.monotonic_ns
+
+        def timed(*args):
+            start = clock()
+            try:
+                return callback(*args)
+            finally:
+                calls.append((start, clock()))
+        return timed
+
+
 def run_composed_probe(samples: int, block: int, param_files: list[Path]) -> None:
     """The probe, stiffness_controller and the bare relay as nodes of this one process on one
-    EventsExecutor, the way arm_container runs the loop (its GC freeze too); print JSON round trips [us]."""
+    EventsExecutor, the way arm_container runs the loop (its GC freeze too); print JSON round trips [us],
+    the send times of the answered limb states and the controller's status calls (StatusCalls). With
+    COMPLIANT_ARM_CALLBACK_TRACE set, the three nodes' callbacks are traced as in the suite."""
     import rclpy
     from rclpy.experimental import EventsExecutor
     from rclpy.signals import SignalHandlerOptions
 
     from compliant_arm_control.arm_config import ArmConfig
+    from compliant_arm_control.ros import callback_trace
     from compliant_arm_control.ros.spin import freeze_gc
 
     args = ["bench_control_latency", "--ros-args"]
@@ -208,13 +239,17 @@ def run_composed_probe(samples: int, block: int, param_files: list[Path]) -> Non
     node = rclpy.create_node("latency_probe")
     answers = AnswerTimes(PATHS, ArmConfig.default())
     pubs = add_probe(node, answers, PATHS)
+    status = StatusCalls(controller)
+    trace = callback_trace.install([controller, relay, node])  # off unless COMPLIANT_ARM_CALLBACK_TRACE is set
     executor = EventsExecutor()
     for n in (controller, relay, node):
         executor.add_node(n)
     freeze_gc()
     rate = drive_blocks(node, executor, PATHS, samples, block, _send_to(answers, pubs),
                         lambda: all(p.get_subscription_count() >= 1 for p in pubs.values()))
-    print(json.dumps({"sent": samples, "rate_hz": rate, "rtt_us": answers.rtt}))
+    callback_trace.write(trace)
+    print(json.dumps({"sent": samples, "rate_hz": rate, "rtt_us": answers.rtt, "stamps_ns": answers.stamps,
+                      "status_ns": status.calls}))
     for n in (node, relay, controller):
         n.destroy_node()
     rclpy.try_shutdown()
@@ -245,6 +280,41 @@ def _report(result: dict, block: int, layout: str) -> None:
     print(f"added by the controller: p50 {c50 - r50:+.0f} us, p99 {c99 - r99:+.0f} us "
           f"(target: {target}, answered >= 99.9 %)")
     print(f"ratio controller / relay: p50 {c50 / r50:.2f}, p99 {c99 / r99:.2f}")
+    if "status_ns" in result:
+        _status_report(result)
+
+
+REPORT_US = 20.0  # [us] a status call this long made the report (a tick leaving it to a slack takes a few)
+
+
+def _status_report(result: dict) -> None:
+    """Composed: what the controller's status work cost in place, and the round trips of the limb states
+    that had a status call start between their send and their answer (the status in front of them)."""
+    starts = []
+    for kind, calls in result["status_ns"].items():
+        if not calls:
+            continue
+        us = [(end - start) * 1e-3 for start, end in calls]
+        reports = [u for u in us if u >= REPORT_US]
+        print(f"status {kind:11s}: {len(us)} calls, mean {sum(us) / len(us):5.1f} us, p99 {_percentile(us, 99):5.0f} us, "
+              f"max {max(us):5.0f} us; {len(reports)} of them >= {REPORT_US:.0f} us")
+        if kind != "diagnostics":  # (inside a timer's or a slack's call)
+            starts += [(start, kind) for start, end in calls if (end - start) * 1e-3 >= REPORT_US]
+    starts.sort()
+    behind, clear, kinds = [], [], {}
+    for stamp, rtt in zip(result["stamps_ns"]["controller"], result["rtt_us"]["controller"], strict=True):
+        k = bisect.bisect_left(starts, (stamp, ""))
+        if k < len(starts) and starts[k][0] <= stamp + rtt * 1e3:
+            behind.append(rtt)
+            kinds[starts[k][1]] = kinds.get(starts[k][1], 0) + 1
+        else:
+            clear.append(rtt)
+    if behind:
+        print(f"controller limb states with a status report in front: {len(behind)} "
+              f"({100 * len(behind) / (len(behind) + len(clear)):.2f} %, {kinds}), p50 {_percentile(behind, 50):.0f} us, "
+              f"p99 {_percentile(behind, 99):.0f} us; the others p99 {_percentile(clear, 99):.0f} us")
+    else:
+        print(f"controller limb states with a status report in front: none; p99 {_percentile(clear, 99):.0f} us")
 
 
 def separate_benchmark(args, suite_processes) -> dict:

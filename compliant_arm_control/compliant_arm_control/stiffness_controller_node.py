@@ -7,7 +7,9 @@ Publishes   actuator_setpoints (JointState, position = r_des [m], stamped with t
 Parameters  controller_parameters.STIFFNESS_CONTROLLER_PARAMETERS and arm.* (config/arm.yaml);
             cartesian_stiffness etc. change at runtime through the parameter services, validated whole,
             answered in the loop's slack (ros.slack_parameter_updates).
-The control law runs in the subscription callback (no timer); a timer checks for stale input.
+The control law runs in the subscription callback (no timer). A status_rate timer checks for stale input
+and reports (controller_status, /diagnostics); while cycles run, the report is made in a cycle's slack
+instead (ros.slack_status), so it never sits in front of an arriving limb state.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from .ros.parameters import declare_arm_config, declare_parameters
 from .ros.qos import PUBLISHER_HISTORY, limb_qos
 from .ros.raw_publish import raw_publisher
 from .ros.slack_parameter_updates import SlackParameterUpdates
+from .ros.slack_status import StatusSchedule
 from .ros.spin import spin_node
 from .ros.target_stream_inputs import TargetStreamInputs
 from .ros.update_log import UpdateLog
@@ -79,6 +82,8 @@ class StiffnessControllerNode(Node):
         # set_parameters answered in the cycle's slack, at a bounded rate: a flood cannot take the loop
         self._parameter_updates = SlackParameterUpdates(self)
         self._streams = TargetStreamInputs(self, self.core)  # target_pose, target_wrench, stiffness_command
+        # the report's place, tick or slack; the timer keeps its rate and does it all while no cycle runs
+        self._status_schedule = StatusSchedule()
         self.create_timer(1.0 / float(values["status_rate"]), self._on_timer)
         self._last_level = -1
         self._last_diag = 0.0
@@ -104,9 +109,19 @@ class StiffnessControllerNode(Node):
             return
         self._publish_setpoints(self._encode_setpoints(msg.stamp_ns, out.setpoints))
         self._last_cycle = now
-        # in the cycle's slack (the setpoint is out, the next state 1 ms away): one piece of work at most
-        if not (self._streams.waiting and self._streams.handle_waiting()):
-            self._parameter_updates.serve_next(now)
+        # in the cycle's slack (the setpoint is out, the next state 1 ms away): one piece of work at most,
+        # a stream's stage first (its commit must follow its verdict), then the status report a tick owes
+        # (it keeps status_rate), then a parameter update (rate-limited, one more cycle is nothing to it)
+        if not self._streams.handle_waiting(now):
+            if self._status_schedule.take():
+                self._queue_status()
+            else:
+                self._parameter_updates.serve_next(now)
+
+    def destroy_node(self) -> None:
+        self._streams.destroy()
+        self._parameter_updates.destroy()
+        super().destroy_node()
 
     def _on_set_parameters(self, parameters) -> SetParametersResult:
         changes = {p.name: p.value for p in parameters if p.name in self._names}
@@ -124,10 +139,30 @@ class StiffnessControllerNode(Node):
 
     def _on_timer(self) -> None:
         now = time.monotonic()
+        if not self._status_schedule.on_tick(now - self._last_cycle):
+            return  # a cycle runs: the report is owed to its slack
         self._update_log.flush(now)
         if now - self._last_cycle >= STREAMS_IDLE_AFTER:  # no cycle runs: the slack's work is done here
-            self._streams.handle_waiting()
+            self._streams.handle_waiting(now)
             self._parameter_updates.serve_all()
+        self._report(now)
+
+    def _queue_status(self) -> None:
+        """The report in a task queued behind the events already waiting (the setpoint just published
+        reaches an in-process reader first), as the streams' stages are; at once on no executor."""
+        executor = self.executor
+        if executor is None:
+            self._report_in_slack()
+        else:
+            executor.create_task(self._report_in_slack)
+
+    def _report_in_slack(self) -> None:
+        now = time.monotonic()
+        self._update_log.flush(now)
+        self._report(now)
+
+    def _report(self, now: float) -> None:
+        """The stale-input check (holding the actuators when stale), controller_status, /diagnostics."""
         stale = self.core.check_input(now)
         hold = self.core.hold_setpoints() if stale else None
         clock = self.get_clock().now()

@@ -86,7 +86,7 @@ def test_a_streamed_k_is_validated_after_the_cycles_setpoint_reached_its_reader_
     assert _spin_until(executor, lambda: k_seen_by_answers)
     msg = CartesianStiffness(stiffness=NEW_K)
     msg.header.frame_id = "arm_base"
-    command.publish(msg)  # stored when it arrives; the cycle of the next limb state validates it
+    command.publish(msg)  # taken from its reader in a slack (a cycle's, or the status timer's) and validated there
     limbs.publish(_limb_state(time.monotonic_ns()))
     assert _spin_until(executor, lambda: len(k_seen_by_answers) == 2)
     assert k_seen_by_answers == [START_K, START_K]  # the answer came first: the validation waited behind it
@@ -138,14 +138,18 @@ def test_a_streamed_k_is_checked_in_one_cycles_slack_and_committed_in_the_next_w
         _record_calls(controller.core, name, events)
     msg = CartesianStiffness(stiffness=NEW_K)
     msg.header.frame_id = "arm_base"
-    command.publish(msg)
-    assert _spin_until(executor, lambda: controller._streams.waiting)  # stored
-    limbs.publish(_limb_state(time.monotonic_ns()))
-    assert _spin_until(executor, lambda: ("prevalidate", 2) in events)
-    limbs.publish(_limb_state(time.monotonic_ns()))
-    assert _spin_until(executor, lambda: any(name == "request_update" for name, _ in events))
-    assert events == [("answer", 1), ("answer", 2), ("prevalidate", 2), ("_check_update", 2),
-                      ("answer", 3), ("request_update", 3)]
+    command.publish(msg)  # waits in its reader until a cycle's slack takes it (within IDLE_POLL_INTERVAL)
+    deadline = time.monotonic() + 5.0
+    while time.monotonic() < deadline and not any(name == "request_update" for name, _ in events):
+        cycles = controller.core.cycles
+        limbs.publish(_limb_state(time.monotonic_ns()))
+        assert _spin_until(executor, lambda cycles=cycles: ("answer", cycles + 1) in events)
+        _spin_until(executor, lambda: False, timeout=0.005)  # the slack's task, as 1 kHz would leave it
+    checked = next(c for name, c in events if name == "prevalidate")  # the cycle after whose answer it ran
+    after = events[events.index(("answer", checked)):]
+    assert after == [("answer", checked), ("prevalidate", checked), ("_check_update", checked),
+                     ("answer", checked + 1), ("request_update", checked + 1)]
+    assert [e for e in events if e[0] != "answer"] == after[1:3] + after[4:]  # checked once, committed once
     assert _k_in_force(controller) == NEW_K
     assert list(controller.get_parameter("cartesian_stiffness").value) == NEW_K
     assert controller.core.streams["stiffness_command"].accepted == 1

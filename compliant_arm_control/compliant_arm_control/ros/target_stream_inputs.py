@@ -10,15 +10,19 @@ ROS glue of the controller node (the checks and ramps are in controller_streams 
   are left as they are, so a K-only command does not disturb a streamed pose or wrench; its damping, when
   empty, leaves the D in force (9 values set cartesian_damping in the same update).
 Each refusal is counted per topic and its reason kept for controller_status and /diagnostics.
-A subscription callback only stores its message, raw (its bytes, read only for the messages validated, in
-the slack, as plain floats by stream_cdr; rclpy's deserializer only for bytes out of the common case).
-Right after a cycle's setpoint is published the node calls `handle_waiting`, which queues the validation
-as a task of the node's executor behind the events already waiting: in one process with the loop's other
-nodes (arm_container) the setpoint reaches its reader first, and between processes the validation runs in
-the slack before the next limb state. So a stream never delays a limb state's answer
+The three subscriptions wake no executor (ros.polled_subscription): an arriving message is no event, so
+in one process it never sits in the executor's queue between a setpoint and its in-process reader (as a
+subscription callback did, 1 cycle in 10 of a 100 Hz stream). Their messages are taken raw every
+POLL_INTERVAL while a stream runs, every IDLE_POLL_INTERVAL while none does (the bytes are read only for
+the messages validated, as plain floats by stream_cdr; rclpy's deserializer only for bytes out of the
+common case). Right after a cycle's setpoint is published
+the node calls `handle_waiting`, which queues that take and the validation as a task of the node's
+executor behind the events already waiting: in one process with the loop's other nodes (arm_container)
+the setpoint reaches its reader first, and between processes the validation runs in the slack before
+the next limb state. So a stream never delays a limb state's answer
 (benchmarks/bench_control_latency.py --stream measures it). The node's timer calls it too while no cycle
-runs. A validation is not started while that timer is due within TIMER_CLEARANCE: the timer's work and a
-stage in one slack overran the next limb state. A topic is validated at most every MIN_INTERVAL: a faster
+runs. A slack has one piece of work at most: while cycles run, the status report is one too
+(ros.slack_status), so a stage never shares a slack with it. A topic is validated at most every MIN_INTERVAL: a faster
 stream is coalesced to its latest message (the replaced ones counted as superseded), so no stream rate
 can take the control thread over.
 """
@@ -30,6 +34,7 @@ import time
 from diagnostic_msgs.msg import KeyValue
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 
 from compliant_arm_msgs.msg import CartesianStiffness
@@ -37,17 +42,19 @@ from compliant_arm_msgs.msg import CartesianStiffness
 from .. import stream_cdr
 from ..damping_channel import command_damping_changes
 from ..target_streams import STREAMS, Coalescer, StreamRefused, check_frame
+from .polled_subscription import PolledSubscription
 
 QUEUE_DEPTH = 10
 LOG_PERIOD = 1.0  # [s] between log lines about refused stream messages
 # [s] between two validations of one topic: 100 Hz, each a parameter check (0.2-0.3 ms measured)
 MIN_INTERVAL = 0.01
-# [s] a validation is not started while one of the node's own timers (the status report: ~0.6 ms in the
-# running node) is due within this: a stiffness_command's two stages take this slack and the next, and a
-# timer firing in one of them made that slack overrun the next limb state. A timer this frequent or more
-# (period <= TIMER_CLEARANCE_MIN_PERIOD) is not waited for: the stream would never get its turn.
-TIMER_CLEARANCE = 0.002
-TIMER_CLEARANCE_MIN_PERIOD = 0.01
+# [s] between two takes from the topics' readers while a stream runs (a message taken within STREAM_ACTIVE_FOR):
+# half of MIN_INTERVAL, so a 100 Hz stream is validated at its rate, and QUEUE_DEPTH holds 2 kHz of messages
+POLL_INTERVAL = 0.005
+# [s] between two takes while none runs: a take's task costs 11-18 us (benchmarks/bench_stream_polling.py),
+# up to 0.36 % of a core every 5 ms, 0.05-0.09 % every 20 ms; the first message of a stream waits at most this long
+IDLE_POLL_INTERVAL = 0.02
+STREAM_ACTIVE_FOR = 1.0  # [s]
 _DONE = object()  # the end of a staged command
 
 
@@ -60,9 +67,10 @@ _READERS = {
 
 
 class TargetStreamInputs:
-    """Subscriptions of `node` that feed its controller core `core`."""
+    """Subscriptions of `node` that feed its controller core `core`. `subscribe(type, topic)` makes a reader
+    with `take_all()` (default: a raw PolledSubscription of `node`, depth QUEUE_DEPTH)."""
 
-    def __init__(self, node, core) -> None:
+    def __init__(self, node, core, subscribe=None) -> None:
         self._node = node
         self._core = core
         self._last_log = -float("inf")
@@ -73,56 +81,71 @@ class TargetStreamInputs:
                           "stiffness_command": self._on_stiffness_command}
         self._types = {"target_pose": PoseStamped, "target_wrench": WrenchStamped,
                        "stiffness_command": CartesianStiffness}
-        for topic, kind in self._types.items():
+        if subscribe is None:
             # raw: reading a message costs, and a superseded message never needs it
-            node.create_subscription(kind, topic, lambda data, topic=topic: self._offer(topic, data), QUEUE_DEPTH,
-                                     raw=True)
+            def subscribe(kind, topic):
+                return PolledSubscription(node, kind, topic, QoSProfile(depth=QUEUE_DEPTH), raw=True)
+        self._readers = {topic: subscribe(kind, topic) for topic, kind in self._types.items()}
+        self._next_poll = -float("inf")
+        self._active_until = -float("inf")  # a stream runs until then (a message was taken)
+
+    def destroy(self) -> None:
+        for reader in self._readers.values():
+            reader.destroy()
 
     def _offer(self, topic: str, data: bytes) -> None:
         self._coalescer.offer(topic, data)
+
+    def _poll(self, now: float) -> None:
+        """Every message the readers hold, to the coalescer, oldest first (a replaced one counts as superseded);
+        the next take in POLL_INTERVAL while a stream runs, else in IDLE_POLL_INTERVAL."""
+        for topic, reader in self._readers.items():
+            for data, _info in reader.take_all():
+                self._offer(topic, data)
+                self._active_until = now + STREAM_ACTIVE_FOR
+        self._next_poll = now + (POLL_INTERVAL if now < self._active_until else IDLE_POLL_INTERVAL)
 
     @property
     def waiting(self) -> bool:
         """A message waits to be validated, or a stiffness_command's commit (cheap: the cycle asks every time)."""
         return self._stage is not None or self._coalescer.waiting
 
-    def handle_waiting(self) -> bool:
-        """Run the next stage of the work waiting (a stiffness_command's commit, else the validation of the
-        messages whose turn has come) in a task queued on the node's executor behind the events already
-        waiting (the setpoint just published, in one process); all of it at once if the node is on no
-        executor. True if this slack has stream work (queued now or before)."""
+    def handle_waiting(self, now: float | None = None) -> bool:
+        """Run the next stage of the work waiting (a stiffness_command's commit, else the take of the
+        readers when their turn has come and the validation of the messages whose turn has come) in a
+        task queued on the node's executor behind the events already waiting (the setpoint just published,
+        in one process); all of it at once if the node is on no executor. `now`: time.monotonic() (the
+        cycle's). True if this slack has stream work (queued now or before)."""
         if self._queued:
             return True
-        if self._stage is None and not self._coalescer.ready(time.monotonic()):
+        if now is None:
+            now = time.monotonic()
+        coalescer = self._coalescer  # (every cycle asks: nothing held is the common case, tested first)
+        if self._stage is None and now < self._next_poll and not (coalescer.waiting and coalescer.ready(now)):
             return False
         executor = self._node.executor
         if executor is None:
+            self._poll(now)
             self.validate_waiting()
             while self._stage is not None:
                 self._advance()
             return True
-        if self._stage is None and self._timer_due_soon():  # (a commit is never put off: its verdict is fresh)
-            return False
+        # (no clearance for the node's timer: while cycles run it leaves the status report to a slack of its own)
         self._queued = True
         executor.create_task(self._next_stage)
         return True
 
-    def _timer_due_soon(self) -> bool:
-        """One of the node's timers (period above TIMER_CLEARANCE_MIN_PERIOD) is due within TIMER_CLEARANCE."""
-        for timer in self._node.timers:
-            due = timer.time_until_next_call()  # [ns], None when cancelled
-            if (due is not None and due < TIMER_CLEARANCE * 1e9
-                    and timer.timer_period_ns > TIMER_CLEARANCE_MIN_PERIOD * 1e9):
-                return True
-        return False
-
     def _next_stage(self) -> None:
-        """One slack's work: a stiffness_command checked in the last one is committed, alone."""
+        """One slack's work: a stiffness_command checked in the last one is committed, alone; else the
+        readers' messages are taken (when due) and those whose turn has come validated."""
         self._queued = False
         if self._stage is not None:
             self._advance()
-        else:
-            self.validate_waiting()
+            return
+        now = time.monotonic()
+        if now >= self._next_poll:
+            self._poll(now)
+        self.validate_waiting()
 
     def _advance(self) -> None:
         if next(self._stage, _DONE) is _DONE:
