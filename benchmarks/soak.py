@@ -43,8 +43,8 @@ from soak_faults import (
     JOIN_SETTLE_S,
     excused_intervals,
     fault_schedule,
-    implied_actuator_positions,
     judge_fault,
+    restart_reference,
 )
 from soak_monitor import MemorySeries, Monitor, bootstrapped_in_place, load_average
 from soak_report import print_counts, print_faults, print_gaps, print_memory
@@ -326,7 +326,7 @@ def memory_summary(series, warmup: float, half: float, breaks=()) -> dict:
 
 def judge_faults(result: dict, streams) -> list[dict]:
     """Each fault's verdict (soak_faults.judge_fault); the actuators' position after a driver restart
-    is the one implied by the first limb state the new controller answered."""
+    is the one implied by the first limb state the new controller answered (soak_faults.restart_reference)."""
     events, verdicts = result["fault_events"], []
     limbs = load_arm_config(suite_processes.SHARED_ARM_PARAMS).limbs
     for i, event in enumerate(events):
@@ -334,10 +334,8 @@ def judge_faults(result: dict, streams) -> list[dict]:
         reference = None
         if event.fault.kind == "kill" and "limb_driver" in event.nodes:
             answered = streams.stamps["actuator_setpoints"][streams.log["actuator_setpoints"] > event.end_ns]
-            rows = np.flatnonzero(streams.stamps["limb_states"] == answered[0]) if answered.size else []
-            if len(rows):
-                reference = implied_actuator_positions(streams.lengths[rows[0]], streams.forces[rows[0]],
-                                                       limbs.spring_stiffness, limbs.free_length)
+            reference = restart_reference(answered, streams.stamps["limb_states"], streams.lengths, streams.forces,
+                                          limbs.spring_stiffness, limbs.free_length)
         verdicts.append(judge_fault(event, streams, result["processes"], next_start, reference))
     return verdicts
 

@@ -156,6 +156,20 @@ def implied_actuator_positions(lengths: np.ndarray, forces: np.ndarray, spring_s
     return lengths - np.asarray(free_length) + forces / np.asarray(spring_stiffness)
 
 
+def restart_reference(answered_stamps: np.ndarray, limb_stamps: np.ndarray, lengths: np.ndarray, forces: np.ndarray,
+                      spring_stiffness: Sequence[float], free_length: Sequence[float]) -> np.ndarray | None:
+    """The actuators' position when a restarted limb_driver's states were first answered (`answered_stamps`:
+    the stamps of the setpoints after the restart, in order): implied by the first answered limb state the bag
+    holds. The recorder may not have matched the new driver's publisher for its first states yet (discovery),
+    and a driver just started holds its actuators at rest, so a state up to RECOVERY_STEPS_S after the first
+    answer stands for it; None when the bag holds none that early."""
+    held = np.flatnonzero(np.isin(answered_stamps, limb_stamps))
+    if not held.size or answered_stamps[held[0]] - answered_stamps[0] > RECOVERY_STEPS_S * 1e9:
+        return None
+    row = int(np.flatnonzero(limb_stamps == answered_stamps[held[0]])[0])
+    return implied_actuator_positions(lengths[row], forces[row], spring_stiffness, free_length)
+
+
 def recorder_loss(parts: Sequence[tuple[int, int]], kill_ns: int) -> dict:
     """What the bags lost to a recorder killed at `kill_ns`, from each bag part's (first, last)
     receive time: the killed part's unwritten tail and the restarted part's start."""

@@ -20,6 +20,7 @@ from soak_faults import (
     largest_gap,
     recorder_loss,
     recovered_at,
+    restart_reference,
     setpoint_step_at_recovery,
 )
 from soak_monitor import MemorySeries, pooled_slope
@@ -105,6 +106,23 @@ def test_implied_actuator_positions_invert_eq_23():
     lengths, forces = np.array([0.51, 0.72, 0.50]), np.array([17.51, -3.502, 0.0])
     r = implied_actuator_positions(lengths, forces, [1751.0] * 3, [0.508, 0.7184204896855323, 0.508])
     assert r == pytest.approx([0.002 + 0.01, 0.72 - 0.7184204896855323 - 0.002, -0.008])
+
+
+def test_a_restarts_reference_is_the_first_answered_limb_state_the_bag_holds():
+    """The recorder had not matched a restarted driver for its first state (soak of 2026-12-25 09:00: the
+    fallback to the setpoint held before the kill judged a bumpless restart a 4.6 mm step)."""
+    ms = 1_000_000
+    lengths = np.array([[0.508, 0.7184, 0.508], [0.509, 0.7184, 0.508], [0.51, 0.72, 0.5]])
+    forces = np.array([[0.0, 0.0, 0.0], [1.751, 0.0, 0.0], [17.51, -3.502, 0.0]])
+    kact, free = [1751.0] * 3, [0.508, 0.7184, 0.508]
+    limb_stamps = np.array([6, 7, 8]) * ms
+    for answered, row in ((np.array([6, 7, 8]), 0), (np.array([5, 6, 7, 8]), 0), (np.array([4, 5, 7, 8]), 1)):
+        assert restart_reference(answered * ms, limb_stamps, lengths, forces, kact, free) == pytest.approx(
+            implied_actuator_positions(lengths[row], forces[row], kact, free))
+    # none held within RECOVERY_STEPS_S (0.1 s) of the first answer: no reference (the held setpoint is used)
+    assert restart_reference(np.array([-200, 7]) * ms, limb_stamps, lengths, forces, kact, free) is None
+    assert restart_reference(np.array([1, 2]) * ms, limb_stamps, lengths, forces, kact, free) is None
+    assert restart_reference(np.array([], dtype=np.int64), limb_stamps, lengths, forces, kact, free) is None
 
 
 def test_a_killed_recorder_may_lose_its_open_chunk_and_must_start_a_new_bag():
