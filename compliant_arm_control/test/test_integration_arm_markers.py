@@ -166,9 +166,16 @@ def test_hostile_inputs_leave_the_node_running_and_drawing(launch, ros_node):
                JointState(name=["a", "b", "c"], position=home, effort=[0.0] * 3),
                JointState(name=names, position=[1e30] * 3, effort=[1e30] * 3),
                JointState(name=names[:2], position=home[:2], effort=[0.0] * 2)]
-    for msg in hostile:
-        states.publish(msg)
-        time.sleep(0.05)
+    # the node draws the newest state at 30 Hz (depth 1): under load a stalled timer sees only the last one
+    # published, so the hostile states go round until a report says some were skipped
+    def warned():
+        return any(r.name == "arm_markers: arm markers" and r.level == DiagnosticStatus.WARN for r in list(reports))
+
+    end = time.monotonic() + 15.0
+    while time.monotonic() < end and not warned():
+        for msg in hostile:
+            states.publish(msg)
+            time.sleep(0.05)
     status.publish(ControllerStatus(applied_stiffness=[math.inf] * 9, stroke_saturated=[True, False, False]))
     estimate.publish(StiffnessEstimate(valid=True, stiffness=[math.nan] * 9))
     time.sleep(0.1)
@@ -189,8 +196,7 @@ def test_hostile_inputs_leave_the_node_running_and_drawing(launch, ros_node):
     assert math.hypot(limbs[2].points[0].x - ground[2][0], limbs[2].points[0].y - ground[2][1]) < 1e-6
     assert config.geometry.home_pose[1] == A
     # the skipped states are reported: /diagnostics WARN naming the last reason, with the count
-    assert ros_node.wait_for(lambda: any(r.name == "arm_markers: arm markers" and r.level == DiagnosticStatus.WARN
-                                         for r in list(reports)), 5.0)
+    assert warned(), proc.output()
     warn = next(r for r in list(reports) if r.level == DiagnosticStatus.WARN)
     assert "not drawn" in warn.message and int(dict((v.key, v.value) for v in warn.values)["dropped_inputs"]) >= 1
 

@@ -101,12 +101,17 @@ class Controller:
         return result.successful, result.reason
 
     def settled(self, after_s: float = 0.8):
-        """The first status `after_s` seconds from now (past the 0.5 s blend), not stale."""
+        """The first status `after_s` seconds from now (past the 0.5 s blend), not stale, whose setpoints
+        are those of the status before it: the blend is timed by the samples the controller answers, so
+        on a loaded machine it can still be running `after_s` of wall clock later (the clamped pose and
+        noiseless encoders make the settled setpoints exactly constant)."""
         t = time.time_ns() + int(after_s * 1e9)
 
         def find():
             with self.lock:
-                return next((m for m in self.status if _ns(m.header.stamp) > t and not m.input_stale), None)
+                late = [m for m in self.status if _ns(m.header.stamp) > t and not m.input_stale]
+            return next((m for prev, m in zip(late, late[1:], strict=False)
+                         if list(m.actuator_setpoints) == list(prev.actuator_setpoints)), None)
 
         assert self.ros.wait_for(lambda: find() is not None, 10.0), "no controller_status"
         return find()

@@ -180,6 +180,19 @@ class Link:
         with self._lock:
             return [p for p in self.poses if p[0] > stamp]
 
+    def settled_below(self, max_spread, seconds=1.0, extra_s=8):
+        """settled(seconds) once the pose's spread over it is below `max_spread`, waiting up to `extra_s`
+        more seconds of simulated time: ramp_wrench's messages are paced by the wall clock, and when the
+        driver stalls on a busy machine (simulated time stops) it takes the stall's messages at once, a step
+        of the ramp that makes the arm ring longer."""
+        result = self.settled(seconds)
+        for _ in range(extra_s):
+            if result[1].max() < max_spread:
+                break
+            self.wait_sim(1.0)
+            result = self.settled(seconds)
+        return result
+
     def settled(self, seconds=1.0):
         """Mean pose and mean limb efforts and lengths over the last `seconds` of simulated time."""
         since = self.last_stamp() - seconds * 1e9
@@ -217,7 +230,7 @@ def test_contact_wall_stops_the_end_effector_at_the_equilibrium_of_arm_and_wall_
     push = np.array([0.0, 80.0, 0.0])
     driver.ramp_wrench(push)
     driver.wait_sim(3.0)
-    pose, spread, lengths, efforts = driver.settled()
+    pose, spread, lengths, efforts = driver.settled_below(1e-4)
 
     def energy(p):
         return wall_energy(p, k_wall, **wall)
@@ -257,7 +270,7 @@ def test_contact_wall_stops_the_end_effector_at_the_equilibrium_of_arm_and_wall_
     pull = np.array([0.0, -20.0, 0.0])
     driver.ramp_wrench(pull, seconds=2.5, steps=100)
     driver.wait_sim(3.0)
-    pose, spread, lengths, efforts = driver.settled(2.0)
+    pose, spread, lengths, efforts = driver.settled_below(2e-4, 2.0)
     expected = equilibrium(pull)
     assert np.all(wall_penetrations(pose, **wall) < -0.01)  # clear of the wall by more than the gap
     # without the wall only the arm's bearing damping acts: the 2.4 Hz mode decays with tau 1.7 s; after
