@@ -89,13 +89,17 @@ def _refused_as_usage_error(parse: Callable[[], Any]) -> None:
 
 @contextmanager
 def graph_node(prog: str, ros_args: Sequence[str] = ()):
-    """A hidden rclpy node in its own context; SIGINT / SIGTERM raise KeyboardInterrupt."""
+    """A hidden rclpy node in its own context; SIGINT / SIGTERM raise KeyboardInterrupt.
+
+    Both handlers are installed whatever the process inherited, as the nodes' are (ros.shutdown): a
+    process started in the background of a script inherits SIGINT ignored, and Python then installs
+    no handler of its own, so Ctrl-C (or a supervisor's SIGINT) would not stop `topic hz`."""
     import rclpy
     from rclpy.signals import SignalHandlerOptions
 
     context = rclpy.Context()
     init_ros(prog, ros_args, context=context, signal_handler_options=SignalHandlerOptions.NO)
-    previous = signal.signal(signal.SIGTERM, signal.default_int_handler)
+    previous = {s: signal.signal(s, signal.default_int_handler) for s in (signal.SIGINT, signal.SIGTERM)}
     node = rclpy.create_node(f"{NODE_NAME_PREFIX}_{prog}_{os.getpid()}", context=context,
                              start_parameter_services=False)
     try:
@@ -103,7 +107,8 @@ def graph_node(prog: str, ros_args: Sequence[str] = ()):
     finally:
         node.destroy_node()
         rclpy.try_shutdown(context=context)
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def spin_for(node: Any, seconds: float) -> None:

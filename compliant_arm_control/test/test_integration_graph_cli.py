@@ -91,9 +91,13 @@ def test_topic_echo_prints_yaml_documents(suite):
     assert several.returncode == 0 and several.stdout.count("\n---\n") > 100  # 1 kHz for 1.5 s
 
 
-def test_topic_hz_reports_the_1khz_rate_and_ctrl_c_exits_zero(suite):
+@pytest.mark.parametrize("inherited", [signal.SIG_DFL, signal.SIG_IGN], ids=["sigint_default", "sigint_ignored"])
+def test_topic_hz_reports_the_1khz_rate_and_ctrl_c_exits_zero(suite, inherited):
+    """Started as from a terminal (SIGINT default) and as from a script's background (SIGINT ignored,
+    as a shell leaves it for `cmd &`): SIGINT stops it with exit 0 in both."""
     proc = subprocess.Popen([str(suite_processes.executable_path("topic")), "hz", "/limb_states", *FIND],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=suite.env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=suite.env,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, inherited))
     time.sleep(7.0)
     proc.send_signal(signal.SIGINT)
     out, err = proc.communicate(timeout=10)
