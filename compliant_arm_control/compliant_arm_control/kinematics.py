@@ -167,9 +167,18 @@ class ForwardKinematics:
         return tuple((x + c * px - s * py, y + s * px + c * py) for px, py in self._body)
 
     def lengths(self, x: float, y: float, theta: float) -> tuple[float, float, float]:
-        """Inverse kinematics with plain floats (same as inverse_kinematics)."""
-        return tuple(
-            math.hypot(px - gx, py - gy) for (px, py), (gx, gy) in zip(self.pivots(x, y, theta), self._ground, strict=True)
+        """Inverse kinematics with plain floats (same as inverse_kinematics): |P_i - G_i|.
+
+        Unrolled, the pivots' arithmetic as pivots() does it (the same floats): a moving equilibrium asks
+        this every cycle of the 1 kHz loop."""
+        # Sugar & Kumar 2002, eq 3–5 inverted
+        c, s = math.cos(theta), math.sin(theta)
+        (b0x, b0y), (b1x, b1y), (b2x, b2y) = self._body
+        (g0x, g0y), (g1x, g1y), (g2x, g2y) = self._ground
+        return (
+            math.hypot(x + c * b0x - s * b0y - g0x, y + s * b0x + c * b0y - g0y),
+            math.hypot(x + c * b1x - s * b1y - g1x, y + s * b1x + c * b1y - g1y),
+            math.hypot(x + c * b2x - s * b2y - g2x, y + s * b2x + c * b2y - g2y),
         )
 
     def transmission_rows(self, x: float, y: float, theta: float) -> tuple[tuple[float, float, float], ...]:

@@ -1,6 +1,7 @@
 """The 1 kHz forward kinematics (ForwardKinematics.solve, written out with the geometry's constants) gives
 the same floats as the general closed form and as forward_kinematics, and the same refusals, on any lengths;
-the wrench estimator's plain-float pose and wrench against the numpy formulation."""
+the wrench estimator's plain-float pose and wrench against the numpy formulation; the unrolled inverse
+kinematics against the pivots' formulation."""
 import math
 
 import numpy as np
@@ -67,3 +68,19 @@ def test_estimator_pose_and_wrench_are_the_numpy_formulation(dpose, forces):
     np.testing.assert_allclose(estimated_pose, reference, rtol=1e-12, atol=1e-15)
     expected = -force_transmission_matrix(config.geometry, reference) @ np.asarray(forces)
     np.testing.assert_allclose(wrench, expected, rtol=1e-12, atol=1e-12 * max(1.0, float(np.max(np.abs(forces)))))
+
+
+@pytest.mark.parametrize("geometry", [SQUARE, OTHER], ids=["square", "other"])
+@settings(max_examples=400, deadline=None)
+@given(x=st.floats(-2.0, 2.0), y=st.floats(-2.0, 2.0), theta=st.floats(-math.pi, math.pi))
+def test_unrolled_inverse_kinematics_is_the_pivots_formulation(geometry, x, y, theta):
+    """lengths() (the moving equilibrium's IK, every cycle) gives |P_i - G_i| of pivots() float for float,
+    and inverse_kinematics' numbers."""
+    from compliant_arm_control.kinematics import inverse_kinematics
+
+    fk = ForwardKinematics(geometry)
+    expected = tuple(math.hypot(px - gx, py - gy)
+                     for (px, py), (gx, gy) in zip(fk.pivots(x, y, theta), fk._ground, strict=True))
+    assert fk.lengths(x, y, theta) == expected
+    np.testing.assert_allclose(fk.lengths(x, y, theta), inverse_kinematics(geometry, [x, y, theta]), rtol=1e-12,
+                               atol=1e-15)
